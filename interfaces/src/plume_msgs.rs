@@ -1,0 +1,129 @@
+//! plume_msgs: plumetrack's own messages (definitions in `interfaces/ros/plume_msgs/`).
+use serde::{Deserialize, Serialize};
+
+use crate::std_msgs::Header;
+
+/// plume_msgs/msg/SmokeSegment: the densest-smoke segment of one in-plume frame.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct SmokeSegment {
+    pub header: Header,
+    pub valid: bool,
+    pub area_px: u32,
+    pub area_fraction: f32,
+    pub centroid_x: f32,
+    pub centroid_y: f32,
+    pub eh: f32,
+    pub ev: f32,
+    pub confidence: f32,
+    pub image_width: u32,
+    pub image_height: u32,
+}
+
+/// plume_msgs/msg/SmokeFlow: smoke flow inside the detection box.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct SmokeFlow {
+    pub header: Header,
+    pub valid: bool,
+    pub u_px_s: f32,
+    pub v_px_s: f32,
+    pub magnitude_px_s: f32,
+    pub direction_image_rad: f32,
+    pub direction_enu_rad: f32,
+    pub stability: f32,
+    pub sample_count: u32,
+    pub survey_time_s: f32,
+}
+
+/// plume_msgs/msg/ControllerAction: one in-plume controller decision.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ControllerAction {
+    pub header: Header,
+    pub controller: String,
+    pub action: u8,
+    pub forward_mps: f32,
+    pub left_mps: f32,
+    pub up_mps: f32,
+    pub eh: f32,
+    pub ev: f32,
+    pub smoke_visible: bool,
+    pub inference_ms: f32,
+}
+
+impl ControllerAction {
+    pub const ACTION_NONE: u8 = 0;
+    pub const ACTION_UP: u8 = 1;
+    pub const ACTION_HARD_LEFT: u8 = 2;
+    pub const ACTION_LEFT: u8 = 3;
+    pub const ACTION_RIGHT: u8 = 4;
+    pub const ACTION_HARD_RIGHT: u8 = 5;
+    pub const ACTION_DOWN: u8 = 6;
+    pub const ACTION_CONTINUOUS: u8 = 255;
+}
+
+/// plume_msgs/msg/MissionState: the supervisor's phase, latched.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct MissionState {
+    pub header: Header,
+    pub phase: u8,
+    pub phase_name: String,
+    pub controller: String,
+    pub reason: String,
+    pub altitude_m: f32,
+    pub smoke_visible: bool,
+    pub time_in_phase_s: f32,
+    pub upwind_heading_rad: f32,
+}
+
+impl MissionState {
+    pub const PHASE_IDLE: u8 = 0;
+    pub const PHASE_TAKEOFF: u8 = 1;
+    pub const PHASE_SEARCH: u8 = 2;
+    pub const PHASE_FLOW_SURVEY: u8 = 3;
+    pub const PHASE_ALIGN_UPWIND: u8 = 4;
+    pub const PHASE_DESCEND: u8 = 5;
+    pub const PHASE_IN_PLUME: u8 = 6;
+    pub const PHASE_SMOKE_LOST: u8 = 7;
+    pub const PHASE_COMPLETE: u8 = 8;
+    pub const PHASE_ABORTED: u8 = 9;
+}
+
+/// plume_msgs/msg/TrackingMetrics: the paper's Table 1 metrics for a run so far.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TrackingMetrics {
+    pub header: Header,
+    pub scenario: String,
+    pub controller: String,
+    pub samples: u32,
+    pub l_ref_m: f32,
+    pub mean_dm_pct: f32,
+    pub max_dm_pct: f32,
+    pub mean_dc_pct: f32,
+    pub max_dc_pct: f32,
+    pub t_r_pct: f32,
+    pub d_m_m: f32,
+    pub d_c_m: f32,
+    pub inside: bool,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct SelectControllerRequest {
+    pub controller: String,
+}
+
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct SelectControllerResponse {
+    pub success: bool,
+    pub message: String,
+    pub active: String,
+}
+
+crate::ros_message!(
+    SmokeSegment => "plume_msgs/msg/SmokeSegment",
+    SmokeFlow => "plume_msgs/msg/SmokeFlow",
+    ControllerAction => "plume_msgs/msg/ControllerAction",
+    MissionState => "plume_msgs/msg/MissionState",
+    TrackingMetrics => "plume_msgs/msg/TrackingMetrics",
+);
+crate::ros_service!(
+    SelectController(SelectControllerRequest, SelectControllerResponse) => "plume_msgs/srv/SelectController",
+);
