@@ -12,6 +12,8 @@
 
 use serde::{de::DeserializeOwned, Serialize};
 
+pub use ros2_client::Message;
+
 pub mod definitions;
 mod fixed_array;
 mod registry;
@@ -31,7 +33,7 @@ pub mod vision_msgs;
 pub use registry::{cdr_from_json, json_from_cdr, registered_types, sample_json, RegistryError};
 
 /// A ROS 2 message type.
-pub trait RosMessage: Serialize + DeserializeOwned + Clone + std::fmt::Debug + Send + 'static {
+pub trait RosMessage: ros2_client::Message + Clone + std::fmt::Debug + Send + 'static {
     /// `package/msg/Name` (or `package/srv/Name_Request` / `_Response` for service halves).
     const TYPE_NAME: &'static str;
 

@@ -147,7 +147,28 @@ pub struct GetParameterTypesResponse {
     pub types: Vec<u8>,
 }
 
+/// rcl_interfaces/msg/Log, what `/rosout` carries.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Log {
+    pub stamp: Time,
+    pub level: u8,
+    pub name: String,
+    pub msg: String,
+    pub file: String,
+    pub function: String,
+    pub line: u32,
+}
+
+impl Log {
+    pub const DEBUG: u8 = 10;
+    pub const INFO: u8 = 20;
+    pub const WARN: u8 = 30;
+    pub const ERROR: u8 = 40;
+    pub const FATAL: u8 = 50;
+}
+
 crate::ros_message!(
+    Log => "rcl_interfaces/msg/Log",
     ParameterValue => "rcl_interfaces/msg/ParameterValue",
     Parameter => "rcl_interfaces/msg/Parameter",
     FloatingPointRange => "rcl_interfaces/msg/FloatingPointRange",

@@ -69,7 +69,7 @@ registry!(
     dm::KeyValue, dm::DiagnosticStatus, dm::DiagnosticArray,
     rg::Clock,
     ss::TriggerRequest, ss::TriggerResponse,
-    rcl::ParameterValue, rcl::Parameter, rcl::FloatingPointRange, rcl::IntegerRange,
+    rcl::Log, rcl::ParameterValue, rcl::Parameter, rcl::FloatingPointRange, rcl::IntegerRange,
     rcl::ParameterDescriptor, rcl::SetParametersResult, rcl::ListParametersResult, rcl::ParameterEvent,
     rcl::GetParametersRequest, rcl::GetParametersResponse, rcl::SetParametersRequest,
     rcl::SetParametersResponse, rcl::SetParametersAtomicallyRequest, rcl::SetParametersAtomicallyResponse,

@@ -14,6 +14,9 @@ use plume_interfaces::rcl_interfaces::{self as rcl, parameter_type as pt};
 use serde::{de::DeserializeOwned, Serialize};
 use serde_json::Value;
 
+/// The standard parameter every ROS 2 node has; owned by the runtime, not the node's struct.
+pub const USE_SIM_TIME: &str = "use_sim_time";
+
 /// A ROS 2 parameter value.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ParamValue {
@@ -423,14 +426,17 @@ impl<P: NodeParams> ParamSet<P> {
         let json = serde_json::to_value(&typed).expect("parameter structs serialise to JSON");
         let mut flat = BTreeMap::new();
         flatten_json("", &json, &mut flat);
-        let values = flat
+        let mut values: BTreeMap<String, ParamValue> = flat
             .into_iter()
             .filter_map(|(k, v)| {
                 let t = ParamValue::declared_type(&v)?;
                 Some((k, ParamValue::from_json_as(&v, t)?))
             })
             .collect();
-        ParamSet { values, typed, specs: P::specs() }
+        values.insert(USE_SIM_TIME.to_owned(), ParamValue::Bool(false));
+        let mut specs = P::specs();
+        specs.push(ParamSpec::new(USE_SIM_TIME, "take time from /clock (rosgraph_msgs/Clock) instead of the system clock").read_only());
+        ParamSet { values, typed, specs }
     }
 
     /// Defaults, then `layers` in order: (origin, values). Stops at the first problem.
@@ -464,7 +470,9 @@ impl<P: NodeParams> ParamSet<P> {
     }
 
     fn rebuild(&mut self, origin: &str, name: &str) -> Result<(), ParamError> {
-        let json = unflatten(&self.values);
+        let mut node_values = self.values.clone();
+        node_values.remove(USE_SIM_TIME);
+        let json = unflatten(&node_values);
         let typed: P = serde_path_to_error::deserialize(json).map_err(|e| ParamError {
             origin: origin.to_owned(),
             key: if e.path().to_string() == "." { name.to_owned() } else { e.path().to_string() },
@@ -473,6 +481,11 @@ impl<P: NodeParams> ParamSet<P> {
         typed.validate().map_err(|(key, reason)| ParamError { origin: origin.to_owned(), key, reason })?;
         self.typed = typed;
         Ok(())
+    }
+
+    /// The standard `use_sim_time` parameter, which the runtime owns for every node.
+    pub fn use_sim_time(&self) -> bool {
+        matches!(self.values.get(USE_SIM_TIME), Some(ParamValue::Bool(true)))
     }
 
     pub fn typed(&self) -> &P {
@@ -675,6 +688,8 @@ drone1:
         assert_eq!(d.floating_point_range[0].to_value, 100.0);
         assert!(s.descriptor("name").unwrap().read_only);
         assert_eq!(s.descriptor("pid.kp").unwrap().type_, pt::DOUBLE);
-        assert_eq!(s.summary(), "count=1 enabled=false gains=[1.0] name=\"a\" pid.ki=0.0 pid.kp=3.0 rate_hz=10.0");
+        assert_eq!(s.summary(), "count=1 enabled=false gains=[1.0] name=\"a\" pid.ki=0.0 pid.kp=3.0 rate_hz=10.0 use_sim_time=false");
+        let sim = ParamSet::<P>::resolve([("-p", vec![(USE_SIM_TIME.to_owned(), ParamValue::Bool(true))])]).unwrap();
+        assert!(sim.use_sim_time());
     }
 }
