@@ -106,7 +106,7 @@ mod tests {
     use super::*;
     use crate::params::ParamSpec;
 
-    #[derive(Debug, Clone, Serialize, Deserialize)]
+    #[derive(Debug, Clone, Default, Serialize, Deserialize)]
     #[serde(deny_unknown_fields, default)]
     struct Gains {
         kh: f64,
