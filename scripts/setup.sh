@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Installs what plumetrack needs on a fresh Debian 12 machine, idempotently:
+#   - apt packages the tests use (iproute2 for `ip`, util-linux for `unshare`, python3-venv)
+#   - .venv: a Python venv with the pinned requirements.txt (no torch)
+#   - .local/lib/libonnxruntime.so.1.31.1, taken from the pinned onnxruntime wheel, and
+#     .local/env.sh, which exports ORT_DYLIB_PATH for the nodes
+#   - the Rust workspace, release profile
+# Usage: scripts/setup.sh [--no-build]
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+build=1
+[[ ${1:-} == --no-build ]] && build=0
+
+need_apt=()
+command -v ip >/dev/null || need_apt+=(iproute2)
+command -v unshare >/dev/null || need_apt+=(util-linux)
+python3 -c 'import ensurepip, venv' 2>/dev/null || need_apt+=(python3-venv)
+if ((${#need_apt[@]})); then
+  echo "setup: apt-get install ${need_apt[*]}"
+  apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq "${need_apt[@]}"
+fi
+
+stamp=.venv/.requirements.sha256
+want=$(sha256sum requirements.txt | cut -d' ' -f1)
+if [[ ! -x .venv/bin/python || ! -f $stamp || $(cat "$stamp") != "$want" ]]; then
+  echo "setup: creating .venv from requirements.txt"
+  python3 -m venv .venv
+  .venv/bin/python -m pip install -q --upgrade pip
+  .venv/bin/python -m pip install -q -r requirements.txt
+  echo "$want" > "$stamp"
+fi
+
+ort_version=1.31.1
+lib=.local/lib/libonnxruntime.so.$ort_version
+if [[ ! -f $lib ]]; then
+  src=$(.venv/bin/python - <<'PY'
+import pathlib, onnxruntime
+capi = pathlib.Path(onnxruntime.__file__).parent / "capi"
+print(next(capi.glob("libonnxruntime.so.*")))
+PY
+)
+  mkdir -p .local/lib
+  cp "$src" "$lib"
+  echo "setup: ONNX Runtime library at $lib"
+fi
+cat > .local/env.sh <<ENV
+# Sourced by scripts/test.sh and the launch scripts.
+export ORT_DYLIB_PATH="$root/$lib"
+export PLUME_BIN_DIR="\${PLUME_BIN_DIR:-$root/target/release}"
+export PYTHONPATH="$root/scripts\${PYTHONPATH:+:\$PYTHONPATH}"
+ENV
+
+if ((build)); then
+  echo "setup: cargo build --release --workspace --locked"
+  cargo build --release --workspace --locked --quiet
+fi
+echo "setup: done"
