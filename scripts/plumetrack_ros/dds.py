@@ -13,13 +13,6 @@ from cyclonedds.util import duration
 
 from .msgdefs import msg_type
 
-try:  # real rclpy, when installed, is preferred by the ground-station tools
-    import rclpy  # noqa: F401
-
-    HAVE_RCLPY = True
-except ImportError:
-    HAVE_RCLPY = False
-
 XCDR1 = Policy.DataRepresentation(use_cdrv0_representation=True)
 
 

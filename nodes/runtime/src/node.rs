@@ -259,22 +259,23 @@ impl<P: NodeParams> RosNode<P> {
         !self.is_shutdown()
     }
 
-    pub fn publisher<M: RosMessage>(&mut self, topic: &names::Topic) -> anyhow::Result<Publisher<M>> {
+    fn topic<M: RosMessage>(&mut self, topic: &names::Topic) -> anyhow::Result<(Name, rustdds::Topic)> {
         let name = self.ros_name(topic.name)?;
-        let node = self.ros_node();
-        let t = node
+        let t = self
+            .ros_node()
             .create_topic(&name, MessageTypeName::new(M::package(), M::name()), &topic.qos)
             .map_err(|e| anyhow!("cannot create topic {name:?}: {e:?}"))?;
-        node.create_publisher(&t, Some(topic.qos.clone())).map_err(|e| anyhow!("cannot publish on {name:?}: {e:?}"))
+        Ok((name, t))
+    }
+
+    pub fn publisher<M: RosMessage>(&mut self, topic: &names::Topic) -> anyhow::Result<Publisher<M>> {
+        let (name, t) = self.topic::<M>(topic)?;
+        self.ros_node().create_publisher(&t, Some(topic.qos.clone())).map_err(|e| anyhow!("cannot publish on {name:?}: {e:?}"))
     }
 
     pub fn subscription<M: RosMessage>(&mut self, topic: &names::Topic) -> anyhow::Result<Subscription<M>> {
-        let name = self.ros_name(topic.name)?;
-        let node = self.ros_node();
-        let t = node
-            .create_topic(&name, MessageTypeName::new(M::package(), M::name()), &topic.qos)
-            .map_err(|e| anyhow!("cannot create topic {name:?}: {e:?}"))?;
-        node.create_subscription(&t, Some(topic.qos.clone())).map_err(|e| anyhow!("cannot subscribe to {name:?}: {e:?}"))
+        let (name, t) = self.topic::<M>(topic)?;
+        self.ros_node().create_subscription(&t, Some(topic.qos.clone())).map_err(|e| anyhow!("cannot subscribe to {name:?}: {e:?}"))
     }
 
     pub fn server<S: RosService>(&mut self, service: &str) -> anyhow::Result<Server<S::Request, S::Response>> {
