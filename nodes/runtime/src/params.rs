@@ -114,6 +114,17 @@ impl ParamValue {
         Err("a list must hold values of one type (bools, integers, doubles or strings)".into())
     }
 
+    fn is_empty_array(&self) -> bool {
+        match self {
+            ParamValue::ByteArray(a) => a.is_empty(),
+            ParamValue::BoolArray(a) => a.is_empty(),
+            ParamValue::IntegerArray(a) => a.is_empty(),
+            ParamValue::DoubleArray(a) => a.is_empty(),
+            ParamValue::StringArray(a) => a.is_empty(),
+            _ => false,
+        }
+    }
+
     fn as_f64(&self) -> Option<f64> {
         match self {
             ParamValue::Integer(i) => Some(*i as f64),
@@ -175,9 +186,8 @@ impl ParamValue {
             (v, t) if v.type_id() == t => Ok(v),
             (ParamValue::Integer(i), pt::DOUBLE) => Ok(ParamValue::Double(i as f64)),
             (ParamValue::IntegerArray(a), pt::DOUBLE_ARRAY) => Ok(ParamValue::DoubleArray(a.into_iter().map(|i| i as f64).collect())),
-            (ParamValue::StringArray(a), pt::BOOL_ARRAY | pt::INTEGER_ARRAY | pt::DOUBLE_ARRAY) if a.is_empty() => {
-                Ok(ParamValue::from_json_as(&Value::Array(vec![]), type_id).unwrap_or(ParamValue::StringArray(a)))
-            }
+            // An empty YAML list has no element type of its own: it takes the declared one.
+            (v, t) if v.is_empty_array() => ParamValue::from_json_as(&Value::Array(vec![]), t).ok_or(v),
             (v, _) => Err(v),
         }
     }
@@ -439,18 +449,27 @@ impl<P: NodeParams> ParamSet<P> {
         ParamSet { values, typed, specs }
     }
 
-    /// Defaults, then `layers` in order: (origin, values). Stops at the first problem.
+    /// Defaults, then `layers` in order: (origin, values). Each value is checked for type and
+    /// range as it is applied; the struct and [`NodeParams::validate`] see the final values
+    /// only, and a problem there is blamed on the layer that last set the offending key.
     pub fn resolve<'a, I>(layers: I) -> Result<ParamSet<P>, ParamError>
     where
         I: IntoIterator<Item = (&'a str, Vec<(String, ParamValue)>)>,
     {
         let mut set = ParamSet::defaults();
+        let mut set_by: BTreeMap<String, &str> = BTreeMap::new();
         for (origin, values) in layers {
             for (name, v) in values {
                 set.apply_one(origin, &name, v, true)?;
-                set.rebuild(origin, &name)?;
+                set_by.insert(name, origin);
             }
         }
+        set.rebuild("defaults", "").map_err(|mut e| {
+            if let Some(origin) = set_by.get(&e.key) {
+                e.origin = (*origin).to_owned();
+            }
+            e
+        })?;
         Ok(set)
     }
 
@@ -645,8 +664,21 @@ drone1:
         assert_eq!(e.to_string(), "-p: parameter 'bogus': no such parameter on this node");
         let e = ParamSet::<P>::resolve([("y.yaml", vec![("pid.ki".into(), ParamValue::Double(9.0))])]).unwrap_err();
         assert_eq!(e.to_string(), "y.yaml: parameter 'pid.ki': must not exceed pid.kp (3)");
+        let order = vec![("pid.ki".into(), ParamValue::Double(5.0)), ("pid.kp".into(), ParamValue::Double(10.0))];
+        let s = ParamSet::<P>::resolve([("z.yaml", order)]).expect("checked on the final values, not in between");
+        assert_eq!((s.typed().pid.ki, s.typed().pid.kp), (5.0, 10.0));
         let e = ParamSet::<P>::resolve([("y.yaml", vec![("count".into(), ParamValue::Integer(9))])]).unwrap_err();
         assert_eq!(e.to_string(), "y.yaml: parameter 'count': expected an integer in [0, 5], got 9");
+    }
+
+    #[test]
+    fn an_empty_list_takes_the_declared_array_type() {
+        let values = parse_params_yaml("e.yaml", "/**:\n  ros__parameters:\n    gains: []\n", "/t").unwrap();
+        let s = ParamSet::<P>::resolve([("e.yaml", values)]).unwrap();
+        assert!(s.typed().gains.is_empty());
+        assert_eq!(s.get("gains"), Some(&ParamValue::DoubleArray(vec![])));
+        let e = ParamSet::<P>::resolve([("e.yaml", vec![("rate_hz".into(), ParamValue::BoolArray(vec![]))])]).unwrap_err();
+        assert_eq!(e.reason, "expected double, got bool array []");
     }
 
     #[test]
