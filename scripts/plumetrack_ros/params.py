@@ -83,15 +83,25 @@ class ServiceClient:
         self.seq = 0
         self.name = name
 
+    #: Matching is not symmetric: our writer and reader can match the service before its reply
+    #: writer has matched our reader, and a reply sent then is lost (volatile). So the same
+    #: request (same sequence number) is sent again at this period until a reply arrives. The
+    #: parameter requests are idempotent, and only the first reply is taken.
+    RESEND_S = 1.0
+
     def call(self, request: dict, timeout_s: float = 10.0) -> dict:
         if not (wait_matched(self.writer, timeout_s) and wait_matched(self.reader, timeout_s)):
             raise TimeoutError(f"service {self.name} not available")
         self.seq += 1
         req = from_json(self.srv_type + "_Request", request)
         fields = {k: getattr(req, k) for k in req.__annotations__}
-        self.writer.write(self.req_cls(client_guid=self.guid, sequence_number=self.seq, **fields))
+        sample = self.req_cls(client_guid=self.guid, sequence_number=self.seq, **fields)
         end = time.monotonic() + timeout_s
+        next_send = 0.0
         while time.monotonic() < end:
+            if time.monotonic() >= next_send:
+                self.writer.write(sample)
+                next_send = time.monotonic() + self.RESEND_S
             for r in self.reader.take(N=16):
                 if r.client_guid == self.guid and r.sequence_number == self.seq:
                     return to_json(self.srv_type + "_Response", r)

@@ -40,6 +40,7 @@ pub const MAVROS_MOUNT_CONTROL: Topic = t("/mavros/mount_control/command", qos::
 pub const DIAGNOSTICS: Topic = t("/diagnostics", qos::RELIABLE);
 pub const CLOCK: Topic = t("/clock", qos::CLOCK);
 pub const PARAMETER_EVENTS: Topic = t("/parameter_events", qos::PARAMETER_EVENTS);
+pub const ROSOUT: Topic = t("/rosout", qos::ROSOUT);
 
 pub const SRV_MAVROS_SET_MODE: &str = "/mavros/set_mode";
 pub const SRV_MAVROS_ARMING: &str = "/mavros/cmd/arming";

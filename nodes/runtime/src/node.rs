@@ -167,8 +167,7 @@ impl<P: NodeParams> RosNode<P> {
             threads: Vec::new(),
         };
         if args.rosout_logs {
-            let t = names::Topic { name: "/rosout", qos: qos::rosout() };
-            logging::attach_rosout(me.publisher::<rcl::Log>(&t)?);
+            logging::attach_rosout(me.publisher::<rcl::Log>(&names::ROSOUT)?);
         }
         let (stop_tx, stop_rx) = smol::channel::bounded::<()>(1);
         let services = me.start_services(sim_handle, stop_rx)?;

@@ -29,6 +29,4 @@ pub const PARAMETER_EVENTS: QosProfile = base(RELIABLE_, Durability::Volatile, 1
 pub const CLOCK: QosProfile = base(Reliability::BestEffort, Durability::Volatile, 1);
 
 /// rcl's `/rosout` profile: reliable, transient local, keep last 1000, lifespan 10 s.
-pub fn rosout() -> QosProfile {
-    base(RELIABLE_, Durability::TransientLocal, 1000).lifespan(Some(Duration::from_secs(10)))
-}
+pub const ROSOUT: QosProfile = base(RELIABLE_, Durability::TransientLocal, 1000).lifespan(Some(Duration::from_secs(10)));
