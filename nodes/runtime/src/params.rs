@@ -241,11 +241,14 @@ pub struct ParamSpec {
     pub range: Option<Range>,
     /// Read-only parameters are set at start-up only (files and `-p`), never by a set request.
     pub read_only: bool,
+    /// The array type of a parameter whose default is an empty list (which has no element type
+    /// of its own); see [`ParamSpec::double_array`].
+    pub empty_array_type: Option<u8>,
 }
 
 impl ParamSpec {
     pub const fn new(name: &'static str, description: &'static str) -> ParamSpec {
-        ParamSpec { name, description, range: None, read_only: false }
+        ParamSpec { name, description, range: None, read_only: false, empty_array_type: None }
     }
     pub const fn double_range(mut self, from: f64, to: f64) -> ParamSpec {
         self.range = Some(Range::Double { from, to });
@@ -257,6 +260,12 @@ impl ParamSpec {
     }
     pub const fn read_only(mut self) -> ParamSpec {
         self.read_only = true;
+        self
+    }
+    /// Declares a list of doubles whose default is empty (`sine_x: []`), so that it is served
+    /// as `double_array` and accepts doubles.
+    pub const fn double_array(mut self) -> ParamSpec {
+        self.empty_array_type = Some(pt::DOUBLE_ARRAY);
         self
     }
 
@@ -436,15 +445,19 @@ impl<P: NodeParams> ParamSet<P> {
         let json = serde_json::to_value(&typed).expect("parameter structs serialise to JSON");
         let mut flat = BTreeMap::new();
         flatten_json("", &json, &mut flat);
+        let mut specs = P::specs();
         let mut values: BTreeMap<String, ParamValue> = flat
             .into_iter()
             .filter_map(|(k, v)| {
-                let t = ParamValue::declared_type(&v)?;
+                let declared = specs.iter().find(|s| s.name == k).and_then(|s| s.empty_array_type);
+                let t = match (&v, declared) {
+                    (Value::Array(a), Some(t)) if a.is_empty() => t,
+                    _ => ParamValue::declared_type(&v)?,
+                };
                 Some((k, ParamValue::from_json_as(&v, t)?))
             })
             .collect();
         values.insert(USE_SIM_TIME.to_owned(), ParamValue::Bool(false));
-        let mut specs = P::specs();
         specs.push(ParamSpec::new(USE_SIM_TIME, "take time from /clock (rosgraph_msgs/Clock) instead of the system clock").read_only());
         ParamSet { values, typed, specs }
     }
@@ -723,5 +736,28 @@ drone1:
         assert_eq!(s.summary(), "count=1 enabled=false gains=[1.0] name=\"a\" pid.ki=0.0 pid.kp=3.0 rate_hz=10.0 use_sim_time=false");
         let sim = ParamSet::<P>::resolve([("-p", vec![(USE_SIM_TIME.to_owned(), ParamValue::Bool(true))])]).unwrap();
         assert!(sim.use_sim_time());
+    }
+
+    #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    struct Lists {
+        terms: Vec<f64>,
+        names: Vec<String>,
+    }
+    impl NodeParams for Lists {
+        fn specs() -> Vec<ParamSpec> {
+            vec![ParamSpec::new("terms", "doubles, empty by default").double_array()]
+        }
+    }
+
+    #[test]
+    fn empty_default_list_takes_its_declared_type() {
+        let s = ParamSet::<Lists>::defaults();
+        assert_eq!(s.descriptor("terms").unwrap().type_, pt::DOUBLE_ARRAY);
+        assert_eq!(s.descriptor("names").unwrap().type_, pt::STRING_ARRAY);
+        let s = ParamSet::<Lists>::resolve([("f.yaml", vec![("terms".to_owned(), ParamValue::DoubleArray(vec![1.35, 0.01, 0.0]))])]).unwrap();
+        assert_eq!(s.typed().terms, [1.35, 0.01, 0.0]);
+        let e = ParamSet::<Lists>::resolve([("f.yaml", vec![("terms".to_owned(), ParamValue::StringArray(vec!["x".into()]))])]).unwrap_err();
+        assert_eq!(e.to_string(), "f.yaml: parameter 'terms': expected double array, got string array [\"x\"]");
     }
 }
