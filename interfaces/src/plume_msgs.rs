@@ -1,6 +1,7 @@
 //! plume_msgs: plumetrack's own messages (definitions in `interfaces/ros/plume_msgs/`).
 use serde::{Deserialize, Serialize};
 
+use crate::geometry_msgs::{Point, Vector3};
 use crate::std_msgs::Header;
 
 /// plume_msgs/msg/SmokeSegment: the densest-smoke segment of one in-plume frame.
@@ -105,6 +106,25 @@ pub struct TrackingMetrics {
     pub inside: bool,
 }
 
+/// plume_msgs/msg/SimGroundTruth: the simulator's ground truth about the vehicle and the plume.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct SimGroundTruth {
+    pub header: Header,
+    pub scenario: String,
+    pub position: Point,
+    pub velocity: Vector3,
+    pub yaw_rad: f64,
+    pub gimbal_pitch_deg: f64,
+    pub flight_mode: String,
+    pub armed: bool,
+    pub source: Point,
+    pub wind: Vector3,
+    pub puff_count: u32,
+    pub concentration_kgpm3: f64,
+    pub inside_plume: bool,
+    pub distance_to_mean_line_m: f64,
+}
+
 #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct SelectControllerRequest {
     pub controller: String,
@@ -123,6 +143,7 @@ crate::ros_message!(
     ControllerAction => "plume_msgs/msg/ControllerAction",
     MissionState => "plume_msgs/msg/MissionState",
     TrackingMetrics => "plume_msgs/msg/TrackingMetrics",
+    SimGroundTruth => "plume_msgs/msg/SimGroundTruth",
 );
 crate::ros_service!(
     SelectController(SelectControllerRequest, SelectControllerResponse) => "plume_msgs/srv/SelectController",

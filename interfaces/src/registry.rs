@@ -76,6 +76,7 @@ registry!(
     rcl::ListParametersRequest, rcl::ListParametersResponse, rcl::DescribeParametersRequest,
     rcl::DescribeParametersResponse, rcl::GetParameterTypesRequest, rcl::GetParameterTypesResponse,
     pm::SmokeSegment, pm::SmokeFlow, pm::ControllerAction, pm::MissionState, pm::TrackingMetrics,
+    pm::SimGroundTruth,
     pm::SelectControllerRequest, pm::SelectControllerResponse,
 );
 

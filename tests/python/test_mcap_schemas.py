@@ -11,7 +11,7 @@ from conftest import binary
 TYPES = [
     "std_msgs/msg/Header", "sensor_msgs/msg/Image", "sensor_msgs/msg/CameraInfo", "geometry_msgs/msg/TwistStamped",
     "vision_msgs/msg/Detection2DArray", "mavros_msgs/msg/State", "diagnostic_msgs/msg/DiagnosticArray",
-    "plume_msgs/msg/SmokeSegment", "plume_msgs/msg/MissionState", "plume_msgs/msg/TrackingMetrics",
+    "plume_msgs/msg/SmokeSegment", "plume_msgs/msg/MissionState", "plume_msgs/msg/TrackingMetrics", "plume_msgs/msg/SimGroundTruth",
 ]
 
 

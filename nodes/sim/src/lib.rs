@@ -10,3 +10,4 @@ pub mod plume;
 pub mod rng;
 pub mod vehicle;
 pub mod wind;
+pub mod world;

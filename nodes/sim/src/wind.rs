@@ -173,6 +173,27 @@ impl WindModel {
     }
 }
 
+/// Names of the paper's scenarios, in the order of its Table 1.
+pub const SCENARIOS: [&str; 4] = ["S", "UL", "UH", "U3D"];
+
+/// The wind of one of the paper's scenarios (DESIGN §3; frequencies in Hz: 0.02π rad/s = 0.01 Hz):
+/// - S: V_y = 4.5
+/// - UL: + V_x = 1.35 sin(0.02 π t)
+/// - UH: + V_x = 1.95 sin(0.04 π t)
+/// - U3D: UH + V_z = 0.3 sin(0.02 π t)
+///
+/// `params/scenarios/<name>.yaml` hold the same values (a test checks they agree).
+pub fn scenario(name: &str) -> Option<WindParams> {
+    let base = WindParams::default();
+    Some(match name {
+        "S" => base,
+        "UL" => WindParams { sine_x: vec![1.35, 0.01, 0.0], ..base },
+        "UH" => WindParams { sine_x: vec![1.95, 0.02, 0.0], ..base },
+        "U3D" => WindParams { sine_x: vec![1.95, 0.02, 0.0], sine_z: vec![0.3, 0.01, 0.0], ..base },
+        _ => return None,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -180,8 +201,7 @@ mod tests {
 
     #[test]
     fn paper_scenarios() {
-        let uh = WindParams { sine_x: vec![1.95, 0.02, 0.0], sine_z: vec![0.3, 0.01, 0.0], ..WindParams::default() };
-        let m = WindModel::new(&uh).unwrap();
+        let m = WindModel::new(&scenario("U3D").unwrap()).unwrap();
         for t in [0.0, 3.3, 12.5, 60.0] {
             let v = m.velocity(t);
             assert!((v[0] - 1.95 * (0.04 * PI * t).sin()).abs() < 1e-12);
