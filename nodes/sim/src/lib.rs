@@ -6,6 +6,8 @@
 
 pub mod camera;
 pub mod geo;
+pub mod metrics;
+pub mod observer;
 pub mod plume;
 pub mod rng;
 pub mod vehicle;
