@@ -3,7 +3,9 @@
 use std::{env, fs, path::Path};
 
 fn main() {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("ros");
+    // read at run time: a build-script binary reused from another checkout must not look there
+    let manifest = env::var("CARGO_MANIFEST_DIR").expect("cargo sets CARGO_MANIFEST_DIR for build scripts");
+    let root = Path::new(&manifest).join("ros");
     println!("cargo:rerun-if-changed={}", root.display());
     let mut entries = Vec::new();
     for pkg in sorted_dir(&root) {

@@ -16,6 +16,16 @@ def binary(name: str) -> str:
     return str(p)
 
 
+def example_binary(name: str) -> str:
+    """A workspace example (`cargo build --release --examples`, which scripts/test.sh's `cargo test`
+    also builds); PLUME_BIN_DIR/examples overrides target/release/examples."""
+    d = Path(os.environ.get("PLUME_BIN_DIR", ROOT / "target" / "release")) / "examples"
+    p = d / name
+    if not p.exists():
+        raise FileNotFoundError(f"{p} not built; run scripts/test.sh (or cargo build --release -p plume_sim --examples)")
+    return str(p)
+
+
 import subprocess  # noqa: E402
 import time  # noqa: E402
 

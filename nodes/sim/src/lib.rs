@@ -4,8 +4,10 @@
 //! (`vehicle`), the gimbal camera (`camera`). The node binary wires it to ROS 2 topics and a MAVLink
 //! UDP endpoint.
 
+pub mod autopilot;
 pub mod camera;
 pub mod geo;
+pub mod mavlink_link;
 pub mod metrics;
 pub mod observer;
 pub mod plume;
