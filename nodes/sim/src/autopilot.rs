@@ -219,6 +219,15 @@ pub enum Flavour {
     Px4,
 }
 
+impl std::fmt::Display for Flavour {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Flavour::Ardupilot => "ardupilot",
+            Flavour::Px4 => "px4",
+        })
+    }
+}
+
 /// How the link picks the MAVLink version of what it sends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum VersionPolicy {
