@@ -470,15 +470,17 @@ impl<P: NodeParams> ParamSet<P> {
         I: IntoIterator<Item = (&'a str, Vec<(String, ParamValue)>)>,
     {
         let mut set = ParamSet::defaults();
-        let mut set_by: BTreeMap<String, &str> = BTreeMap::new();
+        let mut set_by: Vec<(String, &str)> = Vec::new();
         for (origin, values) in layers {
             for (name, v) in values {
                 set.apply_one(origin, &name, v, true)?;
-                set_by.insert(name, origin);
+                set_by.push((name, origin));
             }
         }
         set.rebuild("defaults", "").map_err(|mut e| {
-            if let Some(origin) = set_by.get(&e.key) {
+            // the layer that last set the key, or a key under it (a check of a whole section)
+            let section = format!("{}.", e.key);
+            if let Some((_, origin)) = set_by.iter().rev().find(|(name, _)| *name == e.key || name.starts_with(&section)) {
                 e.origin = (*origin).to_owned();
             }
             e
