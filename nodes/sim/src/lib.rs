@@ -7,10 +7,12 @@
 pub mod autopilot;
 pub mod camera;
 pub mod geo;
+pub mod look;
 pub mod mavlink_link;
 pub mod metrics;
 pub mod observer;
 pub mod plume;
+pub mod render;
 pub mod rng;
 pub mod vehicle;
 pub mod wind;
