@@ -1,19 +1,38 @@
-//! `plume_sim`: the simulator that stands in for the paper's Unreal Engine 5 + AirSim + PX4 SITL.
+//! `plume_sim`: the simulator that stands in for the paper's Unreal Engine 5 + AirSim + PX4 SITL
+//! (docs/simulator.md).
 //!
-//! The library has no DDS and no sockets in it: plume physics (`plume`, `wind`), the multirotor
-//! (`vehicle`), the gimbal camera (`camera`). The node binary wires it to ROS 2 topics and a MAVLink
-//! UDP endpoint.
+//! The library has no DDS in it: plume physics (`wind`, `plume`), the multirotor (`vehicle`,
+//! `geo`), the gimbal camera and renderer (`camera`, `look`, `render`), the autopilot (`autopilot`,
+//! and `mavlink_link`, its UDP endpoint), the observer and Table 1 metrics (`observer`,
+//! `metrics`), all on one clock in `world`; `env` is the in-plume tracking task as a gymnasium-style
+//! environment and `sim` the node's loop body. The binary (`main.rs`) wires `sim` to ROS 2.
+//!
+//! | interface | type | QoS | direction |
+//! |---|---|---|---|
+//! | `camera/image_raw` | sensor_msgs/Image rgb8 640x480 | sensor | out, 30 Hz |
+//! | `camera/camera_info` | sensor_msgs/CameraInfo | sensor | out, with each image |
+//! | `sim/ground_truth` | plume_msgs/SimGroundTruth | reliable | out, 10 Hz |
+//! | `sim/metrics` | plume_msgs/TrackingMetrics | reliable | out, 10 Hz |
+//! | `/clock` | rosgraph_msgs/Clock | clock | out, each physics step, when `clock.publish` |
+//! | `/diagnostics` | diagnostic_msgs/DiagnosticArray | reliable | out, 1 Hz |
+//! | MAVLink 2 over UDP, `mavlink.bind` | ArduCopter / PX4 autopilot | | in/out |
+//!
+//! Parameters: `params::SimParams` (every one, with defaults and comments, in `params/sim.yaml`;
+//! the table is in docs/nodes.md).
 
 pub mod autopilot;
 pub mod camera;
+pub mod env;
 pub mod geo;
 pub mod look;
 pub mod mavlink_link;
 pub mod metrics;
 pub mod observer;
+pub mod params;
 pub mod plume;
 pub mod render;
 pub mod rng;
+pub mod sim;
 pub mod vehicle;
 pub mod wind;
 pub mod world;

@@ -1,0 +1,274 @@
+//! The node's loop body without DDS or sockets: one physics step of the world, the autopilot fed
+//! with the MAVLink messages that arrived, the camera, ground truth and observer metrics on their
+//! schedules. The binary (`main.rs`) moves bytes between this and UDP/DDS; tests drive it directly.
+
+use crate::autopilot::{Autopilot, AutopilotEvent, Behaviour, Outgoing, UnknownCommand};
+use crate::camera::Intrinsics;
+use crate::look::Look;
+use crate::metrics::{MetricsRun, Sample};
+use crate::observer::ObserverError;
+use crate::params::SimParams;
+use crate::render::Renderer;
+use crate::rng::Rng;
+use crate::world::{World, WorldError};
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::MavHeader;
+use plume_interfaces::builtin_interfaces::Time;
+use plume_interfaces::geometry_msgs::{Point, Vector3};
+use plume_interfaces::plume_msgs::{SimGroundTruth, TrackingMetrics};
+use plume_interfaces::sensor_msgs::{CameraInfo, Image, RegionOfInterest};
+use plume_interfaces::std_msgs::Header;
+use std::path::Path;
+
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    #[error(transparent)]
+    World(#[from] WorldError),
+    #[error("{0}")]
+    Invalid(String),
+    #[error(transparent)]
+    Observer(#[from] ObserverError),
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// Why a run ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Finished {
+    Duration,
+    SourceReached,
+}
+
+impl Finished {
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            Finished::Duration => "duration reached",
+            Finished::SourceReached => "source region reached",
+        }
+    }
+}
+
+/// What one step produced, for the binary to send.
+#[derive(Debug, Default)]
+pub struct StepOutputs {
+    pub mavlink: Vec<Outgoing>,
+    /// A camera frame was rendered this step (`SimCore::image`).
+    pub frame: bool,
+    pub ground_truth: Option<SimGroundTruth>,
+    pub metrics: Option<TrackingMetrics>,
+    pub finished: Option<Finished>,
+}
+
+pub struct SimCore {
+    p: SimParams,
+    world: World,
+    autopilot: Autopilot,
+    renderer: Renderer,
+    look: Look,
+    intrinsics: Intrinsics,
+    metrics: MetricsRun,
+    last_sample: Option<Sample>,
+    dt_s: f64,
+    steps: u64,
+    frames: u64,
+    next_frame_s: f64,
+    next_truth_s: f64,
+    rgb: Vec<u8>,
+}
+
+/// Seed stream of the look, apart from the plume's.
+const LOOK_STREAM: u64 = 0x4c4f_4f4b;
+
+impl SimCore {
+    pub fn new(p: &SimParams) -> Result<SimCore, SimError> {
+        let seed = u64::try_from(p.seed).map_err(|_| SimError::Invalid(format!("seed must be >= 0, got {}", p.seed)))?;
+        let world = World::new(&p.world_config(), seed)?;
+        let mut world = world;
+        let mut autopilot = Autopilot::new(&p.autopilot, &p.home).map_err(SimError::Invalid)?;
+        // airborne: armed and holding in GUIDED (PX4: AUTO.LOITER); on the ground: disarmed
+        autopilot.reset(0.0, world.vehicle_mut());
+        let intrinsics = *world.intrinsics();
+        let look = if p.render.look_seed == 0 { Look::default() } else { Look::random(&mut Rng::derive(p.render.look_seed as u64, LOOK_STREAM)) };
+        let metrics = MetricsRun::with_params(&p.scenario, &p.run.controller, p.observer.clone())?;
+        Ok(SimCore {
+            p: p.clone(),
+            world,
+            autopilot,
+            renderer: Renderer::new(intrinsics),
+            look,
+            intrinsics,
+            metrics,
+            last_sample: None,
+            dt_s: 1.0 / p.physics_rate_hz,
+            steps: 0,
+            frames: 0,
+            next_frame_s: 0.0,
+            next_truth_s: 0.0,
+            rgb: Vec::new(),
+        })
+    }
+
+    pub fn params(&self) -> &SimParams {
+        &self.p
+    }
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+    pub fn autopilot(&self) -> &Autopilot {
+        &self.autopilot
+    }
+    pub fn metrics(&self) -> &MetricsRun {
+        &self.metrics
+    }
+    pub fn time_s(&self) -> f64 {
+        self.world.time_s()
+    }
+    pub fn dt_s(&self) -> f64 {
+        self.dt_s
+    }
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+
+    /// An incoming MAVLink message; returns the replies.
+    pub fn handle_mavlink(&mut self, header: &MavHeader, msg: &MavMessage) -> Vec<Outgoing> {
+        let now = self.world.time_s();
+        self.autopilot.handle(now, header, msg, self.world.vehicle_mut())
+    }
+
+    /// A COMMAND_LONG/INT whose command the dialect does not know (answered UNSUPPORTED).
+    pub fn handle_unknown_command(&mut self, header: &MavHeader, c: &UnknownCommand) -> Vec<Outgoing> {
+        self.autopilot.handle_unknown_command(header, c)
+    }
+
+    /// The autopilot's header for what the simulator sends.
+    pub fn mavlink_header(&self) -> MavHeader {
+        self.autopilot.header()
+    }
+
+    /// Human-readable autopilot events since the last call (mode changes, arming, timeouts).
+    pub fn drain_events(&mut self) -> Vec<AutopilotEvent> {
+        self.autopilot.drain_events()
+    }
+
+    /// Whether the vehicle is being flown by a companion computer now (the tracking phase as the
+    /// simulator can see it): armed, airborne, in GUIDED (PX4: OFFBOARD).
+    pub fn tracking(&self) -> bool {
+        let flown = matches!(self.autopilot.mode().behaviour, Behaviour::Guided | Behaviour::Offboard);
+        self.autopilot.armed() && flown && !self.world.vehicle().state().on_ground
+    }
+
+    /// One physics step.
+    pub fn step(&mut self, stamp: Time) -> StepOutputs {
+        let mut out = StepOutputs::default();
+        let now = self.world.time_s();
+        out.mavlink = self.autopilot.tick(now, self.world.vehicle_mut());
+        self.world.step(self.dt_s);
+        self.steps += 1;
+        let t = self.world.time_s();
+        if self.p.render.enabled && t + 1e-9 >= self.next_frame_s {
+            let pose = self.world.camera_pose();
+            self.renderer.render_rgb(self.world.plume(), &pose, &self.look, self.frames, &mut self.rgb);
+            self.frames += 1;
+            self.next_frame_s += 1.0 / self.p.camera.rate_hz;
+            if self.next_frame_s < t {
+                self.next_frame_s = t + 1.0 / self.p.camera.rate_hz;
+            }
+            out.frame = true;
+        }
+        if self.tracking() && self.metrics.is_due(t) {
+            let pos = self.world.vehicle().state().pos;
+            self.last_sample = Some(self.metrics.sample(t, pos, self.world.plume(), self.world.wind().mean_velocity()));
+        }
+        if t + 1e-9 >= self.next_truth_s {
+            self.next_truth_s = t + 1.0 / self.p.ground_truth_rate_hz;
+            out.ground_truth = Some(self.ground_truth(stamp));
+            out.metrics = Some(self.metrics.to_msg(Header { stamp, frame_id: "map".into() }));
+        }
+        let d = self.p.run.duration_s;
+        if d > 0.0 && t + 1e-9 >= d {
+            out.finished = Some(Finished::Duration);
+        } else if self.p.run.stop_at_source_m > 0.0 && self.tracking() && self.downwind_of_source_m() < self.p.run.stop_at_source_m {
+            out.finished = Some(Finished::SourceReached);
+        }
+        out
+    }
+
+    /// The vehicle's distance downwind of the source along the mean wind, m.
+    pub fn downwind_of_source_m(&self) -> f64 {
+        let pos = self.world.vehicle().state().pos;
+        let src = self.world.plume().source();
+        let w = self.world.wind().mean_velocity();
+        let n = w[0].hypot(w[1]).max(1e-9);
+        ((pos[0] - src[0]) * w[0] + (pos[1] - src[1]) * w[1]) / n
+    }
+
+    fn ground_truth(&self, stamp: Time) -> SimGroundTruth {
+        let s = self.world.vehicle().state();
+        let src = self.world.plume().source();
+        let w = self.world.wind_now();
+        let sample = self.last_sample.as_ref();
+        SimGroundTruth {
+            header: Header { stamp, frame_id: "map".into() },
+            scenario: self.p.scenario.clone(),
+            position: Point { x: s.pos[0], y: s.pos[1], z: s.pos[2] },
+            velocity: Vector3 { x: s.vel[0], y: s.vel[1], z: s.vel[2] },
+            yaw_rad: s.yaw,
+            gimbal_pitch_deg: s.gimbal_pitch_deg,
+            flight_mode: self.autopilot.mode_name().to_string(),
+            armed: self.autopilot.armed(),
+            source: Point { x: src[0], y: src[1], z: src[2] },
+            wind: Vector3 { x: w[0], y: w[1], z: w[2] },
+            puff_count: u32::try_from(self.world.plume().puffs().len()).unwrap_or(u32::MAX),
+            concentration_kgpm3: self.world.plume().concentration(s.pos),
+            inside_plume: sample.is_some_and(|x| x.inside),
+            distance_to_mean_line_m: sample.and_then(|x| x.d_m_m).unwrap_or(f64::NAN),
+        }
+    }
+
+    /// The last rendered frame as `sensor_msgs/Image` (rgb8).
+    pub fn image(&self, stamp: Time) -> Image {
+        let k = &self.intrinsics;
+        Image {
+            header: Header { stamp, frame_id: self.p.render.frame_id.clone() },
+            height: k.height,
+            width: k.width,
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: k.width * 3,
+            data: self.rgb.clone(),
+        }
+    }
+
+    /// `sensor_msgs/CameraInfo` of the camera (plumb-bob, no distortion).
+    pub fn camera_info(&self, stamp: Time) -> CameraInfo {
+        let k = &self.intrinsics;
+        CameraInfo {
+            header: Header { stamp, frame_id: self.p.render.frame_id.clone() },
+            height: k.height,
+            width: k.width,
+            distortion_model: "plumb_bob".into(),
+            d: vec![0.0; 5],
+            k: [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
+            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+            p: [k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+            binning_x: 0,
+            binning_y: 0,
+            roi: RegionOfInterest::default(),
+        }
+    }
+
+    /// Writes `report.json`, `timeseries.csv` and `topdown.png` into `dir` (created if missing).
+    pub fn write_report(&self, dir: &Path) -> Result<(), SimError> {
+        std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: dir.display().to_string(), source })?;
+        self.metrics.write_report(&dir.join("report.json"))?;
+        self.metrics.write_csv(&dir.join("timeseries.csv"))?;
+        let w = self.world.wind().mean_velocity();
+        crate::observer::plot_png(&dir.join("topdown.png"), self.world.plume(), w, &self.metrics.trajectory(), &self.p.observer)?;
+        Ok(())
+    }
+}
