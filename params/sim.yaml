@@ -92,7 +92,7 @@
     render:
       enabled: true
       look_seed: 0                # 0 = default look; else randomised from this seed
-      mask_threshold_kgpm2: 0.002
+      mask_threshold_kgpm2: 0.001
       frame_id: "camera_optical_frame"
     observer:
       cell_m: 0.5
