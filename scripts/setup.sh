@@ -4,7 +4,10 @@
 #   - .venv: a Python venv with the pinned requirements.txt (no torch)
 #   - .local/lib/libonnxruntime.so.1.31.1, taken from the pinned onnxruntime wheel, and
 #     .local/env.sh, which exports ORT_DYLIB_PATH for the nodes
-#   - the Rust workspace, release profile
+#   - plumetrack_sim, the simulator's Python binding and gymnasium env (nodes/sim/python), built
+#     with maturin and installed into .venv (editable), on every run: part of the venv, so
+#     --no-build builds it too; cargo's incremental build makes it quick when nothing changed
+#   - the Rust workspace, release profile (skipped with --no-build: the caller builds it)
 # Usage: scripts/setup.sh [--no-build]
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -51,6 +54,9 @@ export ORT_DYLIB_PATH="$root/$lib"
 export PLUME_BIN_DIR="\${PLUME_BIN_DIR:-$root/target/release}"
 export PYTHONPATH="$root/scripts\${PYTHONPATH:+:\$PYTHONPATH}"
 ENV
+
+echo "setup: maturin develop --release (plumetrack_sim into .venv)"
+VIRTUAL_ENV="$root/.venv" .venv/bin/maturin develop --release --locked --quiet -m nodes/sim/python/Cargo.toml
 
 if ((build)); then
   echo "setup: cargo build --release --workspace --locked"
