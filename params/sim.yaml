@@ -13,7 +13,7 @@
       publish: false              # publish /clock and stamp with sim time (others: use_sim_time:=true)
     run:
       duration_s: 0.0             # 0 = until SIGINT/SIGTERM
-      stop_at_source_m: 0.0       # stop when this close (downwind) to the source; 0 = never
+      stop_at_source_m: 0.0       # stop when this close (horizontally) to the source; 0 = never
       report_dir: ""              # report.json, timeseries.csv, topdown.png; "" = none
       controller: ""              # label for the report
     wind:                         # ENU m/s; the scenario files replace this section

@@ -52,7 +52,7 @@ pub struct EnvParams {
     pub scenarios: Vec<String>,
     /// Draw a random start (distance downwind, crosswind offset, height) and wind phase at reset.
     pub randomise: bool,
-    /// The episode ends when the vehicle is this close (downwind distance) to the source.
+    /// The episode ends when the vehicle is this close (horizontally) to the source.
     pub source_reached_m: f64,
 }
 
@@ -376,7 +376,8 @@ pub struct TrackingEnv {
     frames: VecDeque<Vec<u8>>,
     mask: Vec<u8>,
     segment: Segment,
-    lost_s: f64,
+    /// Decisions in a row without smoke (the lost time is this × dt, free of summing error).
+    lost_steps: u32,
     episodes: u64,
 }
 
@@ -399,7 +400,7 @@ impl TrackingEnv {
             frames: VecDeque::new(),
             mask: vec![],
             segment: Segment::NONE,
-            lost_s: 0.0,
+            lost_steps: 0,
             episodes: 0,
         };
         env.reset(Some(seed))?;
@@ -462,7 +463,7 @@ impl TrackingEnv {
         world.vehicle_mut().teleport(pos, yaw);
         world.set_target(Target::Hold { pos, yaw });
         self.world = world;
-        self.lost_s = 0.0;
+        self.lost_steps = 0;
         self.frames.clear();
         self.render();
         self.segment = self.current_segment();
@@ -509,24 +510,23 @@ impl TrackingEnv {
         self.render();
         let now = self.current_segment();
         if now.valid {
-            self.lost_s = 0.0;
+            self.lost_steps = 0;
             self.segment = now;
             self.frames.push_back(self.mask.clone());
             if self.frames.len() > self.p.frame_stack as usize {
                 self.frames.pop_front();
             }
         } else {
-            self.lost_s += self.p.dt_s;
+            self.lost_steps += 1;
             self.segment = Segment { valid: false, ..self.segment };
         }
         let pos = self.world.vehicle().state().pos;
         let src = self.world.plume().source();
-        let mean = self.world.wind().mean_velocity();
-        let speed = (mean[0] * mean[0] + mean[1] * mean[1]).sqrt().max(1e-6);
-        let downwind = ((pos[0] - src[0]) * mean[0] + (pos[1] - src[1]) * mean[1]) / speed;
-        let end = if self.lost_s > self.p.lost_timeout_s {
+        let lost_s = self.lost_steps as f64 * self.p.dt_s;
+        // "more than lost_timeout_s", robust to the rounding of dt (2 s at 10 Hz: the 21st step)
+        let end = if lost_s > self.p.lost_timeout_s + 1e-9 {
             EndReason::SmokeLost
-        } else if downwind < self.p.source_reached_m {
+        } else if (pos[0] - src[0]).hypot(pos[1] - src[1]) < self.p.source_reached_m {
             EndReason::SourceReached
         } else if self.world.time_s() >= self.p.max_episode_s - 1e-9 {
             EndReason::TimeLimit
@@ -536,7 +536,7 @@ impl TrackingEnv {
         let info = StepInfo {
             segment: self.segment,
             smoke_visible: now.valid,
-            lost_s: self.lost_s,
+            lost_s,
             time_s: self.world.time_s(),
             position: pos,
             scenario: self.scenario.clone(),
@@ -650,5 +650,43 @@ mod tests {
         assert!((s.cx - 2.5 / 10.0).abs() < 1e-12 && (s.cy - 5.5 / 8.0).abs() < 1e-12);
         assert!(!segment_of_mask(&m, w, h, 10).valid);
         assert!(!segment_of_mask(&vec![0; w * h], w, h, 1).valid);
+    }
+
+    #[test]
+    fn smoke_lost_ends_the_episode_after_more_than_the_timeout() {
+        let p = EnvParams { scenarios: vec!["S".into()], randomise: false, ..EnvParams::default() };
+        let mut env = TrackingEnv::new(&p, &WorldConfig::default(), 3).unwrap();
+        let mut end = Option::None;
+        let mut saw_smoke = true;
+        for _ in 0..600 {
+            let (_, r) = env.step(HardLeft as i64).unwrap();
+            if !saw_smoke {
+                assert_eq!(r.reward, 0.0, "no reward for acting on a lost view");
+            }
+            saw_smoke = r.info.smoke_visible;
+            if r.terminated || r.truncated {
+                end = Some(r.info);
+                break;
+            }
+        }
+        let info = end.expect("the episode ends");
+        assert_eq!(info.end, EndReason::SmokeLost);
+        assert!((info.lost_s - 2.1).abs() < 1e-9, "lost for {} s", info.lost_s);
+    }
+
+    #[test]
+    fn same_seed_same_episode() {
+        let run = |seed| {
+            let mut env = TrackingEnv::new(&EnvParams::default(), &WorldConfig::default(), seed).unwrap();
+            let mut log = vec![env.observation()];
+            for k in 0..30 {
+                let (obs, r) = env.step(k % 7).unwrap();
+                log.push(obs);
+                log.push(r.reward.to_le_bytes().to_vec());
+            }
+            log
+        };
+        assert_eq!(run(5), run(5));
+        assert_ne!(run(5), run(6));
     }
 }

@@ -69,7 +69,7 @@ impl Default for RenderParams {
 pub struct RunParams {
     /// Stop after this much simulated time, s (0: run until SIGINT/SIGTERM).
     pub duration_s: f64,
-    /// Stop when the vehicle is within this downwind distance of the source, m (0: never) — the
+    /// Stop when the vehicle is within this horizontal distance of the source, m (0: never) — the
     /// paper's "reached the source region".
     pub stop_at_source_m: f64,
     /// Directory for the run report (`report.json`, `timeseries.csv`, `topdown.png`); "" = none.
@@ -215,7 +215,7 @@ impl SimParams {
             ParamSpec::new("spin_up_s", "seconds of plume released before t = 0 (negative: one lifetime)").double_range(-1.0, 3600.0).read_only(),
             ParamSpec::new("clock.publish", "publish /clock and stamp with simulated time").read_only(),
             ParamSpec::new("run.duration_s", "stop after this much simulated time (0: until stopped)").double_range(0.0, 1e6).read_only(),
-            ParamSpec::new("run.stop_at_source_m", "stop when this close (downwind) to the source (0: never)").double_range(0.0, 1000.0).read_only(),
+            ParamSpec::new("run.stop_at_source_m", "stop when this close (horizontally) to the source (0: never)").double_range(0.0, 1000.0).read_only(),
             ParamSpec::new("run.report_dir", "directory for report.json, timeseries.csv, topdown.png (empty: none)").read_only(),
             ParamSpec::new("run.controller", "controller label for the report").read_only(),
             ParamSpec::new("wind.base_mps", "constant wind [x, y, z], m/s (ENU)").read_only(),

@@ -192,19 +192,17 @@ impl SimCore {
         let d = self.p.run.duration_s;
         if d > 0.0 && t + 1e-9 >= d {
             out.finished = Some(Finished::Duration);
-        } else if self.p.run.stop_at_source_m > 0.0 && self.tracking() && self.downwind_of_source_m() < self.p.run.stop_at_source_m {
+        } else if self.p.run.stop_at_source_m > 0.0 && self.tracking() && self.distance_to_source_m() < self.p.run.stop_at_source_m {
             out.finished = Some(Finished::SourceReached);
         }
         out
     }
 
-    /// The vehicle's distance downwind of the source along the mean wind, m.
-    pub fn downwind_of_source_m(&self) -> f64 {
+    /// The vehicle's horizontal distance to the source, m.
+    pub fn distance_to_source_m(&self) -> f64 {
         let pos = self.world.vehicle().state().pos;
         let src = self.world.plume().source();
-        let w = self.world.wind().mean_velocity();
-        let n = w[0].hypot(w[1]).max(1e-9);
-        ((pos[0] - src[0]) * w[0] + (pos[1] - src[1]) * w[1]) / n
+        (pos[0] - src[0]).hypot(pos[1] - src[1])
     }
 
     fn ground_truth(&self, stamp: Time) -> SimGroundTruth {
