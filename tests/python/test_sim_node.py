@@ -41,6 +41,8 @@ def sim(isolated_net, tmp_path):
     yield p, port, tmp_path
     assert p.stop() in (0, -2), p.text()
     assert "panicked" not in p.text()
+    # stopped by SIGINT, it still writes the run report
+    assert json.loads((tmp_path / "run" / "report.json").read_text())["scenario"] == "UL", p.text()
 
 
 def test_camera_clock_and_ground_truth_over_dds(sim):
