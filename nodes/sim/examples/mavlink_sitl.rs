@@ -118,16 +118,7 @@ fn main() -> Result<()> {
         if args.duration_s.is_some_and(|d| now >= d) {
             break;
         }
-        for (h, m, _) in link.recv() {
-            let out = ap.handle(now, &h, &m, &mut vehicle);
-            link.send_all(ap.header(), &out);
-        }
-        for (h, c) in link.take_unknown_commands() {
-            let out = ap.handle_unknown_command(&h, &c);
-            link.send_all(ap.header(), &out);
-        }
-        let out = ap.tick(now, &mut vehicle);
-        link.send_all(ap.header(), &out);
+        link.exchange(&mut ap, now, &mut vehicle);
         for e in ap.drain_events() {
             log::info!("[{:.2}] {}", e.time_s, e.text);
         }

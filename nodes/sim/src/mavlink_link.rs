@@ -20,7 +20,8 @@ use std::time::{Duration, Instant};
 use mavlink::dialects::ardupilotmega::{MavMessage, MavResult};
 use mavlink::{calculate_crc, MavHeader, MavlinkVersion, Message};
 
-use crate::autopilot::{Outgoing, UnknownCommand, VersionPolicy};
+use crate::autopilot::{Autopilot, Outgoing, UnknownCommand, VersionPolicy};
+use crate::vehicle::Vehicle;
 
 /// MAVLink 1 start-of-frame marker.
 const STX_V1: u8 = 0xFE;
@@ -503,6 +504,23 @@ impl MavlinkLink {
     /// `send` for each message in order; returns the datagrams sent.
     pub fn send_all(&mut self, header: MavHeader, outs: &[Outgoing]) -> usize {
         outs.iter().map(|o| self.send(header, o)).sum()
+    }
+
+    /// One turn of a SITL loop at `now_s`: every frame that arrived goes to the autopilot and is
+    /// answered, then the autopilot's periodic output (telemetry, timeouts) goes out. The caller
+    /// steps the vehicle. The `mavlink_sitl` example and the UDP test run this; the node does the
+    /// same through `SimCore`, whose vehicle lives in the world.
+    pub fn exchange(&mut self, ap: &mut Autopilot, now_s: f64, vehicle: &mut Vehicle) {
+        for (h, m, _) in self.recv() {
+            let out = ap.handle(now_s, &h, &m, vehicle);
+            self.send_all(ap.header(), &out);
+        }
+        for (h, c) in self.take_unknown_commands() {
+            let out = ap.handle_unknown_command(&h, &c);
+            self.send_all(ap.header(), &out);
+        }
+        let out = ap.tick(now_s, vehicle);
+        self.send_all(ap.header(), &out);
     }
 }
 

@@ -39,16 +39,7 @@ fn start_loop() -> Loop {
         let mut k: u64 = 0;
         while !stop2.load(Ordering::Relaxed) {
             let now = k as f64 * DT;
-            for (h, m, _) in link.recv() {
-                let out = ap.handle(now, &h, &m, &mut vehicle);
-                link.send_all(ap.header(), &out);
-            }
-            for (h, c) in link.take_unknown_commands() {
-                let out = ap.handle_unknown_command(&h, &c);
-                link.send_all(ap.header(), &out);
-            }
-            let out = ap.tick(now, &mut vehicle);
-            link.send_all(ap.header(), &out);
+            link.exchange(&mut ap, now, &mut vehicle);
             vehicle.step(DT);
             k += 1;
             let due = start + Duration::from_secs_f64(k as f64 * DT);
