@@ -125,3 +125,5 @@ def test_bad_parameters_fail_with_one_line(isolated_net):
     bad = ROOT / "params" / "scenarios" / "S.yaml"
     r = subprocess.run([binary("plume_sim"), "--ros-args", "--params-file", str(bad), "-p", "wind.sine_x:=[1.0]"], capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and "wind.sine_x must be triples" in r.stderr, r.stderr
+    r = subprocess.run([binary("plume_sim"), "--ros-args", *PARAMS, "-p", "use_sim_time:=true"], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and "it is the clock source: set clock.publish:=true" in r.stderr, r.stderr

@@ -4,13 +4,14 @@ use std::net::SocketAddr;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use anyhow::{anyhow, Context};
+use anyhow::{anyhow, bail, Context};
 use log::{info, warn};
 use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::diagnostic_msgs::DiagnosticStatus;
 use plume_interfaces::plume_msgs::{SimGroundTruth, TrackingMetrics};
 use plume_interfaces::rosgraph_msgs::Clock;
 use plume_interfaces::sensor_msgs::{CameraInfo, Image};
+use plume_runtime::params::{ParamValue, USE_SIM_TIME};
 use plume_runtime::{diagnostics, names, RosNode};
 use plume_sim::mavlink_link::MavlinkLink;
 use plume_sim::params::SimParams;
@@ -26,6 +27,9 @@ fn publish<M: plume_interfaces::RosMessage>(p: &ros2_client::Publisher<M>, m: M,
 
 fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
     let p = node.params();
+    if node.param(USE_SIM_TIME) == Some(ParamValue::Bool(true)) {
+        bail!("use_sim_time:=true would make plume_sim wait for a /clock that only it can publish; it is the clock source: set clock.publish:=true (and use_sim_time:=true on the other nodes)");
+    }
     let mut core = SimCore::new(&p).context("plume_sim")?;
     let bind: SocketAddr = p.mavlink.bind.parse().context("mavlink.bind")?;
     let mut link = MavlinkLink::bind(bind).with_context(|| format!("MAVLink endpoint on {bind}"))?;
