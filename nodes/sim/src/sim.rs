@@ -270,3 +270,94 @@ impl SimCore {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::ardupilotmega::{self as apm, MavFrame, PositionTargetTypemask};
+
+    fn params(duration_s: f64) -> SimParams {
+        let mut p = SimParams::default();
+        p.run.duration_s = duration_s;
+        p.camera.width = 64;
+        p.camera.height = 48;
+        p.camera.fx_px = 41.7;
+        p.camera.fy_px = 41.7;
+        p
+    }
+
+    fn run(core: &mut SimCore, seconds: f64) -> (usize, usize, Option<Finished>) {
+        let (mut frames, mut truths) = (0, 0);
+        for _ in 0..(seconds / core.dt_s()).round() as usize {
+            let out = core.step(Time::default());
+            frames += usize::from(out.frame);
+            truths += usize::from(out.ground_truth.is_some());
+            if out.finished.is_some() {
+                return (frames, truths, out.finished);
+            }
+        }
+        (frames, truths, None)
+    }
+
+    fn velocity_east(v: f32) -> MavMessage {
+        MavMessage::SET_POSITION_TARGET_LOCAL_NED(apm::SET_POSITION_TARGET_LOCAL_NED_DATA {
+            vy: v,
+            type_mask: PositionTargetTypemask::from_bits_retain(0x5C7),
+            target_system: 1,
+            target_component: 1,
+            coordinate_frame: MavFrame::MAV_FRAME_LOCAL_NED,
+            ..Default::default()
+        })
+    }
+
+    #[test]
+    fn schedules_camera_truth_metrics_and_the_end_of_a_run() {
+        let mut core = SimCore::new(&params(2.0)).unwrap();
+        assert!(core.tracking(), "starts hovering armed in GUIDED");
+        let (frames, truths, end) = run(&mut core, 10.0);
+        assert_eq!(end, Some(Finished::Duration));
+        assert!((core.time_s() - 2.0).abs() < 1e-6);
+        // frames are due at k/30 s, k = 0..=60 (both ends of the 2 s); ground truth every 0.1 s
+        assert_eq!((frames, truths), (61, 20), "30 Hz camera, 10 Hz ground truth");
+        assert_eq!(core.metrics().samples().len(), 10, "5 Hz observer while tracking");
+        let img = core.image(Time::default());
+        assert_eq!((img.width, img.height, img.step, img.data.len()), (64, 48, 192, 64 * 48 * 3));
+        assert_eq!(core.camera_info(Time::default()).k, [41.7, 0.0, 32.0, 0.0, 41.7, 24.0, 0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn mavlink_setpoints_fly_the_vehicle_and_the_run_stops_at_the_source() {
+        let mut p = params(0.0);
+        p.start.position_m = vec![8.0, 0.0, 3.0];
+        p.run.stop_at_source_m = 5.0;
+        let mut core = SimCore::new(&p).unwrap();
+        let header = MavHeader { system_id: 255, component_id: 190, sequence: 0 };
+        let mut end = None;
+        for _ in 0..600 {
+            core.handle_mavlink(&header, &velocity_east(-2.0));
+            let (_, _, e) = run(&mut core, 0.05);
+            if e.is_some() {
+                end = e;
+                break;
+            }
+        }
+        assert_eq!(end, Some(Finished::SourceReached));
+        assert!(core.distance_to_source_m() < 5.0);
+        assert!(core.world().vehicle().state().vel[0] < -1.0, "flying west");
+    }
+
+    #[test]
+    fn same_seed_same_run() {
+        let trace = || {
+            let mut core = SimCore::new(&params(3.0)).unwrap();
+            let mut out = vec![];
+            for _ in 0..300 {
+                if let Some(g) = core.step(Time::default()).ground_truth {
+                    out.push((g.position.x, g.position.y, g.concentration_kgpm3, g.wind.x));
+                }
+            }
+            out
+        };
+        assert_eq!(trace(), trace());
+    }
+}
