@@ -1,4 +1,4 @@
-//! mavros_msgs: State, ExtendedState, MountControl; services SetMode, CommandBool, CommandTOL, CommandLong.
+//! mavros_msgs: State, ExtendedState, StatusText, MountControl; services SetMode, CommandBool, CommandTOL, CommandLong.
 use serde::{Deserialize, Serialize};
 
 use crate::std_msgs::Header;
@@ -28,6 +28,26 @@ impl ExtendedState {
     pub const LANDED_STATE_IN_AIR: u8 = 2;
     pub const LANDED_STATE_TAKEOFF: u8 = 3;
     pub const LANDED_STATE_LANDING: u8 = 4;
+}
+
+/// mavros_msgs/msg/StatusText: a STATUSTEXT from the FCU (`statustext/recv`) or to it
+/// (`statustext/send`); `severity` is MAV_SEVERITY.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct StatusText {
+    pub header: Header,
+    pub severity: u8,
+    pub text: String,
+}
+
+impl StatusText {
+    pub const EMERGENCY: u8 = 0;
+    pub const ALERT: u8 = 1;
+    pub const CRITICAL: u8 = 2;
+    pub const ERROR: u8 = 3;
+    pub const WARNING: u8 = 4;
+    pub const NOTICE: u8 = 5;
+    pub const INFO: u8 = 6;
+    pub const DEBUG: u8 = 7;
 }
 
 /// mavros_msgs/msg/MountControl: angles in degrees.
@@ -101,6 +121,7 @@ command_response!(CommandBoolResponse, CommandTOLResponse, CommandLongResponse);
 crate::ros_message!(
     State => "mavros_msgs/msg/State",
     ExtendedState => "mavros_msgs/msg/ExtendedState",
+    StatusText => "mavros_msgs/msg/StatusText",
     MountControl => "mavros_msgs/msg/MountControl",
 );
 crate::ros_service!(

@@ -1,4 +1,4 @@
-//! sensor_msgs: Image, CameraInfo (+RegionOfInterest), NavSatFix (+NavSatStatus), Imu.
+//! sensor_msgs: Image, CameraInfo (+RegionOfInterest), NavSatFix (+NavSatStatus), Imu, BatteryState.
 use serde::{Deserialize, Serialize};
 
 use crate::{
@@ -78,6 +78,52 @@ pub struct Imu {
     pub linear_acceleration_covariance: [f64; 9],
 }
 
+/// sensor_msgs/msg/BatteryState, the ROS 2 Humble definition field for field (MAVROS publishes
+/// it on `battery`). Unmeasured float fields are NaN; `current` is negative when discharging.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct BatteryState {
+    pub header: Header,
+    pub voltage: f32,
+    pub temperature: f32,
+    pub current: f32,
+    pub charge: f32,
+    pub capacity: f32,
+    pub design_capacity: f32,
+    pub percentage: f32,
+    pub power_supply_status: u8,
+    pub power_supply_health: u8,
+    pub power_supply_technology: u8,
+    pub present: bool,
+    pub cell_voltage: Vec<f32>,
+    pub cell_temperature: Vec<f32>,
+    pub location: String,
+    pub serial_number: String,
+}
+
+impl BatteryState {
+    pub const POWER_SUPPLY_STATUS_UNKNOWN: u8 = 0;
+    pub const POWER_SUPPLY_STATUS_CHARGING: u8 = 1;
+    pub const POWER_SUPPLY_STATUS_DISCHARGING: u8 = 2;
+    pub const POWER_SUPPLY_STATUS_NOT_CHARGING: u8 = 3;
+    pub const POWER_SUPPLY_STATUS_FULL: u8 = 4;
+    pub const POWER_SUPPLY_HEALTH_UNKNOWN: u8 = 0;
+    pub const POWER_SUPPLY_HEALTH_GOOD: u8 = 1;
+    pub const POWER_SUPPLY_HEALTH_OVERHEAT: u8 = 2;
+    pub const POWER_SUPPLY_HEALTH_DEAD: u8 = 3;
+    pub const POWER_SUPPLY_HEALTH_OVERVOLTAGE: u8 = 4;
+    pub const POWER_SUPPLY_HEALTH_UNSPEC_FAILURE: u8 = 5;
+    pub const POWER_SUPPLY_HEALTH_COLD: u8 = 6;
+    pub const POWER_SUPPLY_HEALTH_WATCHDOG_TIMER_EXPIRE: u8 = 7;
+    pub const POWER_SUPPLY_HEALTH_SAFETY_TIMER_EXPIRE: u8 = 8;
+    pub const POWER_SUPPLY_TECHNOLOGY_UNKNOWN: u8 = 0;
+    pub const POWER_SUPPLY_TECHNOLOGY_NIMH: u8 = 1;
+    pub const POWER_SUPPLY_TECHNOLOGY_LION: u8 = 2;
+    pub const POWER_SUPPLY_TECHNOLOGY_LIPO: u8 = 3;
+    pub const POWER_SUPPLY_TECHNOLOGY_LIFE: u8 = 4;
+    pub const POWER_SUPPLY_TECHNOLOGY_NICD: u8 = 5;
+    pub const POWER_SUPPLY_TECHNOLOGY_LIMN: u8 = 6;
+}
+
 crate::ros_message!(
     Image => "sensor_msgs/msg/Image",
     RegionOfInterest => "sensor_msgs/msg/RegionOfInterest",
@@ -85,4 +131,5 @@ crate::ros_message!(
     NavSatStatus => "sensor_msgs/msg/NavSatStatus",
     NavSatFix => "sensor_msgs/msg/NavSatFix",
     Imu => "sensor_msgs/msg/Imu",
+    BatteryState => "sensor_msgs/msg/BatteryState",
 );

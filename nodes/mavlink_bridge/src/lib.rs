@@ -4,9 +4,15 @@
 //! - `frames`: ENU↔NED, FLU↔FRD and quaternion conversions, and the MAVROS velocity setpoint.
 //! - `url`: MAVROS-style connection URLs (`fcu_url`, `gcs_url`).
 //! - `modes`: flight-mode names as MAVROS spells them, for ArduCopter and PX4.
+//! - `system`: the MAVROS `sys_status` concern — `/mavros/state` per FCU heartbeat, the
+//!   connection timeout, `extended_state`, `battery`, `statustext/recv`, the companion heartbeat.
+//! - `watchdog`: the safety layer beyond MAVROS — setpoint watchdog (zero once in GUIDED/OFFBOARD, then
+//!   silence), hard velocity limits (DESIGN §3), rejection of NaN/absurd setpoints, counters.
 //!
 //! The node that wires them to ROS 2 topics and services is not written yet.
 
 pub mod frames;
 pub mod modes;
+pub mod system;
 pub mod url;
+pub mod watchdog;
