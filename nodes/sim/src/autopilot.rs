@@ -717,7 +717,7 @@ pub enum Outgoing {
     /// COMMAND_ACK (id 77). Its `command` is a u16 on the wire; ArduPilot acks the SET_MODE
     /// *message* with command = 11, which is no MAV_CMD value, and mavlink 0.21's `MavCmd` enum
     /// cannot hold it (nor decode it: an unknown enum value is a parse error). So every ack is
-    /// carried as plain numbers and the link frames it by hand (`mavlink_link::encode_command_ack`).
+    /// carried as plain numbers and the link frames it by hand (`mavlink_wire::frame::encode_command_ack`).
     CommandAck { command: u16, result: MavResult },
 }
 
@@ -732,12 +732,7 @@ impl Outgoing {
 
 /// A COMMAND_LONG / COMMAND_INT whose command id the dialect does not know (it cannot be decoded
 /// into a `MavMessage`); the link extracts these fields by hand.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct UnknownCommand {
-    pub command: u16,
-    pub target_system: u8,
-    pub target_component: u8,
-}
+pub use mavlink_wire::frame::CommandFields as UnknownCommand;
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct AutopilotEvent {

@@ -15,36 +15,22 @@
 
 use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};
-use std::time::{Duration, Instant};
 
-use mavlink::dialects::ardupilotmega::{MavMessage, MavResult};
-use mavlink::{calculate_crc, MavHeader, MavlinkVersion, Message};
+use mavlink::dialects::ardupilotmega::MavMessage;
+use mavlink::{MavHeader, MavlinkVersion};
+pub use mavlink_wire::frame::{decode_datagram, encode_command_ack, encode_message, parse_command_ack, parse_frame, Decoded, EncodeError, RawFrame};
+use mavlink_wire::frame::parse_command_fields;
+use mavlink_wire::ratelimit::Limited;
 
 use crate::autopilot::{Autopilot, Outgoing, UnknownCommand, VersionPolicy};
 use crate::vehicle::Vehicle;
 
-/// MAVLink 1 start-of-frame marker.
-const STX_V1: u8 = 0xFE;
-/// MAVLink 2 start-of-frame marker.
-const STX_V2: u8 = 0xFD;
-/// MAVLink 2 incompatibility flag: the frame carries a 13-byte signature.
-const IFLAG_SIGNED: u8 = 0x01;
-const SIGNATURE_LEN: usize = 13;
-const V1_OVERHEAD: usize = 8;
-const V2_OVERHEAD: usize = 12;
-/// COMMAND_ACK, COMMAND_LONG and COMMAND_INT message ids and CRC_EXTRA bytes (common.xml).
-const MSG_COMMAND_ACK: u32 = 77;
-const CRC_EXTRA_COMMAND_ACK: u8 = 143;
-const MSG_COMMAND_LONG: u32 = 76;
-const MSG_COMMAND_INT: u32 = 75;
 /// How many peers are remembered (a GCS, a companion, a test client or two).
 const MAX_PEERS: usize = 8;
 /// The largest UDP payload.
 const MAX_DATAGRAM: usize = 65_536;
 /// Datagrams read per `recv` call at most, so one flood cannot starve the simulation loop.
 const MAX_DATAGRAMS_PER_RECV: usize = 1000;
-/// Minimum time between two warnings of one kind.
-const LOG_EVERY: Duration = Duration::from_secs(5);
 
 #[derive(Debug, thiserror::Error)]
 pub enum LinkError {
@@ -84,188 +70,16 @@ pub struct LinkCounters {
     pub tx_errors: u64,
 }
 
-/// One CRC-valid frame cut out of a datagram.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct RawFrame {
-    pub version: MavlinkVersion,
-    pub header: MavHeader,
-    pub msg_id: u32,
-    /// As on the wire (MAVLink 2 payloads may be truncated: missing trailing bytes are zero).
-    pub payload: Vec<u8>,
-    pub signed: bool,
-}
-
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct Decoded {
-    pub frames: Vec<RawFrame>,
-    /// Bytes that were not part of a valid frame.
-    pub bad_bytes: usize,
-}
-
-/// Cut every CRC-valid MAVLink 1/2 frame out of one datagram. A candidate that fails (unknown
-/// flags, runs past the end, unknown message id, bad CRC) costs one byte: the scan resumes at the
-/// next byte, so a frame hidden behind garbage or a truncated frame is still found.
-pub fn decode_datagram(bytes: &[u8]) -> Decoded {
-    let mut out = Decoded::default();
-    let mut i = 0;
-    while i < bytes.len() {
-        match try_frame(&bytes[i..]) {
-            Some((frame, len)) => {
-                out.frames.push(frame);
-                i += len;
-            }
-            None => {
-                out.bad_bytes += 1;
-                i += 1;
-            }
-        }
-    }
-    out
-}
-
-/// A frame starting at `b[0]`, and its length.
-fn try_frame(b: &[u8]) -> Option<(RawFrame, usize)> {
-    match *b.first()? {
-        STX_V1 => {
-            let n = *b.get(1)? as usize;
-            let len = V1_OVERHEAD + n;
-            let f = b.get(..len)?;
-            let msg_id = f[5] as u32;
-            check_crc(&f[1..6 + n], msg_id, &f[6 + n..8 + n])?;
-            let header = MavHeader { sequence: f[2], system_id: f[3] as u32, component_id: f[4] };
-            Some((RawFrame { version: MavlinkVersion::V1, header, msg_id, payload: f[6..6 + n].to_vec(), signed: false }, len))
-        }
-        STX_V2 => {
-            let n = *b.get(1)? as usize;
-            let iflags = *b.get(2)?;
-            if iflags & !IFLAG_SIGNED != 0 {
-                return None;
-            }
-            let signed = iflags & IFLAG_SIGNED != 0;
-            let len = V2_OVERHEAD + n + if signed { SIGNATURE_LEN } else { 0 };
-            let f = b.get(..len)?;
-            let msg_id = u32::from_le_bytes([f[7], f[8], f[9], 0]);
-            check_crc(&f[1..10 + n], msg_id, &f[10 + n..12 + n])?;
-            let header = MavHeader { sequence: f[4], system_id: f[5] as u32, component_id: f[6] };
-            Some((RawFrame { version: MavlinkVersion::V2, header, msg_id, payload: f[10..10 + n].to_vec(), signed }, len))
-        }
-        _ => None,
-    }
-}
-
-fn check_crc(covered: &[u8], msg_id: u32, crc_bytes: &[u8]) -> Option<()> {
-    // Unknown ids have no CRC_EXTRA; the crate returns 0 for them, and checking with it would
-    // accept a frame we cannot parse anyway, so they fail here like garbage.
-    MavMessage::default_message_from_id(msg_id)?;
-    let expected = u16::from_le_bytes([crc_bytes[0], crc_bytes[1]]);
-    (calculate_crc(covered, MavMessage::extra_crc(msg_id)) == expected).then_some(())
-}
-
-/// Parse a frame into the dialect's message.
-pub fn parse_frame(f: &RawFrame) -> Result<MavMessage, mavlink::error::ParserError> {
-    MavMessage::parse(f.version, f.msg_id, &f.payload)
-}
-
-/// Zero-extend a (possibly truncated MAVLink 2) payload to `n` bytes.
-fn padded(payload: &[u8], n: usize) -> Vec<u8> {
-    let mut p = payload.to_vec();
-    p.resize(n.max(p.len()), 0);
-    p
-}
-
-/// COMMAND_ACK decoded by hand: (command, result), whatever the command value. This is how a
-/// client reads ArduPilot's SET_MODE ack (command 11), which `parse_frame` rejects.
-pub fn parse_command_ack(f: &RawFrame) -> Option<(u16, u8)> {
-    if f.msg_id != MSG_COMMAND_ACK {
-        return None;
-    }
-    let p = padded(&f.payload, 3);
-    Some((u16::from_le_bytes([p[0], p[1]]), p[2]))
-}
-
 /// COMMAND_LONG / COMMAND_INT decoded by hand, for commands the dialect lacks.
 pub fn parse_unknown_command(f: &RawFrame) -> Option<UnknownCommand> {
-    // COMMAND_LONG: 7 f32 params, u16 command @28, target_system @30, target_component @31.
-    // COMMAND_INT: 4 f32 params, i32 x, i32 y, f32 z, u16 command @28, target_system @30, target_component @31.
-    if f.msg_id != MSG_COMMAND_LONG && f.msg_id != MSG_COMMAND_INT {
-        return None;
-    }
-    let p = padded(&f.payload, 32);
-    Some(UnknownCommand { command: u16::from_le_bytes([p[28], p[29]]), target_system: p[30], target_component: p[31] })
-}
-
-/// Frame a payload by hand (MAVLink 2 payloads are truncated of trailing zeros, keeping one byte).
-fn frame(version: MavlinkVersion, header: MavHeader, msg_id: u32, payload: &[u8], crc_extra: u8) -> Vec<u8> {
-    let mut out = Vec::with_capacity(V2_OVERHEAD + payload.len());
-    match version {
-        MavlinkVersion::V1 => {
-            out.extend_from_slice(&[STX_V1, payload.len() as u8, header.sequence, header.system_id as u8, header.component_id, msg_id as u8]);
-            out.extend_from_slice(payload);
-        }
-        MavlinkVersion::V2 => {
-            let mut n = payload.len();
-            while n > 1 && payload[n - 1] == 0 {
-                n -= 1;
-            }
-            let id = msg_id.to_le_bytes();
-            out.extend_from_slice(&[STX_V2, n as u8, 0, 0, header.sequence, header.system_id as u8, header.component_id, id[0], id[1], id[2]]);
-            out.extend_from_slice(&payload[..n]);
-        }
-    }
-    let crc = calculate_crc(&out[1..], crc_extra);
-    out.extend_from_slice(&crc.to_le_bytes());
-    out
-}
-
-/// COMMAND_ACK framed by hand: `command` may be any u16 (ArduPilot's SET_MODE ack uses 11).
-/// Only the base fields (command, result) are sent: the crate is built without MAVLink 2
-/// extensions, and ArduPilot fills the extension fields with zeros here anyway.
-pub fn encode_command_ack(version: MavlinkVersion, header: MavHeader, command: u16, result: MavResult) -> Vec<u8> {
-    let c = command.to_le_bytes();
-    frame(version, header, MSG_COMMAND_ACK, &[c[0], c[1], result as u8], CRC_EXTRA_COMMAND_ACK)
-}
-
-#[derive(Debug, thiserror::Error)]
-pub enum EncodeError {
-    #[error("message {0} cannot be sent in MAVLink 1 (id > 255)")]
-    NotInV1(u32),
-    #[error("cannot encode message {id}: {reason}")]
-    Other { id: u32, reason: String },
+    parse_command_fields(f)
 }
 
 /// One frame for `out`.
 pub fn encode(version: MavlinkVersion, header: MavHeader, out: &Outgoing) -> Result<Vec<u8>, EncodeError> {
     match out {
-        Outgoing::CommandAck { command, result } => Ok(encode_command_ack(version, header, *command, *result)),
-        Outgoing::Message(m) => {
-            let id = m.message_id();
-            if version == MavlinkVersion::V1 && id > 255 {
-                return Err(EncodeError::NotInV1(id));
-            }
-            let mut buf = Vec::with_capacity(280);
-            mavlink::write_versioned_msg(&mut buf, version, header, m).map_err(|e| EncodeError::Other { id, reason: e.to_string() })?;
-            Ok(buf)
-        }
-    }
-}
-
-/// A warning that is printed at most every [`LOG_EVERY`].
-#[derive(Debug, Default)]
-struct Limited {
-    last: Option<Instant>,
-    suppressed: u64,
-}
-
-impl Limited {
-    /// `Some(n)` when it is time to log again (n = how many were suppressed since).
-    fn ready(&mut self) -> Option<u64> {
-        let now = Instant::now();
-        if self.last.is_some_and(|t| now.duration_since(t) < LOG_EVERY) {
-            self.suppressed += 1;
-            return None;
-        }
-        self.last = Some(now);
-        Some(std::mem::take(&mut self.suppressed))
+        Outgoing::CommandAck { command, result } => encode_command_ack(version, header, *command, *result, None),
+        Outgoing::Message(m) => encode_message(version, header, m, None),
     }
 }
 
@@ -527,7 +341,10 @@ impl MavlinkLink {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use mavlink::dialects::ardupilotmega::{self as apm, MavCmd};
+    use mavlink::dialects::ardupilotmega::{self as apm, MavResult};
+    use mavlink_wire::frame::STX_V1;
+    use mavlink_wire::frame::STX_V2;
+    use std::time::{Duration, Instant};
 
     const H: MavHeader = MavHeader { system_id: 255, component_id: 190, sequence: 7 };
 
@@ -539,84 +356,6 @@ mod tests {
         let mut b = Vec::new();
         mavlink::write_versioned_msg(&mut b, version, H, m).unwrap();
         b
-    }
-
-    #[test]
-    fn hand_framed_ack_matches_the_crate() {
-        for v in [MavlinkVersion::V1, MavlinkVersion::V2] {
-            for result in [MavResult::MAV_RESULT_ACCEPTED, MavResult::MAV_RESULT_FAILED] {
-                let m = MavMessage::COMMAND_ACK(apm::COMMAND_ACK_DATA { command: MavCmd::MAV_CMD_DO_SET_MODE, result });
-                assert_eq!(encode_command_ack(v, H, 176, result), bytes(v, &m), "{v:?} {result:?}");
-            }
-        }
-        // command 11 decodes by hand (the crate refuses it), both versions
-        for v in [MavlinkVersion::V1, MavlinkVersion::V2] {
-            let b = encode_command_ack(v, H, 11, MavResult::MAV_RESULT_ACCEPTED);
-            let d = decode_datagram(&b);
-            assert_eq!(d.bad_bytes, 0);
-            assert_eq!(d.frames.len(), 1);
-            assert!(parse_frame(&d.frames[0]).is_err(), "MavCmd has no 11");
-            assert_eq!(parse_command_ack(&d.frames[0]), Some((11, 0)));
-            assert_eq!(d.frames[0].header, H);
-        }
-    }
-
-    #[test]
-    fn several_frames_and_garbage_in_one_datagram() {
-        let hb2 = bytes(MavlinkVersion::V2, &heartbeat());
-        let hb1 = bytes(MavlinkVersion::V1, &heartbeat());
-        let mut bad_crc = hb2.clone();
-        let last = bad_crc.len() - 1;
-        bad_crc[last] ^= 0xFF;
-        let truncated = &hb2[..hb2.len() - 3];
-        let mut d = vec![0x00, 0x13, 0xFD]; // garbage and a bogus start byte
-        d.extend_from_slice(&hb2);
-        d.extend_from_slice(truncated); // a truncated frame before a good one
-        d.extend_from_slice(&hb1);
-        d.extend_from_slice(&bad_crc);
-        d.extend_from_slice(&hb2);
-        d.push(0xFE); // a lone start byte at the end
-        let dec = decode_datagram(&d);
-        assert_eq!(dec.frames.len(), 3, "{dec:?}");
-        assert_eq!(dec.frames.iter().map(|f| f.version).collect::<Vec<_>>(), [MavlinkVersion::V2, MavlinkVersion::V1, MavlinkVersion::V2]);
-        assert_eq!(dec.bad_bytes, 3 + truncated.len() + bad_crc.len() + 1);
-        for f in &dec.frames {
-            assert_eq!(parse_frame(f).unwrap(), heartbeat());
-        }
-        assert_eq!(decode_datagram(&[0xFD]).bad_bytes, 1);
-        assert_eq!(decode_datagram(&[]).frames.len(), 0);
-        // unknown message id with a "valid" CRC over extra 0 is still rejected
-        let unknown = frame(MavlinkVersion::V2, H, 0x00FF_FFF0, &[1, 2, 3], 0);
-        assert_eq!(decode_datagram(&unknown).frames.len(), 0);
-    }
-
-    #[test]
-    fn signed_and_unknown_flag_frames() {
-        let mut s = bytes(MavlinkVersion::V2, &heartbeat());
-        s[2] = IFLAG_SIGNED;
-        // the CRC covers the flags: recompute, then append a (not checked) signature
-        let n = s.len();
-        let crc = calculate_crc(&s[1..n - 2], MavMessage::extra_crc(0));
-        s[n - 2..].copy_from_slice(&crc.to_le_bytes());
-        s.extend_from_slice(&[0u8; SIGNATURE_LEN]);
-        let d = decode_datagram(&s);
-        assert_eq!((d.frames.len(), d.bad_bytes), (1, 0));
-        assert!(d.frames[0].signed);
-        s[2] = 0x04;
-        assert_eq!(decode_datagram(&s).frames.len(), 0);
-    }
-
-    #[test]
-    fn unknown_command_by_hand() {
-        let mut payload = vec![0u8; 33];
-        payload[28..30].copy_from_slice(&60_000u16.to_le_bytes());
-        payload[30] = 1;
-        payload[31] = 1;
-        let b = frame(MavlinkVersion::V2, H, MSG_COMMAND_LONG, &payload, MavMessage::extra_crc(MSG_COMMAND_LONG));
-        let d = decode_datagram(&b);
-        assert_eq!(d.frames.len(), 1);
-        assert!(parse_frame(&d.frames[0]).is_err());
-        assert_eq!(parse_unknown_command(&d.frames[0]), Some(UnknownCommand { command: 60_000, target_system: 1, target_component: 1 }));
     }
 
     #[test]
