@@ -1,4 +1,4 @@
-//! geometry_msgs: Vector3, Point, Quaternion, Pose, PoseStamped, PoseWithCovariance, Twist, TwistStamped.
+//! geometry_msgs: Vector3, Point, Quaternion, QuaternionStamped, Pose, PoseStamped, PoseWithCovariance, Twist, TwistStamped.
 use serde::{Deserialize, Serialize};
 
 use crate::std_msgs::Header;
@@ -77,6 +77,13 @@ pub struct TwistStamped {
     pub twist: Twist,
 }
 
+/// geometry_msgs/msg/QuaternionStamped (`/mavros/mount_control/orientation`).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct QuaternionStamped {
+    pub header: Header,
+    pub quaternion: Quaternion,
+}
+
 crate::ros_message!(
     Vector3 => "geometry_msgs/msg/Vector3",
     Point => "geometry_msgs/msg/Point",
@@ -86,4 +93,5 @@ crate::ros_message!(
     PoseWithCovariance => "geometry_msgs/msg/PoseWithCovariance",
     Twist => "geometry_msgs/msg/Twist",
     TwistStamped => "geometry_msgs/msg/TwistStamped",
+    QuaternionStamped => "geometry_msgs/msg/QuaternionStamped",
 );

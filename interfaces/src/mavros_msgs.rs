@@ -64,6 +64,8 @@ pub struct MountControl {
 }
 
 impl MountControl {
+    pub const MAV_MOUNT_MODE_RETRACT: u8 = 0;
+    pub const MAV_MOUNT_MODE_NEUTRAL: u8 = 1;
     pub const MAV_MOUNT_MODE_MAVLINK_TARGETING: u8 = 2;
 }
 

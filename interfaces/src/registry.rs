@@ -59,7 +59,7 @@ registry!(
     bi::Time, bi::Duration,
     st::Header, st::String, st::Float64,
     gm::Vector3, gm::Point, gm::Quaternion, gm::Pose, gm::PoseStamped, gm::PoseWithCovariance,
-    gm::Twist, gm::TwistStamped,
+    gm::Twist, gm::TwistStamped, gm::QuaternionStamped,
     sm::Image, sm::RegionOfInterest, sm::CameraInfo, sm::NavSatStatus, sm::NavSatFix, sm::Imu,
     sm::BatteryState,
     vm::Point2D, vm::Pose2D, vm::BoundingBox2D, vm::ObjectHypothesis, vm::ObjectHypothesisWithPose,

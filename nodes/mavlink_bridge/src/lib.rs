@@ -14,7 +14,10 @@
 
 pub mod commands;
 pub mod frames;
+pub mod link;
 pub mod modes;
+pub mod mount;
 pub mod system;
+pub mod telemetry;
 pub mod url;
 pub mod watchdog;

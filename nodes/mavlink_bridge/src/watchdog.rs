@@ -12,8 +12,9 @@
 //!   of DESIGN §3: horizontal speed as a vector norm (direction kept), vertical speed and yaw rate
 //!   per component; each clamp is counted by axis.
 //! - [`SetpointGuard::tick`] says what to send now. While setpoints are fresh (younger than
-//!   `timeout_s`) the last accepted, limited setpoint is streamed at `stream_rate_hz`, on a fixed
-//!   schedule (no drift, no burst after a time jump). When they go stale while the vehicle is in
+//!   `timeout_s`) each new one goes out at the next tick (as MAVROS forwards each on arrival), and
+//!   the last one is re-sent at `stream_rate_hz` while no newer one comes, on a fixed schedule
+//!   (no drift, no burst after a time jump). When they go stale while the vehicle is in
 //!   GUIDED/OFFBOARD, one zero-velocity setpoint is sent (a watchdog trip) and streaming stops, so
 //!   that the autopilot's own loss handling (ArduCopter `GUID_TIMEOUT`, PX4 offboard loss) takes
 //!   over from a vehicle already told to stop. A new setpoint resumes streaming.
@@ -406,7 +407,7 @@ impl SetpointGuard {
                 }
                 self.event(now_s, EventKind::Rejected(r.kind()), r.to_string());
                 let zero = self.zero();
-                self.start_or_refresh(now_s, zero, true);
+                self.start_or_refresh(now_s, zero);
                 Err(r)
             }
             Ok(()) => {
@@ -444,7 +445,7 @@ impl SetpointGuard {
                         format!("setpoint clamped: {}", which.join(", ")),
                     );
                 }
-                self.start_or_refresh(now_s, setpoint, false);
+                self.start_or_refresh(now_s, setpoint);
                 Ok(Accepted {
                     linear: lim,
                     angular_z: ang,
@@ -595,14 +596,14 @@ impl SetpointGuard {
 
     /// Store `setpoint` as the one to stream. A stream that was idle starts at once; a running one
     /// keeps its schedule, except that a zero replacing a rejected setpoint goes out at once.
-    fn start_or_refresh(&mut self, now_s: f64, setpoint: SetpointLocalNed, urgent: bool) {
+    fn start_or_refresh(&mut self, now_s: f64, setpoint: SetpointLocalNed) {
         match self.stream.as_mut() {
             Some(s) => {
                 s.setpoint = setpoint;
                 s.received_s = now_s;
-                if urgent {
-                    s.next_due_s = s.next_due_s.min(now_s);
-                }
+                // A fresh setpoint goes out at the next tick, as MAVROS sends each one on
+                // arrival; the schedule then re-sends it only if no newer one comes.
+                s.next_due_s = s.next_due_s.min(now_s);
             }
             None => {
                 self.stream = Some(Stream {

@@ -1,0 +1,589 @@
+//! The MAVLink link to the FCU (and the one to a ground station): a transport opened from a
+//! connection URL ([`crate::url`]), frames cut out of it with `mavlink_wire`'s scanners, MAVLink
+//! version policy, signing, sequence numbers and counters. The only module with sockets in it.
+//!
+//! | transport | behaviour |
+//! |---|---|
+//! | `udp://bind@remote` | non-blocking socket; each datagram decoded on its own; sends to the fixed remote, or (empty remote host) to whoever sent the latest valid frame, as libmavconn |
+//! | `udp-b://`, `udp-pb://` | as UDP, sending to 255.255.255.255:port until a peer is heard (`udp-pb`: always) |
+//! | `tcp://host:port` | client; reconnects every [`RECONNECT_EVERY`] after a failure or a close |
+//! | `tcp-l://bind:port` | server; any number of clients, each with its own stream scanner; sends to all |
+//! | `serial://dev:baud`, bare `/dev/...:baud` | raw 8N1 at the baud rate (RTS/CTS with `serial-hwfc`) |
+//!
+//! Streams (TCP, serial) are scanned with [`StreamScanner`], which skips a bogus start byte as
+//! soon as a complete valid frame follows it. Nothing here blocks: [`Link::recv`] takes what has
+//! arrived and returns.
+use std::io::{ErrorKind, Read, Write};
+use std::net::{SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSocket};
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::ardupilotmega::{MavMessage, MavResult};
+use mavlink::{MavHeader, MavlinkVersion};
+use mavlink_wire::frame::{decode_datagram, encode_command_ack, encode_message, frame_payload, Decoded, EncodeError, RawFrame, StreamScanner};
+use mavlink_wire::ratelimit::Limited;
+use mavlink_wire::signing::{timestamp_now, Reject, Signer};
+
+use crate::url::{Endpoint, HostPort};
+
+/// The largest UDP payload.
+const MAX_DATAGRAM: usize = 65_536;
+/// Reads per [`Link::recv`] at most, so one flood cannot starve the node's loop.
+const MAX_READS_PER_RECV: usize = 1000;
+/// How long to wait after a failed or closed TCP client connection before trying again.
+pub const RECONNECT_EVERY: Duration = Duration::from_secs(1);
+/// Connect timeout of the TCP client.
+const CONNECT_TIMEOUT: Duration = Duration::from_secs(1);
+/// Clients a TCP server keeps at most.
+const MAX_TCP_CLIENTS: usize = 8;
+
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    #[error("cannot resolve {0}: {1}")]
+    Resolve(String, String),
+    #[error("cannot bind {0}: {1}")]
+    Bind(String, std::io::Error),
+    #[error("cannot open serial device {0}: {1}")]
+    Serial(String, String),
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// Which MAVLink version goes out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VersionPolicy {
+    V1,
+    V2,
+    /// MAVLink 1 until a valid MAVLink 2 frame is heard (how PX4 and MAVROS start a link).
+    Auto,
+}
+
+impl VersionPolicy {
+    pub fn from_param(s: &str) -> Result<Self, String> {
+        match s {
+            "1" => Ok(VersionPolicy::V1),
+            "2" => Ok(VersionPolicy::V2),
+            "auto" => Ok(VersionPolicy::Auto),
+            other => Err(format!("expected 'auto', '1' or '2', got '{other}'")),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct LinkCounters {
+    /// Datagrams (UDP) or reads (streams).
+    pub rx_reads: u64,
+    pub rx_bytes: u64,
+    /// CRC-valid frames (before signature checks).
+    pub rx_frames: u64,
+    pub rx_v1_frames: u64,
+    pub rx_v2_frames: u64,
+    /// Reads with at least one byte that was not part of a valid frame.
+    pub bad_reads: u64,
+    /// Bytes that were not part of a valid frame.
+    pub bad_bytes: u64,
+    /// Frames dropped by signing: unsigned, bad signature, replayed timestamp.
+    pub rejected_unsigned: u64,
+    pub rejected_bad_signature: u64,
+    pub rejected_replay: u64,
+    pub tx_frames: u64,
+    pub tx_bytes: u64,
+    /// Frames not sent: nobody to send to yet (UDP without remote, TCP not connected).
+    pub tx_no_peer: u64,
+    /// Messages not sent because MAVLink 1 cannot carry them (id > 255) or sign them.
+    pub tx_not_encodable: u64,
+    pub tx_errors: u64,
+    /// TCP connections made / accepted, and lost.
+    pub connects: u64,
+    pub disconnects: u64,
+}
+
+enum Transport {
+    Udp { sock: UdpSocket, remote: Option<SocketAddr>, learn: bool, broadcast: Option<(SocketAddr, bool)> },
+    TcpClient { server: Vec<SocketAddr>, stream: Option<(TcpStream, StreamScanner)>, next_try: Instant },
+    TcpServer { listener: TcpListener, clients: Vec<(TcpStream, SocketAddr, StreamScanner)> },
+    Serial { file: std::fs::File, scanner: StreamScanner },
+}
+
+#[derive(Debug, Default)]
+struct Logs {
+    bad: Limited,
+    signing: Limited,
+    io: Limited,
+    tx: Limited,
+}
+
+/// One MAVLink link.
+pub struct Link {
+    name: String,
+    transport: Transport,
+    policy: VersionPolicy,
+    heard_v2: bool,
+    seq: u8,
+    signer: Option<Signer>,
+    counters: LinkCounters,
+    buf: Vec<u8>,
+    logs: Logs,
+}
+
+fn resolve(hp: &HostPort) -> Result<Vec<SocketAddr>, LinkError> {
+    let addrs: Vec<SocketAddr> =
+        (hp.host.as_str(), hp.port).to_socket_addrs().map_err(|e| LinkError::Resolve(hp.to_string(), e.to_string()))?.collect();
+    if addrs.is_empty() {
+        return Err(LinkError::Resolve(hp.to_string(), "no address".into()));
+    }
+    // Prefer IPv4 (what libmavconn resolves and what autopilots listen on).
+    let mut v4: Vec<SocketAddr> = addrs.iter().copied().filter(SocketAddr::is_ipv4).collect();
+    v4.extend(addrs.iter().copied().filter(SocketAddr::is_ipv6));
+    Ok(v4)
+}
+
+impl Link {
+    /// Open `endpoint`; `name` (e.g. "fcu", "gcs") prefixes its log lines.
+    pub fn open(name: &str, endpoint: &Endpoint, policy: VersionPolicy) -> Result<Link, LinkError> {
+        let transport = match endpoint {
+            Endpoint::Udp { bind, remote } => {
+                let b = resolve(bind)?[0];
+                let sock = UdpSocket::bind(b).map_err(|e| LinkError::Bind(bind.to_string(), e))?;
+                sock.set_nonblocking(true)?;
+                let remote = match remote {
+                    Some(r) => Some(resolve(r)?[0]),
+                    None => None,
+                };
+                Transport::Udp { sock, learn: remote.is_none(), remote, broadcast: None }
+            }
+            Endpoint::UdpBroadcast { bind, remote_port, permanent } => {
+                let b = resolve(bind)?[0];
+                let sock = UdpSocket::bind(b).map_err(|e| LinkError::Bind(bind.to_string(), e))?;
+                sock.set_nonblocking(true)?;
+                sock.set_broadcast(true)?;
+                let to = SocketAddr::from(([255, 255, 255, 255], *remote_port));
+                Transport::Udp { sock, remote: None, learn: !permanent, broadcast: Some((to, *permanent)) }
+            }
+            Endpoint::TcpClient { server } => {
+                Transport::TcpClient { server: resolve(server)?, stream: None, next_try: Instant::now() }
+            }
+            Endpoint::TcpServer { bind } => {
+                let b = resolve(bind)?[0];
+                let listener = TcpListener::bind(b).map_err(|e| LinkError::Bind(bind.to_string(), e))?;
+                listener.set_nonblocking(true)?;
+                Transport::TcpServer { listener, clients: Vec::new() }
+            }
+            Endpoint::Serial { path, baud, flow_control } => {
+                let file = serial::open(path, *baud, *flow_control).map_err(|e| LinkError::Serial(path.clone(), e))?;
+                Transport::Serial { file, scanner: StreamScanner::new() }
+            }
+        };
+        Ok(Link {
+            name: name.to_owned(),
+            transport,
+            policy,
+            heard_v2: false,
+            seq: 0,
+            signer: None,
+            counters: LinkCounters::default(),
+            buf: vec![0; MAX_DATAGRAM],
+            logs: Logs::default(),
+        })
+    }
+
+    /// Sign everything sent and require valid signatures on everything received.
+    pub fn set_signer(&mut self, signer: Signer) {
+        self.signer = Some(signer);
+    }
+
+    pub fn signing(&self) -> bool {
+        self.signer.is_some()
+    }
+
+    /// The local address of a UDP link or TCP server (tests bind port 0).
+    pub fn local_addr(&self) -> Option<SocketAddr> {
+        match &self.transport {
+            Transport::Udp { sock, .. } => sock.local_addr().ok(),
+            Transport::TcpServer { listener, .. } => listener.local_addr().ok(),
+            _ => None,
+        }
+    }
+
+    pub fn counters(&self) -> &LinkCounters {
+        &self.counters
+    }
+
+    pub fn heard_v2(&self) -> bool {
+        self.heard_v2
+    }
+
+    /// The version the next frame goes out in (signing needs MAVLink 2).
+    pub fn tx_version(&self) -> MavlinkVersion {
+        match self.policy {
+            _ if self.signer.is_some() => MavlinkVersion::V2,
+            VersionPolicy::V2 => MavlinkVersion::V2,
+            VersionPolicy::V1 => MavlinkVersion::V1,
+            VersionPolicy::Auto if self.heard_v2 => MavlinkVersion::V2,
+            VersionPolicy::Auto => MavlinkVersion::V1,
+        }
+    }
+
+    /// Every valid (and, with signing, correctly signed) frame that has arrived. Never blocks.
+    pub fn recv(&mut self) -> Vec<RawFrame> {
+        let mut decoded: Vec<Decoded> = Vec::new();
+        let mut learnt = None;
+        for _ in 0..MAX_READS_PER_RECV {
+            match self.read_once() {
+                Some((d, from)) => {
+                    if !d.frames.is_empty() {
+                        learnt = from.or(learnt);
+                    }
+                    decoded.push(d);
+                }
+                None => break,
+            }
+        }
+        if let (Some(from), Transport::Udp { remote, learn: true, .. }) = (learnt, &mut self.transport) {
+            if *remote != Some(from) {
+                log::info!("{}: talking to {from}", self.name);
+                *remote = Some(from);
+            }
+        }
+        let mut out = Vec::new();
+        for d in decoded {
+            if d.bad_bytes > 0 {
+                self.counters.bad_reads += 1;
+                self.counters.bad_bytes += d.bad_bytes as u64;
+                if let Some(k) = self.logs.bad.ready() {
+                    log::warn!("{}: {} bytes were not valid MAVLink (garbage, bad CRC, truncated or unknown message; {k} more such reads since the last warning)", self.name, d.bad_bytes);
+                }
+            }
+            for f in d.frames {
+                self.counters.rx_frames += 1;
+                match f.version {
+                    MavlinkVersion::V1 => self.counters.rx_v1_frames += 1,
+                    MavlinkVersion::V2 => self.counters.rx_v2_frames += 1,
+                }
+                if let Some(s) = &mut self.signer {
+                    if let Err(r) = s.verify(f.signed_part(), f.signature(), f.header.system_id as u8, f.header.component_id, timestamp_now()) {
+                        match r {
+                            Reject::Unsigned => self.counters.rejected_unsigned += 1,
+                            Reject::BadSignature => self.counters.rejected_bad_signature += 1,
+                            Reject::Replay => self.counters.rejected_replay += 1,
+                        }
+                        if let Some(k) = self.logs.signing.ready() {
+                            log::warn!("{}: dropped a frame (message {} from {}/{}): {r:?} ({k} more since the last warning)", self.name, f.msg_id, f.header.system_id, f.header.component_id);
+                        }
+                        continue;
+                    }
+                }
+                if f.version == MavlinkVersion::V2 {
+                    self.heard_v2 = true;
+                }
+                out.push(f);
+            }
+        }
+        out
+    }
+
+    /// One read: what it decoded and (UDP) where from. `None` when nothing more is waiting.
+    fn read_once(&mut self) -> Option<(Decoded, Option<SocketAddr>)> {
+        let name = &self.name;
+        match &mut self.transport {
+            Transport::Udp { sock, .. } => loop {
+                match sock.recv_from(&mut self.buf) {
+                    Ok((n, from)) => {
+                        self.counters.rx_reads += 1;
+                        self.counters.rx_bytes += n as u64;
+                        return Some((decode_datagram(&self.buf[..n]), Some(from)));
+                    }
+                    Err(e) if e.kind() == ErrorKind::WouldBlock => return None,
+                    // ICMP port unreachable for an earlier send: the peer is not (yet) there.
+                    Err(e) if matches!(e.kind(), ErrorKind::ConnectionRefused | ErrorKind::ConnectionReset | ErrorKind::Interrupted) => continue,
+                    Err(e) => {
+                        if let Some(k) = self.logs.io.ready() {
+                            log::warn!("{name}: receive failed: {e} ({k} more)");
+                        }
+                        return None;
+                    }
+                }
+            },
+            Transport::TcpClient { server, stream, next_try } => {
+                if stream.is_none() {
+                    if Instant::now() < *next_try {
+                        return None;
+                    }
+                    *next_try = Instant::now() + RECONNECT_EVERY;
+                    let s = server.iter().find_map(|a| TcpStream::connect_timeout(a, CONNECT_TIMEOUT).ok());
+                    match s {
+                        Some(s) if s.set_nonblocking(true).is_ok() => {
+                            let _ = s.set_nodelay(true);
+                            log::info!("{name}: connected to {}", server[0]);
+                            self.counters.connects += 1;
+                            *stream = Some((s, StreamScanner::new()));
+                        }
+                        _ => {
+                            if let Some(k) = self.logs.io.ready() {
+                                log::warn!("{name}: cannot connect to {} (retrying every {:?}; {k} more)", server[0], RECONNECT_EVERY);
+                            }
+                            return None;
+                        }
+                    }
+                }
+                let (s, scanner) = stream.as_mut()?;
+                match s.read(&mut self.buf) {
+                    Ok(0) => {
+                        log::warn!("{name}: connection closed by {}", server[0]);
+                        self.counters.disconnects += 1;
+                        *stream = None;
+                        None
+                    }
+                    Ok(n) => {
+                        self.counters.rx_reads += 1;
+                        self.counters.rx_bytes += n as u64;
+                        Some((scanner.push(&self.buf[..n]), None))
+                    }
+                    Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::Interrupted) => None,
+                    Err(e) => {
+                        log::warn!("{name}: connection to {} lost: {e}", server[0]);
+                        self.counters.disconnects += 1;
+                        *stream = None;
+                        None
+                    }
+                }
+            }
+            Transport::TcpServer { listener, clients } => {
+                while let Ok((s, addr)) = listener.accept() {
+                    if clients.len() >= MAX_TCP_CLIENTS || s.set_nonblocking(true).is_err() {
+                        log::warn!("{name}: refused client {addr} (at most {MAX_TCP_CLIENTS})");
+                        continue;
+                    }
+                    let _ = s.set_nodelay(true);
+                    log::info!("{name}: client {addr} connected");
+                    self.counters.connects += 1;
+                    clients.push((s, addr, StreamScanner::new()));
+                }
+                let mut i = 0;
+                while i < clients.len() {
+                    let (s, addr, scanner) = &mut clients[i];
+                    match s.read(&mut self.buf) {
+                        Ok(0) => {
+                            log::info!("{name}: client {addr} disconnected");
+                            self.counters.disconnects += 1;
+                            clients.remove(i);
+                            continue;
+                        }
+                        Ok(n) => {
+                            self.counters.rx_reads += 1;
+                            self.counters.rx_bytes += n as u64;
+                            return Some((scanner.push(&self.buf[..n]), None));
+                        }
+                        Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::Interrupted) => {}
+                        Err(e) => {
+                            log::info!("{name}: client {addr} lost: {e}");
+                            self.counters.disconnects += 1;
+                            clients.remove(i);
+                            continue;
+                        }
+                    }
+                    i += 1;
+                }
+                None
+            }
+            Transport::Serial { file, scanner } => match file.read(&mut self.buf) {
+                Ok(0) => None,
+                Ok(n) => {
+                    self.counters.rx_reads += 1;
+                    self.counters.rx_bytes += n as u64;
+                    Some((scanner.push(&self.buf[..n]), None))
+                }
+                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::Interrupted) => None,
+                Err(e) => {
+                    if let Some(k) = self.logs.io.ready() {
+                        log::warn!("{name}: serial read failed: {e} ({k} more)");
+                    }
+                    None
+                }
+            },
+        }
+    }
+
+    /// Send raw frame bytes as they are (forwarding between FCU and GCS). Returns whether they
+    /// went to at least one peer.
+    pub fn send_raw(&mut self, bytes: &[u8]) -> bool {
+        let name = &self.name;
+        let ok = match &mut self.transport {
+            Transport::Udp { sock, remote, broadcast, .. } => {
+                let to = match (*remote, *broadcast) {
+                    (_, Some((b, true))) => Some(b),
+                    (Some(r), _) => Some(r),
+                    (None, Some((b, false))) => Some(b),
+                    (None, None) => None,
+                };
+                match to {
+                    None => {
+                        self.counters.tx_no_peer += 1;
+                        return false;
+                    }
+                    Some(to) => match sock.send_to(bytes, to) {
+                        Ok(_) => true,
+                        Err(e) => {
+                            if let Some(k) = self.logs.tx.ready() {
+                                log::warn!("{name}: send to {to} failed: {e} ({k} more)");
+                            }
+                            false
+                        }
+                    },
+                }
+            }
+            Transport::TcpClient { stream, server, .. } => match stream {
+                None => {
+                    self.counters.tx_no_peer += 1;
+                    return false;
+                }
+                Some((s, _)) => match s.write_all(bytes) {
+                    Ok(()) => true,
+                    Err(e) => {
+                        log::warn!("{name}: connection to {} lost on send: {e}", server[0]);
+                        self.counters.disconnects += 1;
+                        *stream = None;
+                        false
+                    }
+                },
+            },
+            Transport::TcpServer { clients, .. } => {
+                if clients.is_empty() {
+                    self.counters.tx_no_peer += 1;
+                    return false;
+                }
+                let before = clients.len();
+                clients.retain_mut(|(s, _, _)| s.write_all(bytes).is_ok());
+                self.counters.disconnects += (before - clients.len()) as u64;
+                !clients.is_empty()
+            }
+            Transport::Serial { file, .. } => match file.write_all(bytes) {
+                Ok(()) => true,
+                Err(e) => {
+                    if let Some(k) = self.logs.tx.ready() {
+                        log::warn!("{name}: serial write failed: {e} ({k} more)");
+                    }
+                    false
+                }
+            },
+        };
+        if ok {
+            self.counters.tx_frames += 1;
+            self.counters.tx_bytes += bytes.len() as u64;
+        } else {
+            self.counters.tx_errors += 1;
+        }
+        ok
+    }
+
+    fn next_header(&mut self, system_id: u8, component_id: u8) -> MavHeader {
+        let h = MavHeader { system_id: system_id as u32, component_id, sequence: self.seq };
+        self.seq = self.seq.wrapping_add(1);
+        h
+    }
+
+    fn send_encoded(&mut self, r: Result<Vec<u8>, EncodeError>) -> bool {
+        match r {
+            Ok(b) => self.send_raw(&b),
+            Err(e) => {
+                self.counters.tx_not_encodable += 1;
+                if let Some(k) = self.logs.tx.ready() {
+                    log::debug!("{}: {e} ({k} more)", self.name);
+                }
+                false
+            }
+        }
+    }
+
+    /// Send a message of the dialect from (`system_id`, `component_id`).
+    pub fn send(&mut self, system_id: u8, component_id: u8, msg: &MavMessage) -> bool {
+        let v = self.tx_version();
+        let h = self.next_header(system_id, component_id);
+        let signer = self.signer.as_mut().map(|s| (s, timestamp_now()));
+        let r = encode_message(v, h, msg, signer);
+        self.send_encoded(r)
+    }
+
+    /// Send a payload framed by hand (messages the crate cannot encode, e.g. a COMMAND_LONG with
+    /// a command id its enum lacks).
+    pub fn send_payload(&mut self, system_id: u8, component_id: u8, msg_id: u32, payload: &[u8], crc_extra: u8) -> bool {
+        let v = self.tx_version();
+        let h = self.next_header(system_id, component_id);
+        let signer = self.signer.as_mut().map(|s| (s, timestamp_now()));
+        let r = frame_payload(v, h, msg_id, payload, crc_extra, signer);
+        self.send_encoded(r)
+    }
+
+    /// A COMMAND_ACK with any command id.
+    pub fn send_command_ack(&mut self, system_id: u8, component_id: u8, command: u16, result: MavResult) -> bool {
+        let v = self.tx_version();
+        let h = self.next_header(system_id, component_id);
+        let signer = self.signer.as_mut().map(|s| (s, timestamp_now()));
+        let r = encode_command_ack(v, h, command, result, signer);
+        self.send_encoded(r)
+    }
+}
+
+/// Serial ports: raw 8N1 through termios.
+mod serial {
+    use std::fs::{File, OpenOptions};
+    use std::os::fd::AsRawFd;
+    use std::os::unix::fs::OpenOptionsExt;
+
+    fn speed(baud: u32) -> Option<libc::speed_t> {
+        Some(match baud {
+            1200 => libc::B1200,
+            2400 => libc::B2400,
+            4800 => libc::B4800,
+            9600 => libc::B9600,
+            19200 => libc::B19200,
+            38400 => libc::B38400,
+            57600 => libc::B57600,
+            115200 => libc::B115200,
+            230400 => libc::B230400,
+            460800 => libc::B460800,
+            500000 => libc::B500000,
+            576000 => libc::B576000,
+            921600 => libc::B921600,
+            1000000 => libc::B1000000,
+            1500000 => libc::B1500000,
+            2000000 => libc::B2000000,
+            3000000 => libc::B3000000,
+            4000000 => libc::B4000000,
+            _ => return None,
+        })
+    }
+
+    pub fn open(path: &str, baud: u32, flow_control: bool) -> Result<File, String> {
+        let sp = speed(baud).ok_or_else(|| format!("baud rate {baud} is not one termios supports (e.g. 57600, 115200, 921600)"))?;
+        let file = OpenOptions::new()
+            .read(true)
+            .write(true)
+            .custom_flags(libc::O_NOCTTY | libc::O_NONBLOCK)
+            .open(path)
+            .map_err(|e| e.to_string())?;
+        let fd = file.as_raw_fd();
+        // SAFETY: `fd` is an open descriptor owned by `file`; `t` is a plain C struct that
+        // tcgetattr fills before it is read.
+        unsafe {
+            let mut t: libc::termios = std::mem::zeroed();
+            if libc::tcgetattr(fd, &mut t) != 0 {
+                return Err(format!("not a terminal device: {}", std::io::Error::last_os_error()));
+            }
+            libc::cfmakeraw(&mut t);
+            libc::cfsetispeed(&mut t, sp);
+            libc::cfsetospeed(&mut t, sp);
+            t.c_cflag |= libc::CLOCAL | libc::CREAD;
+            if flow_control {
+                t.c_cflag |= libc::CRTSCTS;
+            } else {
+                t.c_cflag &= !libc::CRTSCTS;
+            }
+            t.c_cc[libc::VMIN] = 0;
+            t.c_cc[libc::VTIME] = 0;
+            if libc::tcsetattr(fd, libc::TCSANOW, &t) != 0 {
+                return Err(format!("cannot configure {baud} baud: {}", std::io::Error::last_os_error()));
+            }
+        }
+        Ok(file)
+    }
+}
