@@ -17,6 +17,7 @@ pub mod frames;
 pub mod link;
 pub mod modes;
 pub mod mount;
+pub mod params;
 pub mod system;
 pub mod telemetry;
 pub mod url;

@@ -36,6 +36,9 @@ pub const MAVROS_REL_ALT: Topic = t("/mavros/global_position/rel_alt", qos::SENS
 pub const MAVROS_COMPASS_HDG: Topic = t("/mavros/global_position/compass_hdg", qos::SENSOR);
 pub const MAVROS_IMU: Topic = t("/mavros/imu/data", qos::SENSOR);
 pub const MAVROS_MOUNT_CONTROL: Topic = t("/mavros/mount_control/command", qos::RELIABLE);
+pub const MAVROS_MOUNT_ORIENTATION: Topic = t("/mavros/mount_control/orientation", qos::SENSOR);
+pub const MAVROS_BATTERY: Topic = t("/mavros/battery", qos::SENSOR);
+pub const MAVROS_STATUSTEXT_RECV: Topic = t("/mavros/statustext/recv", qos::RELIABLE);
 
 pub const DIAGNOSTICS: Topic = t("/diagnostics", qos::RELIABLE);
 pub const CLOCK: Topic = t("/clock", qos::CLOCK);
