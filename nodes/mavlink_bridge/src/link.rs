@@ -587,3 +587,155 @@ mod serial {
         Ok(file)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::url::ConnectionUrl;
+    use mavlink::dialects::ardupilotmega::{self as apm, MavMessage};
+    use mavlink_wire::frame::parse_frame;
+    use mavlink_wire::signing::SigningKey;
+    use std::io::{Read, Write};
+    use std::os::fd::FromRawFd;
+
+    fn heartbeat() -> MavMessage {
+        MavMessage::HEARTBEAT(apm::HEARTBEAT_DATA { custom_mode: 4, mavlink_version: 3, ..Default::default() })
+    }
+
+    fn frame(v: MavlinkVersion, m: &MavMessage) -> Vec<u8> {
+        encode_message(v, MavHeader { system_id: 1, component_id: 1, sequence: 0 }, m, None).unwrap()
+    }
+
+    fn open(url: &str, policy: VersionPolicy) -> Link {
+        Link::open("test", &ConnectionUrl::parse(url).unwrap().endpoint, policy).unwrap()
+    }
+
+    fn wait_frames(l: &mut Link, n: usize) -> Vec<RawFrame> {
+        let end = Instant::now() + Duration::from_secs(3);
+        let mut got = Vec::new();
+        while got.len() < n && Instant::now() < end {
+            got.extend(l.recv());
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        got
+    }
+
+    #[test]
+    fn udp_learns_its_peer_and_follows_the_version_policy() {
+        let mut l = open("udp://127.0.0.1:0@", VersionPolicy::Auto);
+        let addr = l.local_addr().unwrap();
+        assert!(!l.send(1, 191, &heartbeat()), "nobody to send to yet");
+        assert_eq!(l.counters().tx_no_peer, 1);
+        let peer = UdpSocket::bind("127.0.0.1:0").unwrap();
+        peer.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+        let mut d = vec![0xFD, 0x20, 0x00]; // a bogus start, then a valid MAVLink 1 frame
+        d.extend(frame(MavlinkVersion::V1, &heartbeat()));
+        peer.send_to(&d, addr).unwrap();
+        let f = wait_frames(&mut l, 1);
+        assert_eq!(f.len(), 1);
+        assert_eq!(l.counters().bad_bytes, 3);
+        assert_eq!(l.tx_version(), MavlinkVersion::V1, "only MAVLink 1 heard");
+        assert!(l.send(1, 191, &heartbeat()));
+        let mut buf = [0u8; 300];
+        let (n, _) = peer.recv_from(&mut buf).unwrap();
+        assert_eq!(buf[0], 0xFE);
+        assert_eq!(buf[3..5], [1, 191], "own ids");
+        peer.send_to(&frame(MavlinkVersion::V2, &heartbeat()), addr).unwrap();
+        wait_frames(&mut l, 1);
+        assert_eq!(l.tx_version(), MavlinkVersion::V2);
+        assert!(l.send_command_ack(1, 191, 11, mavlink::dialects::ardupilotmega::MavResult::MAV_RESULT_ACCEPTED));
+        let (n2, _) = peer.recv_from(&mut buf).unwrap();
+        let d = decode_datagram(&buf[..n2]);
+        assert_eq!(mavlink_wire::frame::parse_command_ack(&d.frames[0]), Some((11, 0)));
+        assert_eq!(d.frames[0].header.sequence, 2, "one sequence per link, counting every frame built (the first had nobody to go to)");
+        assert!(n > 0);
+    }
+
+    #[test]
+    fn signing_rejects_unsigned_and_foreign_keys() {
+        let key = SigningKey([3; 32]);
+        let mut l = open("udp://127.0.0.1:0@", VersionPolicy::Auto);
+        l.set_signer(Signer::new(key.clone(), 1));
+        assert_eq!(l.tx_version(), MavlinkVersion::V2, "signing needs MAVLink 2");
+        let addr = l.local_addr().unwrap();
+        let peer = UdpSocket::bind("127.0.0.1:0").unwrap();
+        let h = MavHeader { system_id: 1, component_id: 1, sequence: 0 };
+        let mut good = Signer::new(key, 0);
+        let mut bad = Signer::new(SigningKey([4; 32]), 0);
+        peer.send_to(&frame(MavlinkVersion::V2, &heartbeat()), addr).unwrap();
+        peer.send_to(&encode_message(MavlinkVersion::V2, h, &heartbeat(), Some((&mut bad, timestamp_now()))).unwrap(), addr).unwrap();
+        let signed = encode_message(MavlinkVersion::V2, h, &heartbeat(), Some((&mut good, timestamp_now()))).unwrap();
+        peer.send_to(&signed, addr).unwrap();
+        peer.send_to(&signed, addr).unwrap(); // replayed
+        let f = wait_frames(&mut l, 1);
+        std::thread::sleep(Duration::from_millis(50));
+        let f: Vec<_> = f.into_iter().chain(l.recv()).collect();
+        assert_eq!(f.len(), 1, "only the correctly signed frame, once");
+        assert!(f[0].signed());
+        let c = l.counters();
+        assert_eq!((c.rejected_unsigned, c.rejected_bad_signature, c.rejected_replay), (1, 1, 1));
+        // what it sends is signed and verifies with the key
+        l.send(1, 191, &heartbeat());
+        let mut buf = [0u8; 300];
+        peer.set_read_timeout(Some(Duration::from_secs(2))).unwrap();
+        let (n, _) = peer.recv_from(&mut buf).unwrap();
+        let d = decode_datagram(&buf[..n]);
+        let mut rx = Signer::new(SigningKey([3; 32]), 0);
+        assert_eq!(rx.verify(d.frames[0].signed_part(), d.frames[0].signature(), 1, 191, timestamp_now()), Ok(()));
+    }
+
+    #[test]
+    fn tcp_server_and_client_stream_frames() {
+        let mut server = open("tcp-l://127.0.0.1:0", VersionPolicy::V2);
+        let port = server.local_addr().unwrap().port();
+        let mut client = open(&format!("tcp://127.0.0.1:{port}"), VersionPolicy::V2);
+        assert!(wait_frames(&mut client, 0).is_empty());
+        client.recv(); // connects
+        let end = Instant::now() + Duration::from_secs(3);
+        while server.counters().connects == 0 && Instant::now() < end {
+            server.recv();
+            client.recv();
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        assert_eq!(client.counters().connects, 1);
+        for _ in 0..3 {
+            assert!(client.send(1, 191, &heartbeat()));
+        }
+        let got = wait_frames(&mut server, 3);
+        assert_eq!(got.len(), 3);
+        assert_eq!(parse_frame(&got[0]).unwrap(), heartbeat());
+        assert!(server.send(1, 1, &heartbeat()));
+        assert_eq!(wait_frames(&mut client, 1).len(), 1);
+    }
+
+    #[test]
+    fn serial_over_a_pty() {
+        let (mut master, slave_path) = unsafe {
+            let (mut m, mut s) = (0, 0);
+            let mut name = [0 as libc::c_char; 128];
+            assert_eq!(libc::openpty(&mut m, &mut s, name.as_mut_ptr(), std::ptr::null(), std::ptr::null()), 0);
+            let path = std::ffi::CStr::from_ptr(name.as_ptr()).to_string_lossy().into_owned();
+            // keep the slave open so the master does not see a hang-up before the link opens it
+            std::mem::forget(std::fs::File::from_raw_fd(s));
+            (std::fs::File::from_raw_fd(m), path)
+        };
+        let mut l = open(&format!("serial://{slave_path}:115200"), VersionPolicy::V2);
+        let f = frame(MavlinkVersion::V2, &heartbeat());
+        // in two pieces with garbage in front
+        master.write_all(&[0x00, 0xFD, 0x05]).unwrap();
+        master.write_all(&f[..4]).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+        assert!(l.recv().is_empty());
+        master.write_all(&f[4..]).unwrap();
+        let got = wait_frames(&mut l, 1);
+        assert_eq!(got.len(), 1);
+        assert!(l.send(1, 191, &heartbeat()));
+        let mut buf = [0u8; 64];
+        let n = master.read(&mut buf).unwrap();
+        assert_eq!(decode_datagram(&buf[..n]).frames.len(), 1);
+        assert!(matches!(
+            Link::open("test", &ConnectionUrl::parse("/dev/nonexistent-tty:57600").unwrap().endpoint, VersionPolicy::V2),
+            Err(LinkError::Serial(..))
+        ));
+    }
+}
