@@ -4,7 +4,7 @@
 //!
 //! | transport | behaviour |
 //! |---|---|
-//! | `udp://bind@remote` | non-blocking socket; each datagram decoded on its own; sends to the fixed remote, or (empty remote host) to whoever sent the latest valid frame, as libmavconn |
+//! | `udp://bind@remote` | non-blocking socket; each datagram decoded on its own; sends to the given remote until a valid frame comes from another address, then to whoever sent the latest valid frame, as libmavconn (PX4 SITL answers from another port than the one it listens on) |
 //! | `udp-b://`, `udp-pb://` | as UDP, sending to 255.255.255.255:port until a peer is heard (`udp-pb`: always) |
 //! | `tcp://host:port` | client; reconnects every [`RECONNECT_EVERY`] after a failure or a close |
 //! | `tcp-l://bind:port` | server; any number of clients, each with its own stream scanner; sends to all |
@@ -149,7 +149,7 @@ impl Link {
                     Some(r) => Some(resolve(r)?[0]),
                     None => None,
                 };
-                Transport::Udp { sock, learn: remote.is_none(), remote, broadcast: None }
+                Transport::Udp { sock, learn: true, remote, broadcast: None }
             }
             Endpoint::UdpBroadcast { bind, remote_port, permanent } => {
                 let b = resolve(bind)?[0];
@@ -225,27 +225,16 @@ impl Link {
 
     /// Every valid (and, with signing, correctly signed) frame that has arrived. Never blocks.
     pub fn recv(&mut self) -> Vec<RawFrame> {
-        let mut decoded: Vec<Decoded> = Vec::new();
-        let mut learnt = None;
+        let mut decoded: Vec<(Decoded, Option<SocketAddr>)> = Vec::new();
         for _ in 0..MAX_READS_PER_RECV {
             match self.read_once() {
-                Some((d, from)) => {
-                    if !d.frames.is_empty() {
-                        learnt = from.or(learnt);
-                    }
-                    decoded.push(d);
-                }
+                Some(d) => decoded.push(d),
                 None => break,
             }
         }
-        if let (Some(from), Transport::Udp { remote, learn: true, .. }) = (learnt, &mut self.transport) {
-            if *remote != Some(from) {
-                log::info!("{}: talking to {from}", self.name);
-                *remote = Some(from);
-            }
-        }
         let mut out = Vec::new();
-        for d in decoded {
+        let mut learnt = None;
+        for (d, from) in decoded {
             if d.bad_bytes > 0 {
                 self.counters.bad_reads += 1;
                 self.counters.bad_bytes += d.bad_bytes as u64;
@@ -275,7 +264,15 @@ impl Link {
                 if f.version == MavlinkVersion::V2 {
                     self.heard_v2 = true;
                 }
+                learnt = from.or(learnt);
                 out.push(f);
+            }
+        }
+        // Only a frame that passed every check may redirect the link.
+        if let (Some(from), Transport::Udp { remote, learn: true, .. }) = (learnt, &mut self.transport) {
+            if *remote != Some(from) {
+                log::info!("{}: talking to {from}", self.name);
+                *remote = Some(from);
             }
         }
         out
