@@ -323,20 +323,16 @@ impl Link {
                     }
                 }
                 let (s, scanner) = stream.as_mut()?;
-                match s.read(&mut self.buf) {
-                    Ok(0) => {
+                match read_stream(s, &mut self.buf, scanner, &mut self.counters) {
+                    StreamRead::Data(d) => Some((d, None)),
+                    StreamRead::Idle => None,
+                    StreamRead::Closed => {
                         log::warn!("{name}: connection closed by {}", server[0]);
                         self.counters.disconnects += 1;
                         *stream = None;
                         None
                     }
-                    Ok(n) => {
-                        self.counters.rx_reads += 1;
-                        self.counters.rx_bytes += n as u64;
-                        Some((scanner.push(&self.buf[..n]), None))
-                    }
-                    Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::Interrupted) => None,
-                    Err(e) => {
+                    StreamRead::Failed(e) => {
                         log::warn!("{name}: connection to {} lost: {e}", server[0]);
                         self.counters.disconnects += 1;
                         *stream = None;
@@ -358,39 +354,28 @@ impl Link {
                 let mut i = 0;
                 while i < clients.len() {
                     let (s, addr, scanner) = &mut clients[i];
-                    match s.read(&mut self.buf) {
-                        Ok(0) => {
-                            log::info!("{name}: client {addr} disconnected");
+                    let lost = match read_stream(s, &mut self.buf, scanner, &mut self.counters) {
+                        StreamRead::Data(d) => return Some((d, None)),
+                        StreamRead::Idle => None,
+                        StreamRead::Closed => Some("disconnected".to_owned()),
+                        StreamRead::Failed(e) => Some(format!("lost: {e}")),
+                    };
+                    match lost {
+                        Some(why) => {
+                            log::info!("{name}: client {addr} {why}");
                             self.counters.disconnects += 1;
                             clients.remove(i);
-                            continue;
                         }
-                        Ok(n) => {
-                            self.counters.rx_reads += 1;
-                            self.counters.rx_bytes += n as u64;
-                            return Some((scanner.push(&self.buf[..n]), None));
-                        }
-                        Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::Interrupted) => {}
-                        Err(e) => {
-                            log::info!("{name}: client {addr} lost: {e}");
-                            self.counters.disconnects += 1;
-                            clients.remove(i);
-                            continue;
-                        }
+                        None => i += 1,
                     }
-                    i += 1;
                 }
                 None
             }
-            Transport::Serial { file, scanner } => match file.read(&mut self.buf) {
-                Ok(0) => None,
-                Ok(n) => {
-                    self.counters.rx_reads += 1;
-                    self.counters.rx_bytes += n as u64;
-                    Some((scanner.push(&self.buf[..n]), None))
-                }
-                Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::Interrupted) => None,
-                Err(e) => {
+            // A tty opened with VMIN = 0 reads 0 bytes when nothing is waiting: not a close.
+            Transport::Serial { file, scanner } => match read_stream(file, &mut self.buf, scanner, &mut self.counters) {
+                StreamRead::Data(d) => Some((d, None)),
+                StreamRead::Idle | StreamRead::Closed => None,
+                StreamRead::Failed(e) => {
                     if let Some(k) = self.logs.io.ready() {
                         log::warn!("{name}: serial read failed: {e} ({k} more)");
                     }
@@ -517,6 +502,29 @@ impl Link {
         let signer = self.signer.as_mut().map(|s| (s, timestamp_now()));
         let r = encode_command_ack(v, h, command, result, signer);
         self.send_encoded(r)
+    }
+}
+
+enum StreamRead {
+    Data(Decoded),
+    /// Nothing waiting.
+    Idle,
+    /// End of stream (a TCP peer closed).
+    Closed,
+    Failed(std::io::Error),
+}
+
+/// One read of a TCP or serial stream through its scanner.
+fn read_stream(r: &mut impl Read, buf: &mut [u8], scanner: &mut StreamScanner, c: &mut LinkCounters) -> StreamRead {
+    match r.read(buf) {
+        Ok(0) => StreamRead::Closed,
+        Ok(n) => {
+            c.rx_reads += 1;
+            c.rx_bytes += n as u64;
+            StreamRead::Data(scanner.push(&buf[..n]))
+        }
+        Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::Interrupted) => StreamRead::Idle,
+        Err(e) => StreamRead::Failed(e),
     }
 }
 
