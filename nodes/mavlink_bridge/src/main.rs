@@ -300,7 +300,6 @@ fn run(mut node: RosNode<BridgeParams>) -> anyhow::Result<()> {
         info!("the FCU link reaches beyond this machine ({}): for a real vehicle", p.fcu_url);
     }
     publish(&pubs.state, b.sys.initial_state(node.clock().now()), "/mavros/state");
-    let mut hb_rate = diagnostics::RateMonitor::new(format!("{}: heartbeat", node.name()), 0.5, f64::INFINITY, 5.0);
     let period = Duration::from_secs_f64(b.cfg.diagnostics_period_s);
     let mut next_diag = Instant::now() + period;
     let mut was_connected = false;
@@ -326,9 +325,6 @@ fn run(mut node: RosNode<BridgeParams>) -> anyhow::Result<()> {
             }
             let Ok(msg) = parse_frame(&f) else { continue };
             if let Some(o) = b.sys.handle(sysid, compid, &msg, now) {
-                if matches!(o, SystemOutput::State(_)) {
-                    hb_rate.tick(now_ns);
-                }
                 pubs.system(o);
             }
             if sysid == tgt {
@@ -461,7 +457,7 @@ fn run(mut node: RosNode<BridgeParams>) -> anyhow::Result<()> {
 
         if Instant::now() >= next_diag {
             next_diag += period;
-            let statuses = diagnostics_status(&mut b, &fqn, node.name(), now_s, setpoint_msgs_bad, &mut hb_rate, now_ns);
+            let statuses = diagnostics_status(&mut b, &fqn, node.name(), now, setpoint_msgs_bad);
             if let Err(e) = diag.publish(diagnostics::array(now, statuses)) {
                 warn!("publish on /diagnostics: {e:?}");
             }
@@ -472,15 +468,8 @@ fn run(mut node: RosNode<BridgeParams>) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn diagnostics_status(
-    b: &mut Bridge,
-    fqn: &str,
-    name: &str,
-    now_s: f64,
-    setpoint_msgs_bad: u64,
-    hb_rate: &mut diagnostics::RateMonitor,
-    now_ns: i64,
-) -> Vec<DiagnosticStatus> {
+fn diagnostics_status(b: &mut Bridge, fqn: &str, name: &str, now: plume_interfaces::builtin_interfaces::Time, setpoint_msgs_bad: u64) -> Vec<DiagnosticStatus> {
+    let now_s = now.as_nanos() as f64 * 1e-9;
     let sc = b.sys.counters();
     let connected = b.sys.is_connected();
     let heartbeat = DiagnosticStatus {
@@ -489,7 +478,7 @@ fn diagnostics_status(
         message: if connected { format!("connected: {:?}, mode {}", b.sys.autopilot(), b.sys.mode_name()) } else { "no FCU heartbeat".into() },
         hardware_id: fqn.to_owned(),
         values: vec![
-            diagnostics::kv("heartbeat rate (Hz)", format!("{:.2}", hb_rate.rate_hz(now_ns))),
+            diagnostics::kv("heartbeat rate (Hz)", format!("{:.2}", b.sys.heartbeat_rate_hz(now))),
             diagnostics::kv("heartbeats", sc.heartbeats.to_string()),
             diagnostics::kv("heartbeats ignored (other ids)", sc.heartbeats_ignored.to_string()),
             diagnostics::kv("link losses", sc.disconnects.to_string()),
