@@ -21,7 +21,7 @@
     component_id: 191
     tgt_system: 1                  # the FCU
     tgt_component: 1
-    mavlink_version: "auto"        # auto: MAVLink 1 until the FCU speaks 2 (PX4); or "1" / "2"
+    mavlink_version: 0             # 0 = auto: MAVLink 1 until the FCU speaks 2 (PX4); or 1 / 2
     conn:
       timeout: 10.0                # s without a heartbeat until /mavros/state connected = false
       heartbeat_rate: 1.0          # companion HEARTBEAT, Hz (0 = none)

@@ -219,10 +219,12 @@ def test_ardupilot_state_set_mode_arm_takeoff_land(make_rig):
     assert rig.call_tol(rig.land) == (True, mav.MAV_RESULT_ACCEPTED)
     rig.mode("LAND")
 
-    # docs/nodes.md: state on every heartbeat (none before the first), and "the first
-    # /mavros/state already names the mode" (this reader keeps every sample it is given)
+    # docs/nodes.md: one disconnected state at start-up (as MAVROS), then one per heartbeat, the
+    # first connected one already naming the mode (this reader keeps every sample it is given)
     first = rig.states[0][1]
-    assert first.connected and first.mode == "STABILIZE", f"first /mavros/state: {first}"
+    assert not first.connected and first.mode == "", f"first /mavros/state: {first}"
+    first_connected = next(x for _, x in rig.states if x.connected)
+    assert first_connected.mode == "STABILIZE", f"first connected /mavros/state: {first_connected}"
 
 
 def test_px4_state_offboard_needs_a_stream_arm_takeoff(make_rig):
@@ -271,7 +273,7 @@ def test_px4_state_offboard_needs_a_stream_arm_takeoff(make_rig):
 
 
 def test_px4_speaks_mavlink2_when_the_bridge_does(make_rig):
-    rig = make_rig("px4", "mavlink_version:='2'")  # a string: -p mavlink_version:=2 is an integer
+    rig = make_rig("px4", "mavlink_version:=2")
     fcu = rig.fcu
     rig.connected()
     assert fcu.wait(lambda: fcu.v2, 3), "the fake PX4 never heard MAVLink 2"
@@ -468,7 +470,7 @@ def test_connection_timeout_and_calls_fail_fast_when_disconnected(make_rig):
         assert dt < 0.5, f"{name} took {dt:.2f} s while disconnected (should fail at once, ack timeout 3 s)"
 
 
-def test_late_joiner_gets_only_the_newest_state(make_rig):
+def test_late_joiner_of_the_latched_state(make_rig):
     rig = make_rig("ardupilot", "conn.timeout:=10.0", fcu_kwargs={"heartbeat_hz": 10.0})
     fcu = rig.fcu
     rig.connected()
@@ -504,10 +506,17 @@ def test_late_joiner_gets_only_the_newest_state(make_rig):
     for k, v in got.items():
         assert v, f"late reader ({k}) got nothing: the latched state is not delivered to a late joiner; {summary}"
         assert key(v[-1]) == key(newest), f"late reader ({k}) did not end on the newest state; {summary}"
-    for k, v in got.items():
-        assert [key(x) for x in v] == [key(newest)], \
-            f"late reader ({k}) received old states too, oldest first (a KeepLast 1 writer holds only the newest); " \
-            f"{summary}; all of {k}: {report[k]}"
+    # What a latched topic from rustdds really delivers (DESIGN §4, docs/architecture.md): the writer
+    # keeps samples until every matched reader has acknowledged them and trims to its depth only on
+    # a periodic cache clean-up, so a late reader gets up to its own depth of the latest states,
+    # oldest first, ending on the newest. A keep-last-1 reader (the documented QoS) gets the newest
+    # alone.
+    assert [key(x) for x in got["keep_last_1"]] == [key(newest)], f"{summary}; all: {report['keep_last_1']}"
+    published = [key(x) for x in early]
+    for (k, v), depth in zip(got.items(), (1, 10, 100)):
+        keys = [key(x) for x in v]
+        assert len(keys) <= depth, f"{k}: more samples than its depth; {summary}"
+        assert keys == published[-len(keys):], f"{k}: not the latest states in publication order; {summary}; all: {report[k]}"
 
 
 def test_signing(make_rig, tmp_path):

@@ -58,12 +58,13 @@ pub enum VersionPolicy {
 }
 
 impl VersionPolicy {
-    pub fn from_param(s: &str) -> Result<Self, String> {
-        match s {
-            "1" => Ok(VersionPolicy::V1),
-            "2" => Ok(VersionPolicy::V2),
-            "auto" => Ok(VersionPolicy::Auto),
-            other => Err(format!("expected 'auto', '1' or '2', got '{other}'")),
+    /// The `mavlink_version` parameter: 0 (auto), 1 or 2.
+    pub fn from_param(v: i64) -> Result<Self, String> {
+        match v {
+            0 => Ok(VersionPolicy::Auto),
+            1 => Ok(VersionPolicy::V1),
+            2 => Ok(VersionPolicy::V2),
+            other => Err(format!("expected 0 (auto), 1 or 2, got {other}")),
         }
     }
 }

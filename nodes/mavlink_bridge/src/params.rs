@@ -123,8 +123,8 @@ pub struct BridgeParams {
     pub component_id: i64,
     pub tgt_system: i64,
     pub tgt_component: i64,
-    /// `auto` (MAVLink 1 until 2 is heard), `1` or `2`.
-    pub mavlink_version: String,
+    /// 0: auto (MAVLink 1 until 2 is heard), 1 or 2.
+    pub mavlink_version: i64,
     pub conn: ConnParams,
     pub cmd: CmdParams,
     pub setpoint_velocity: SetpointVelocityParams,
@@ -150,7 +150,7 @@ impl Default for BridgeParams {
             component_id: 191,
             tgt_system: 1,
             tgt_component: 1,
-            mavlink_version: "auto".into(),
+            mavlink_version: 0,
             conn: ConnParams::default(),
             cmd: CmdParams::default(),
             setpoint_velocity: SetpointVelocityParams::default(),
@@ -226,7 +226,7 @@ impl BridgeParams {
         }
         let tgt_system = id("tgt_system", self.tgt_system)?;
         let tgt_component = id("tgt_component", self.tgt_component)?;
-        let version = VersionPolicy::from_param(&self.mavlink_version).map_err(|e| ("mavlink_version".to_owned(), e))?;
+        let version = VersionPolicy::from_param(self.mavlink_version).map_err(|e| ("mavlink_version".to_owned(), e))?;
         let heartbeat_mav_type = mav_type_from_name(&self.conn.heartbeat_mav_type).ok_or_else(|| {
             ("conn.heartbeat_mav_type".to_owned(), format!("expected a MAV_TYPE such as ONBOARD_CONTROLLER, GCS, GENERIC; got '{}'", self.conn.heartbeat_mav_type))
         })?;
@@ -255,7 +255,7 @@ impl BridgeParams {
             Some((key, link_id))
         };
         if signing.is_some() && version == VersionPolicy::V1 {
-            return Err(("mavlink_version".to_owned(), "signing needs MAVLink 2: set mavlink_version to 2 or auto".to_owned()));
+            return Err(("mavlink_version".to_owned(), "signing needs MAVLink 2: set mavlink_version to 2 or 0 (auto)".to_owned()));
         }
         Ok(BridgeConfig {
             fcu,
@@ -291,7 +291,7 @@ impl NodeParams for BridgeParams {
             ParamSpec::new("component_id", "own MAVLink component id (191: onboard computer)").integer_range(1, 255).read_only(),
             ParamSpec::new("tgt_system", "the FCU's system id").integer_range(1, 255).read_only(),
             ParamSpec::new("tgt_component", "the FCU's component id").integer_range(1, 255).read_only(),
-            ParamSpec::new("mavlink_version", "what is sent: auto (1 until 2 is heard), 1 or 2").read_only(),
+            ParamSpec::new("mavlink_version", "what is sent: 0 = auto (1 until 2 is heard), 1 or 2").integer_range(0, 2).read_only(),
             ParamSpec::new("conn.timeout", "seconds without a heartbeat until connected = false").double_range(0.1, 600.0).read_only(),
             ParamSpec::new("conn.heartbeat_rate", "companion heartbeat rate, Hz (0: none)").double_range(0.0, 50.0).read_only(),
             ParamSpec::new("conn.heartbeat_mav_type", "MAV_TYPE of the companion heartbeat").read_only(),
@@ -345,7 +345,7 @@ mod tests {
         assert_eq!(bad(|p| p.fcu_url = "udp://127.0.0.1:14551@14555".into()), "fcu_url");
         assert_eq!(bad(|p| p.gcs_url = "bogus://x".into()), "gcs_url");
         assert_eq!(bad(|p| p.tgt_system = 0), "tgt_system");
-        assert_eq!(bad(|p| p.mavlink_version = "3".into()), "mavlink_version");
+        assert_eq!(bad(|p| p.mavlink_version = 3), "mavlink_version");
         assert_eq!(bad(|p| p.conn.heartbeat_mav_type = "SUBMARINE".into()), "conn.heartbeat_mav_type");
         assert_eq!(bad(|p| p.setpoint_velocity.mav_frame = "GLOBAL".into()), "setpoint_velocity.mav_frame");
         assert_eq!(bad(|p| p.signing.key_file = "/nonexistent/key".into()), "signing.key_file");

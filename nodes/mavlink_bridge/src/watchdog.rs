@@ -13,8 +13,9 @@
 //!   per component; each clamp is counted by axis.
 //! - [`SetpointGuard::tick`] says what to send now. While setpoints are fresh (younger than
 //!   `timeout_s`) each new one goes out at the next tick (as MAVROS forwards each on arrival), and
-//!   the last one is re-sent at `stream_rate_hz` while no newer one comes, on a fixed schedule
-//!   (no drift, no burst after a time jump). When they go stale while the vehicle is in
+//!   the last one is re-sent at `stream_rate_hz` while no newer one comes — the first re-send
+//!   1.5 periods after it, later ones every period (no drift, no burst after a time jump) — so a
+//!   producer at the stream rate is forwarded one for one and a slower one is filled in. When they go stale while the vehicle is in
 //!   GUIDED/OFFBOARD, one zero-velocity setpoint is sent (a watchdog trip) and streaming stops, so
 //!   that the autopilot's own loss handling (ArduCopter `GUID_TIMEOUT`, PX4 offboard loss) takes
 //!   over from a vehicle already told to stop. A new setpoint resumes streaming.
@@ -64,6 +65,11 @@ pub const RATE_WINDOW_S: f64 = 1.0;
 /// jitters around the due time; without this, half its ticks would just miss). The schedule stays
 /// anchored, so the average rate is exact.
 const EARLY_TOLERANCE: f64 = 0.1;
+
+/// A fresh setpoint is re-sent once (1 + this) periods have passed without a newer one: half a
+/// period of slack for the producer's jitter (a 20 Hz controller's messages arrive 50 ± a few
+/// ms apart), so that a producer at the stream rate is forwarded one for one.
+const RESEND_GRACE: f64 = 0.5;
 
 /// Undrained events kept at most (oldest dropped): bounded memory if nobody reads them.
 const MAX_PENDING_EVENTS: usize = 64;
@@ -318,6 +324,8 @@ struct Stream {
     received_s: f64,
     /// When the next stream output is due.
     next_due_s: f64,
+    /// The setpoint has not been sent yet (it arrived since the last output).
+    fresh: bool,
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -505,7 +513,14 @@ impl SetpointGuard {
         if now_s < stream.next_due_s - EARLY_TOLERANCE * self.period_s {
             return None;
         }
-        let mut next = stream.next_due_s + self.period_s;
+        let mut next = if stream.fresh {
+            // A new setpoint goes out now; it is re-sent only if the next one is late by more
+            // than RESEND_GRACE of a period, so a producer at the stream rate (whose messages
+            // jitter around the due time) is forwarded one for one, without duplicates.
+            now_s + self.period_s * (1.0 + RESEND_GRACE)
+        } else {
+            stream.next_due_s + self.period_s
+        };
         if next <= now_s {
             // Behind by more than a period (a forward time jump, or slow ticks): restart the
             // schedule from now rather than catching up in a burst.
@@ -513,6 +528,7 @@ impl SetpointGuard {
         }
         if let Some(s) = self.stream.as_mut() {
             s.next_due_s = next;
+            s.fresh = false;
         }
         Some(self.send(
             now_s,
@@ -604,12 +620,14 @@ impl SetpointGuard {
                 // A fresh setpoint goes out at the next tick, as MAVROS sends each one on
                 // arrival; the schedule then re-sends it only if no newer one comes.
                 s.next_due_s = s.next_due_s.min(now_s);
+                s.fresh = true;
             }
             None => {
                 self.stream = Some(Stream {
                     setpoint,
                     received_s: now_s,
                     next_due_s: now_s,
+                    fresh: true,
                 });
                 if self.tripped {
                     self.tripped = false;
@@ -950,6 +968,39 @@ mod tests {
     }
 
     #[test]
+    fn producer_at_stream_rate_is_forwarded_one_for_one() {
+        // 20 Hz with ±8 ms jitter, ticked every 1 ms (as the node's loop): one output per input.
+        let mut g = guard();
+        let (mut inputs, mut outputs) = (0, 0);
+        let arrivals: Vec<i64> = (0..40).map(|k| 50 * k + if k % 2 == 0 { 8 } else { -8 }).map(|t: i64| t.max(0)).collect();
+        for ms in 0..2000i64 {
+            let t = ms as f64 / 1000.0;
+            if arrivals.contains(&ms) {
+                g.on_setpoint(t, [1.0, 0.0, 0.0], 0.0).expect("valid");
+                inputs += 1;
+            }
+            if g.tick(t, true).is_some() {
+                outputs += 1;
+            }
+        }
+        assert_eq!(inputs, 40);
+        assert_eq!(outputs, 40, "no duplicates");
+        // 10 Hz input: filled in to 20 Hz on average.
+        let mut g = guard();
+        let mut outputs = 0;
+        for ms in 0..2000i64 {
+            let t = ms as f64 / 1000.0;
+            if ms % 100 == 0 {
+                g.on_setpoint(t, [1.0, 0.0, 0.0], 0.0).expect("valid");
+            }
+            if g.tick(t, true).is_some() {
+                outputs += 1;
+            }
+        }
+        assert_eq!(outputs, 40);
+    }
+
+    #[test]
     fn watchdog_bad_values_rejected_zero_streamed() {
         let fields = ["linear.x", "linear.y", "linear.z", "angular.z"];
         for (i, field) in fields.iter().enumerate() {
@@ -974,7 +1025,8 @@ mod tests {
                 assert_eq!(o.kind, OutputKind::Stream);
                 assert!(is_zero(&o.setpoint));
                 assert!(g.tick(0.03, true).is_none());
-                assert!(g.tick(0.07, true).is_some_and(|o| is_zero(&o.setpoint)));
+                assert!(g.tick(0.07, true).is_none(), "first re-send 1.5 periods after");
+                assert!(g.tick(0.1, true).is_some_and(|o| is_zero(&o.setpoint)));
                 assert_eq!(g.stats().rejected_non_finite, 1);
                 assert_eq!(g.stats().rejected(), 1);
                 assert_eq!(g.stats().accepted, 1);
