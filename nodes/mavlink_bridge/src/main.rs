@@ -44,6 +44,16 @@ const DEDUP_KEEP: Duration = Duration::from_secs(60);
 const MAV_RESULT_TEMPORARILY_REJECTED: u8 = 1;
 const MAV_RESULT_UNSUPPORTED: u8 = 3;
 const MAV_RESULT_FAILED: u8 = 4;
+/// History depth of the best-effort telemetry writers (the readers keep SENSOR's 5). rustdds
+/// trims a best-effort writer's queue to its depth on every write, before its event loop has sent
+/// the older samples; with depth 5, a ~100 ms stall of that thread (these VMs have them) dropped
+/// a few of the 50 Hz poses. The depth is the writer's alone: it does not enter QoS matching.
+const TELEMETRY_WRITER_DEPTH: usize = 50;
+
+/// `t` with the telemetry writers' deeper history.
+fn telemetry(t: &names::Topic) -> names::Topic {
+    names::Topic { name: t.name, qos: t.qos.clone().history(plume_runtime::qos::History::KeepLast { depth: TELEMETRY_WRITER_DEPTH }) }
+}
 
 fn publish<M: RosMessage>(p: &Publisher<M>, m: M, what: &str) {
     if let Err(e) = p.publish(m) {
@@ -252,15 +262,15 @@ fn run(mut node: RosNode<BridgeParams>) -> anyhow::Result<()> {
     let pubs = Pubs {
         state: node.publisher(&names::MAVROS_STATE)?,
         extended_state: node.publisher(&names::MAVROS_EXTENDED_STATE)?,
-        battery: node.publisher(&names::MAVROS_BATTERY)?,
+        battery: node.publisher(&telemetry(&names::MAVROS_BATTERY))?,
         statustext: node.publisher(&names::MAVROS_STATUSTEXT_RECV)?,
-        pose: node.publisher(&names::MAVROS_LOCAL_POSE)?,
-        velocity: node.publisher(&names::MAVROS_LOCAL_VELOCITY)?,
-        global: node.publisher(&names::MAVROS_GLOBAL)?,
-        rel_alt: node.publisher(&names::MAVROS_REL_ALT)?,
-        compass_hdg: node.publisher(&names::MAVROS_COMPASS_HDG)?,
-        imu: node.publisher(&names::MAVROS_IMU)?,
-        mount: node.publisher(&names::MAVROS_MOUNT_ORIENTATION)?,
+        pose: node.publisher(&telemetry(&names::MAVROS_LOCAL_POSE))?,
+        velocity: node.publisher(&telemetry(&names::MAVROS_LOCAL_VELOCITY))?,
+        global: node.publisher(&telemetry(&names::MAVROS_GLOBAL))?,
+        rel_alt: node.publisher(&telemetry(&names::MAVROS_REL_ALT))?,
+        compass_hdg: node.publisher(&telemetry(&names::MAVROS_COMPASS_HDG))?,
+        imu: node.publisher(&telemetry(&names::MAVROS_IMU))?,
+        mount: node.publisher(&telemetry(&names::MAVROS_MOUNT_ORIENTATION))?,
     };
     let cmd_vel = node.subscription::<TwistStamped>(&names::MAVROS_SETPOINT_VELOCITY)?;
     let cmd_vel_unstamped = node.subscription::<Twist>(&names::MAVROS_SETPOINT_VELOCITY_UNSTAMPED)?;
