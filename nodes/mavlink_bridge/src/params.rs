@@ -302,7 +302,7 @@ impl NodeParams for BridgeParams {
             ParamSpec::new("safety.max_horizontal_mps", "horizontal speed limit (norm), m/s").double_range(0.01, 50.0).read_only(),
             ParamSpec::new("safety.max_vertical_mps", "vertical speed limit, m/s").double_range(0.01, 50.0).read_only(),
             ParamSpec::new("safety.max_yaw_rate_radps", "yaw-rate limit, rad/s").double_range(0.001, 20.0).read_only(),
-            ParamSpec::new("safety.stream_rate_hz", "setpoint re-send rate, Hz").double_range(2.5, 100.0).read_only(),
+            ParamSpec::new("safety.stream_rate_hz", "setpoint re-send rate, Hz").double_range(2.01, 100.0).read_only(),
             ParamSpec::new("local_position.frame_id", "frame of local_position/pose and velocity_local").read_only(),
             ParamSpec::new("local_position.child_frame_id", "the body frame").read_only(),
             ParamSpec::new("global_position.frame_id", "frame of global_position/global").read_only(),
