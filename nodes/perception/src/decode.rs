@@ -1,0 +1,292 @@
+//! Decoding of ultralytics YOLOv8 ONNX exports (`ultralytics.utils.ops.non_max_suppression`,
+//! `process_mask`, `crop_mask`):
+//!
+//! | output | shape | rows |
+//! |---|---|---|
+//! | detection `output0` | `[1, 4 + nc, N]` | box centre x, y, width, height (input px), then nc class scores (already sigmoid) |
+//! | segmentation `output0` | `[1, 4 + nc + nm, N]` | as detection, then nm (32) mask coefficients |
+//! | segmentation `output1` | `[1, nm, H/4, W/4]` | mask prototypes |
+//!
+//! A candidate's score is its best class score (`multi_label=False`); candidates above
+//! `confidence` are sorted by score, suppressed per class (IoU > `iou`, torchvision semantics) and
+//! cut to `max_detections`. Masks: `sigmoid(coefficients · prototypes)` at prototype resolution,
+//! zeroed outside the box (scaled to prototype pixels), bilinearly upsampled to the input size
+//! (half-pixel centres, as `F.interpolate(..., align_corners=False)`), thresholded at 0.5.
+use crate::letterbox::Letterbox;
+
+/// Ultralytics' class offset for per-class NMS (`max_wh`): boxes of different classes never
+/// overlap once shifted by class × this.
+const MAX_WH: f32 = 7680.0;
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DecodeError {
+    #[error("model output has shape {0:?}: expected [1, 4 + classes (+ 32 mask coefficients), N], as an ultralytics YOLOv8 export")]
+    OutputShape(Vec<usize>),
+    #[error("mask prototypes have shape {0:?}: expected [1, coefficients, H/4, W/4]")]
+    ProtoShape(Vec<usize>),
+    #[error("output holds {got} values, its shape says {expected}")]
+    Length { got: usize, expected: usize },
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DecodeParams {
+    /// Minimum class score (the paper: 0.4 detection, 0.25 segmentation).
+    pub confidence: f32,
+    /// NMS IoU threshold (the paper: 0.45 detection, 0.7 segmentation).
+    pub iou: f32,
+    pub max_detections: usize,
+}
+
+impl Default for DecodeParams {
+    fn default() -> Self {
+        DecodeParams { confidence: 0.25, iou: 0.7, max_detections: 300 }
+    }
+}
+
+/// One kept detection.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Detection {
+    /// x1, y1, x2, y2 in model input pixels.
+    pub box_input: [f32; 4],
+    pub score: f32,
+    pub class: usize,
+    /// Mask coefficients (segmentation models; empty for detection).
+    pub coefficients: Vec<f32>,
+}
+
+impl Detection {
+    /// The box in original image pixels.
+    pub fn box_image(&self, lb: &Letterbox) -> [f32; 4] {
+        lb.box_to_image(self.box_input)
+    }
+}
+
+/// Layout of a model's outputs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct OutputLayout {
+    pub classes: usize,
+    pub coefficients: usize,
+    pub anchors: usize,
+}
+
+impl OutputLayout {
+    /// From `output0`'s shape and, for segmentation, the prototypes' shape.
+    pub fn new(output0: &[usize], protos: Option<&[usize]>) -> Result<OutputLayout, DecodeError> {
+        let bad = || DecodeError::OutputShape(output0.to_vec());
+        let [1, rows, anchors] = *output0 else { return Err(bad()) };
+        let coefficients = match protos {
+            Some(p) => match *p {
+                [1, nm, h, w] if nm > 0 && h > 0 && w > 0 => nm,
+                _ => return Err(DecodeError::ProtoShape(p.to_vec())),
+            },
+            None => 0,
+        };
+        if anchors == 0 || rows < 5 + coefficients {
+            return Err(bad());
+        }
+        Ok(OutputLayout { classes: rows - 4 - coefficients, coefficients, anchors })
+    }
+}
+
+fn iou(a: &[f32; 4], b: &[f32; 4]) -> f32 {
+    let iw = (a[2].min(b[2]) - a[0].max(b[0])).max(0.0);
+    let ih = (a[3].min(b[3]) - a[1].max(b[1])).max(0.0);
+    let inter = iw * ih;
+    let union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter;
+    if union > 0.0 {
+        inter / union
+    } else {
+        0.0
+    }
+}
+
+/// Candidates of `output0` (row-major `[rows, anchors]`), filtered, suppressed, best first.
+pub fn decode(output0: &[f32], layout: OutputLayout, p: DecodeParams) -> Result<Vec<Detection>, DecodeError> {
+    let rows = 4 + layout.classes + layout.coefficients;
+    let n = layout.anchors;
+    if output0.len() != rows * n {
+        return Err(DecodeError::Length { got: output0.len(), expected: rows * n });
+    }
+    let at = |r: usize, i: usize| output0[r * n + i];
+    let mut cands: Vec<Detection> = Vec::new();
+    for i in 0..n {
+        let (mut class, mut score) = (0, f32::NEG_INFINITY);
+        for c in 0..layout.classes {
+            let s = at(4 + c, i);
+            if s > score {
+                (class, score) = (c, s);
+            }
+        }
+        // NaN scores fail the comparison and are dropped, as non-finite boxes are
+        if !(score > p.confidence) {
+            continue;
+        }
+        let (cx, cy, w, h) = (at(0, i), at(1, i), at(2, i), at(3, i));
+        if ![cx, cy, w, h].iter().all(|v| v.is_finite()) {
+            continue;
+        }
+        let coefficients = (0..layout.coefficients).map(|k| at(4 + layout.classes + k, i)).collect();
+        cands.push(Detection { box_input: [cx - w / 2.0, cy - h / 2.0, cx + w / 2.0, cy + h / 2.0], score, class, coefficients });
+    }
+    cands.sort_by(|a, b| b.score.total_cmp(&a.score));
+    let mut keep: Vec<Detection> = Vec::new();
+    let shifted = |d: &Detection| {
+        let o = d.class as f32 * MAX_WH;
+        [d.box_input[0] + o, d.box_input[1] + o, d.box_input[2] + o, d.box_input[3] + o]
+    };
+    for c in cands {
+        if keep.len() >= p.max_detections {
+            break;
+        }
+        let sc = shifted(&c);
+        if keep.iter().all(|k| iou(&shifted(k), &sc) <= p.iou) {
+            keep.push(c);
+        }
+    }
+    Ok(keep)
+}
+
+/// A binary mask at the model input size, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Mask {
+    pub width: usize,
+    pub height: usize,
+    pub data: Vec<bool>,
+}
+
+impl Mask {
+    pub fn count(&self) -> usize {
+        self.data.iter().filter(|&&v| v).count()
+    }
+
+    /// The part over the image (padding removed), resized to `w` x `h` by nearest neighbour —
+    /// `scale_image`'s crop, for a binary mask.
+    pub fn to_image(&self, lb: &Letterbox, w: usize, h: usize) -> Mask {
+        let mut data = vec![false; w * h];
+        for y in 0..h {
+            let sy = lb.pad_top + ((y as f64 + 0.5) * lb.resized_h as f64 / h as f64) as usize;
+            for x in 0..w {
+                let sx = lb.pad_left + ((x as f64 + 0.5) * lb.resized_w as f64 / w as f64) as usize;
+                data[y * w + x] = self.data[sy.min(self.height - 1) * self.width + sx.min(self.width - 1)];
+            }
+        }
+        Mask { width: w, height: h, data }
+    }
+}
+
+/// The mask of `d` from the prototypes (`[nm, mh, mw]` row-major) at the input size.
+pub fn mask(d: &Detection, protos: &[f32], proto_shape: [usize; 3], input_w: usize, input_h: usize) -> Result<Mask, DecodeError> {
+    let [nm, mh, mw] = proto_shape;
+    if nm != d.coefficients.len() || protos.len() != nm * mh * mw {
+        return Err(DecodeError::ProtoShape(vec![1, nm, mh, mw]));
+    }
+    let plane = mh * mw;
+    let (rx, ry) = (mw as f32 / input_w as f32, mh as f32 / input_h as f32);
+    let b = [d.box_input[0] * rx, d.box_input[1] * ry, d.box_input[2] * rx, d.box_input[3] * ry];
+    let mut low = vec![0.0f32; plane];
+    for y in 0..mh {
+        for x in 0..mw {
+            let (fx, fy) = (x as f32, y as f32);
+            if fx >= b[0] && fx < b[2] && fy >= b[1] && fy < b[3] {
+                let i = y * mw + x;
+                let logit: f32 = d.coefficients.iter().enumerate().map(|(k, c)| c * protos[k * plane + i]).sum();
+                low[i] = 1.0 / (1.0 + (-logit).exp());
+            }
+        }
+    }
+    let taps = |dst: usize, scale: f32, n: usize| {
+        let s = ((dst as f32 + 0.5) * scale - 0.5).max(0.0);
+        let i0 = (s.floor() as usize).min(n - 1);
+        (i0, (i0 + 1).min(n - 1), s - i0 as f32)
+    };
+    let xs: Vec<_> = (0..input_w).map(|x| taps(x, rx, mw)).collect();
+    let mut data = vec![false; input_w * input_h];
+    for y in 0..input_h {
+        let (y0, y1, wy) = taps(y, ry, mh);
+        for (x, &(x0, x1, wx)) in xs.iter().enumerate() {
+            let top = low[y0 * mw + x0] * (1.0 - wx) + low[y0 * mw + x1] * wx;
+            let bot = low[y1 * mw + x0] * (1.0 - wx) + low[y1 * mw + x1] * wx;
+            data[y * input_w + x] = top * (1.0 - wy) + bot * wy > 0.5;
+        }
+    }
+    Ok(Mask { width: input_w, height: input_h, data })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `[rows, n]` row-major from per-anchor rows.
+    fn output(anchors: &[Vec<f32>]) -> Vec<f32> {
+        let rows = anchors[0].len();
+        (0..rows).flat_map(|r| anchors.iter().map(move |a| a[r])).collect()
+    }
+
+    #[test]
+    fn layouts() {
+        let det = OutputLayout::new(&[1, 5, 2100], None).unwrap();
+        assert_eq!((det.classes, det.coefficients, det.anchors), (1, 0, 2100));
+        let seg = OutputLayout::new(&[1, 37, 2100], Some(&[1, 32, 80, 80])).unwrap();
+        assert_eq!((seg.classes, seg.coefficients), (1, 32));
+        assert!(matches!(OutputLayout::new(&[1, 36, 2100], Some(&[1, 32, 80, 80])), Err(DecodeError::OutputShape(_))));
+        assert!(matches!(OutputLayout::new(&[2100, 5], None), Err(DecodeError::OutputShape(_))));
+        assert!(matches!(OutputLayout::new(&[1, 37, 2100], Some(&[32, 80, 80])), Err(DecodeError::ProtoShape(_))));
+        let e = OutputLayout::new(&[1, 4, 10], None).unwrap_err().to_string();
+        assert!(e.contains("[1, 4, 10]") && e.contains("YOLOv8"), "{e}");
+    }
+
+    #[test]
+    fn filter_and_per_class_nms() {
+        // two classes; anchors: (cx, cy, w, h, s0, s1)
+        let a = vec![
+            vec![50.0, 50.0, 20.0, 20.0, 0.9, 0.1], // kept
+            vec![52.0, 50.0, 20.0, 20.0, 0.8, 0.1], // IoU 0.82 with the first, same class: suppressed
+            vec![52.0, 50.0, 20.0, 20.0, 0.1, 0.7], // same place, other class: kept
+            vec![150.0, 50.0, 20.0, 20.0, 0.3, 0.0], // below confidence 0.4
+            vec![10.0, 10.0, 4.0, 4.0, f32::NAN, 0.0], // NaN score
+            vec![100.0, 100.0, 10.0, 10.0, 0.5, 0.0], // kept
+        ];
+        let l = OutputLayout::new(&[1, 6, a.len()], None).unwrap();
+        let p = DecodeParams { confidence: 0.4, iou: 0.45, max_detections: 300 };
+        let d = decode(&output(&a), l, p).unwrap();
+        assert_eq!(d.iter().map(|d| (d.class, d.score)).collect::<Vec<_>>(), [(0, 0.9), (1, 0.7), (0, 0.5)]);
+        assert_eq!(d[0].box_input, [40.0, 40.0, 60.0, 60.0]);
+        let d = decode(&output(&a), l, DecodeParams { max_detections: 1, ..p }).unwrap();
+        assert_eq!(d.len(), 1);
+        assert!(matches!(decode(&[0.0; 5], l, p), Err(DecodeError::Length { .. })));
+        // boxes back to a 640x480 frame through a 320x320 letterbox
+        let lb = Letterbox::new(640, 480, 320, 320);
+        let det = Detection { box_input: [40.0, 60.0, 60.0, 80.0], score: 1.0, class: 0, coefficients: vec![] };
+        assert_eq!(det.box_image(&lb), [80.0, 40.0, 120.0, 80.0]);
+    }
+
+    #[test]
+    fn masks_from_prototypes() {
+        // 2 prototypes at 4x4 for an 8x8 input: proto 0 is +10 everywhere, proto 1 is +10 on the
+        // left half; coefficients (-1, 2) give logit +10 left, -10 right.
+        let (mh, mw) = (4, 4);
+        let mut protos = vec![10.0f32; 2 * mh * mw];
+        for y in 0..mh {
+            for x in 0..mw {
+                protos[mh * mw + y * mw + x] = if x < 2 { 10.0 } else { 0.0 };
+            }
+        }
+        let d = Detection { box_input: [0.0, 0.0, 8.0, 8.0], score: 0.9, class: 0, coefficients: vec![-1.0, 2.0] };
+        let m = mask(&d, &protos, [2, mh, mw], 8, 8).unwrap();
+        for y in 0..8 {
+            for x in 0..8 {
+                assert_eq!(m.data[y * 8 + x], x < 4, "({x}, {y})");
+            }
+        }
+        // cropped to the box: only its top-left quarter survives
+        let d2 = Detection { box_input: [0.0, 0.0, 4.0, 4.0], ..d.clone() };
+        let m2 = mask(&d2, &protos, [2, mh, mw], 8, 8).unwrap();
+        assert!(m2.count() > 0 && m2.count() <= 16 + 8, "{}", m2.count());
+        assert!((0..8).all(|x| !m2.data[7 * 8 + x]), "nothing in the bottom row");
+        assert!(mask(&d, &protos[1..], [2, mh, mw], 8, 8).is_err());
+        // to the original image: an 8x6 image letterboxed into 8x8 has one padding row top and bottom
+        let lb = Letterbox::new(8, 6, 8, 8);
+        let full = m.to_image(&lb, 8, 6);
+        assert_eq!(full.count(), 4 * 6);
+    }
+}
