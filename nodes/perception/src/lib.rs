@@ -15,3 +15,4 @@
 pub mod decode;
 pub mod image;
 pub mod letterbox;
+pub mod runtime;
