@@ -4,6 +4,7 @@
 //! Every failure is an error naming what was wrong: no library, a file that is not the library,
 //! a missing or corrupt model, a model that is not a YOLOv8 det/seg export.
 use std::path::{Path, PathBuf};
+use std::sync::Mutex;
 
 use ort::environment::Environment;
 use ort::session::Session;
@@ -47,12 +48,22 @@ pub fn library_path(param: &str) -> Result<PathBuf, ModelError> {
     Ok(p)
 }
 
-/// Load ONNX Runtime from `path` and make an environment. The library is loaded once per process:
-/// after a successful load, later calls reuse it whatever their path.
+/// The process's ONNX Runtime environment (ONNX Runtime allows one per process).
+static ENVIRONMENT: Mutex<Option<Environment>> = Mutex::new(None);
+
+/// Load ONNX Runtime from `path` and make the process's environment, or return the one made
+/// before: the library and its environment are loaded once per process, and later calls get that
+/// one whatever their path.
 pub fn environment(path: &Path) -> Result<Environment, ModelError> {
+    let mut current = ENVIRONMENT.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(e) = current.as_ref() {
+        return Ok(e.clone());
+    }
     let load = |reason: String| ModelError::LibraryLoad { path: path.to_owned(), reason };
     let builder = ort::init_from(path).map_err(|e| load(format!("{e:?}")))?;
-    builder.with_name("smoke_perception").build().map_err(|e| load(e.to_string()))
+    let env = builder.with_name("smoke_perception").build().map_err(|e| load(e.to_string()))?;
+    *current = Some(env.clone());
+    Ok(env)
 }
 
 /// Threading of a session.
