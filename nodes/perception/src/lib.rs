@@ -1,6 +1,7 @@
 //! `smoke_perception`: YOLOv8-style detection (boxes, from above) and segmentation (masks, inside
 //! the plume) of smoke, for any ultralytics YOLOv8 det/seg ONNX export (issue 5, in progress).
-//! The library holds the pieces with no DDS and no ONNX Runtime in them, each tested on its own:
+//! The library holds the pieces with no DDS in them, each tested on its own (all but `runtime`
+//! without ONNX Runtime):
 //!
 //! - `image`: `sensor_msgs/Image` checks (encoding, size, step, data length) and a packed RGB view.
 //! - `letterbox`: ultralytics' `LetterBox` — resize keeping the aspect ratio, pad with grey 114,
@@ -10,9 +11,14 @@
 //!   image, masks (sigmoid of coefficients × prototypes, cropped to the box, upsampled), as
 //!   ultralytics' `non_max_suppression`, `scale_boxes` and `process_mask` do.
 //!
-//! Not yet: ONNX Runtime (`ort`), the node, training and the shipped models.
+//! - `runtime`: ONNX Runtime through `ort` (load-dynamic), the YOLOv8 layout checked at load.
+//! - `segment`: the in-plume measurement — the largest valid segment, its centroid and errors,
+//!   `smoke/segment` and the 320 x 320 `smoke/mask`.
+//!
+//! Not yet: the node, training and the shipped models.
 
 pub mod decode;
 pub mod image;
 pub mod letterbox;
 pub mod runtime;
+pub mod segment;

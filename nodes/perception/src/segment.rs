@@ -1,0 +1,130 @@
+//! The in-plume measurement from segmentation (DESIGN §3, §4): the "denser smoke" instance is the
+//! largest mask whose area reaches a threshold (the authors ignore segments under ~200 px); its
+//! centroid is the mean pixel coordinate, normalised to the image; the errors are
+//! eh = cx − 0.5 (right positive) and ev = 0.5 − cy (up positive). The mask the DRL policy reads is
+//! that instance, resized to 320 x 320 (nearest neighbour), 0/255.
+use plume_interfaces::builtin_interfaces::Time;
+use plume_interfaces::plume_msgs::SmokeSegment;
+use plume_interfaces::sensor_msgs::Image;
+use plume_interfaces::std_msgs::Header;
+
+use crate::decode::Mask;
+
+/// The authors' minimum segment area, px (DESIGN §4).
+pub const DEFAULT_MIN_AREA_PX: usize = 200;
+/// Side of the mask the policy reads (DESIGN §3).
+pub const POLICY_MASK_SIDE: usize = 320;
+
+/// The chosen instance: its mask (image resolution) and confidence.
+pub struct Chosen<'a> {
+    pub mask: &'a Mask,
+    pub confidence: f32,
+}
+
+/// Pick the largest mask (by pixel count) whose area is at least `min_area_px`.
+pub fn choose<'a>(masks: &'a [(Mask, f32)], min_area_px: usize) -> Option<Chosen<'a>> {
+    masks
+        .iter()
+        .map(|(m, c)| (m, *c, m.count()))
+        .filter(|(_, _, n)| *n >= min_area_px)
+        .max_by_key(|(_, _, n)| *n)
+        .map(|(mask, confidence, _)| Chosen { mask, confidence })
+}
+
+/// `smoke/segment` for the chosen instance (or an invalid one when there is none).
+pub fn segment_msg(chosen: Option<&Chosen<'_>>, width: usize, height: usize, stamp: Time, frame_id: &str) -> SmokeSegment {
+    let header = Header { stamp, frame_id: frame_id.to_owned() };
+    let base = SmokeSegment { header, image_width: width as u32, image_height: height as u32, ..SmokeSegment::default() };
+    let Some(c) = chosen else { return base };
+    let (mut sx, mut sy, mut n) = (0.0f64, 0.0f64, 0usize);
+    for y in 0..c.mask.height {
+        for x in 0..c.mask.width {
+            if c.mask.data[y * c.mask.width + x] {
+                sx += x as f64;
+                sy += y as f64;
+                n += 1;
+            }
+        }
+    }
+    let (cx, cy) = if n > 0 { (sx / n as f64 / width as f64, sy / n as f64 / height as f64) } else { (0.5, 0.5) };
+    SmokeSegment {
+        valid: n > 0,
+        area_px: n as u32,
+        area_fraction: (n as f64 / (width * height) as f64) as f32,
+        centroid_x: cx as f32,
+        centroid_y: cy as f32,
+        eh: (cx - 0.5) as f32,
+        ev: (0.5 - cy) as f32,
+        confidence: c.confidence,
+        ..base
+    }
+}
+
+/// `smoke/mask`: the chosen instance (all zero when none) as mono8 0/255, `side` x `side`.
+pub fn mask_image(chosen: Option<&Chosen<'_>>, side: usize, stamp: Time, frame_id: &str) -> Image {
+    let mut data = vec![0u8; side * side];
+    if let Some(c) = chosen {
+        for y in 0..side {
+            let sy = ((y as f64 + 0.5) * c.mask.height as f64 / side as f64) as usize;
+            for x in 0..side {
+                let sx = ((x as f64 + 0.5) * c.mask.width as f64 / side as f64) as usize;
+                if c.mask.data[sy.min(c.mask.height - 1) * c.mask.width + sx.min(c.mask.width - 1)] {
+                    data[y * side + x] = 255;
+                }
+            }
+        }
+    }
+    Image {
+        header: Header { stamp, frame_id: frame_id.to_owned() },
+        height: side as u32,
+        width: side as u32,
+        encoding: "mono8".into(),
+        is_bigendian: 0,
+        step: side as u32,
+        data,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rect(w: usize, h: usize, x0: usize, y0: usize, x1: usize, y1: usize) -> Mask {
+        let mut data = vec![false; w * h];
+        for y in y0..y1 {
+            for x in x0..x1 {
+                data[y * w + x] = true;
+            }
+        }
+        Mask { width: w, height: h, data }
+    }
+
+    #[test]
+    fn largest_valid_segment_and_its_errors() {
+        // 100x100: a 10x10 (100 px, under the threshold), a 20x30 (600 px) upper right, a 15x15 (225 px)
+        let masks = vec![
+            (rect(100, 100, 0, 0, 10, 10), 0.9),
+            (rect(100, 100, 70, 10, 90, 40), 0.6),
+            (rect(100, 100, 40, 60, 55, 75), 0.8),
+        ];
+        let c = choose(&masks, DEFAULT_MIN_AREA_PX).unwrap();
+        assert_eq!(c.mask.count(), 600);
+        let s = segment_msg(Some(&c), 100, 100, Time::default(), "camera_optical_frame");
+        assert!(s.valid);
+        assert_eq!(s.area_px, 600);
+        assert!((s.area_fraction - 0.06).abs() < 1e-6);
+        // mean of x 70..90 = 79.5, of y 10..40 = 24.5
+        assert!((s.centroid_x - 0.795).abs() < 1e-6 && (s.centroid_y - 0.245).abs() < 1e-6);
+        assert!((s.eh - 0.295).abs() < 1e-6 && (s.ev - 0.255).abs() < 1e-6, "right and up positive");
+        assert_eq!(s.confidence, 0.6);
+        assert!(choose(&masks[..1], DEFAULT_MIN_AREA_PX).is_none());
+        let none = segment_msg(None, 100, 100, Time::default(), "f");
+        assert!(!none.valid && none.area_px == 0 && none.image_width == 100);
+        let img = mask_image(Some(&c), POLICY_MASK_SIDE, Time::default(), "f");
+        assert_eq!((img.width, img.height, img.step, img.encoding.as_str()), (320, 320, 320, "mono8"));
+        let on = img.data.iter().filter(|&&v| v == 255).count();
+        assert_eq!(on, 64 * 96, "20x30 of 100x100 is 64x96 of 320x320");
+        assert!(img.data.iter().all(|&v| v == 0 || v == 255));
+        assert!(mask_image(None, 320, Time::default(), "f").data.iter().all(|&v| v == 0));
+    }
+}
