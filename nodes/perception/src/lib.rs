@@ -10,7 +10,6 @@
 //!   prototypes `[1, 32, H/4, W/4]` — confidence filter, per-class NMS, boxes in the original
 //!   image, masks (sigmoid of coefficients × prototypes, cropped to the box, upsampled), as
 //!   ultralytics' `non_max_suppression`, `scale_boxes` and `process_mask` do.
-//!
 //! - `runtime`: ONNX Runtime through `ort` (load-dynamic), the YOLOv8 layout checked at load.
 //! - `segment`: the in-plume measurement — the largest valid segment, its centroid and errors,
 //!   `smoke/segment` and the 320 x 320 `smoke/mask`.
