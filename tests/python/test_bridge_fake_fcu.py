@@ -368,8 +368,10 @@ def test_setpoints_enu_to_ned_restreamed_at_20hz_then_watchdog(make_rig):
     for hz, w in windows.items():
         gaps = sorted(b.t - a.t for a, b in zip(w, w[1:]))
         # A process on these VMs is sometimes not scheduled for up to ~80 ms (a bare 1 ms sleep
-        # loop sees it too), so single gaps are bounded loosely and the bulk of them tightly.
-        assert gaps[int(0.9 * len(gaps))] < 0.080, f"more than a tenth of the gaps over 80 ms; {stats}"
+        # loop sees it too), so single gaps are bounded loosely and the bulk of them tightly: the
+        # bridge re-sends a setpoint 1.5 periods (75 ms) after it when no newer one came, so gaps
+        # of a 10 Hz producer are 75 / 25 ms by design; 90 % must stay under two periods.
+        assert gaps[int(0.9 * len(gaps))] < 0.100, f"more than a tenth of the gaps over 100 ms; {stats}"
         assert gaps[-1] < 0.250, f"a gap of more than five 20 Hz periods in the stream; {stats}"
         assert 16.0 <= len(w) / 1.5 <= 24.0, f"expected ~20 Hz at the FCU (each setpoint on arrival, the last re-sent " \
                                                f"at 20 Hz only while no newer one comes); {stats}"
