@@ -14,10 +14,16 @@
 //! - `segment`: the in-plume measurement — the largest valid segment, its centroid and errors,
 //!   `smoke/segment` and the 320 x 320 `smoke/mask`.
 //!
-//! Not yet: the node, training and the shipped models.
+//! - `params`, `pipeline`: the node's parameters; one frame through a model to the messages.
+//!
+//! The binary (`src/main.rs`) wires them to `camera/image_raw`, `smoke/detections`,
+//! `smoke/segment`, `smoke/mask` and `/diagnostics` (table in docs/nodes.md). Not yet: the
+//! training pipeline, the shipped models and the benchmark.
 
 pub mod decode;
 pub mod image;
 pub mod letterbox;
+pub mod params;
+pub mod pipeline;
 pub mod runtime;
 pub mod segment;

@@ -1,0 +1,107 @@
+//! One camera frame through a model: image checks, letterbox, inference, decoding, and the
+//! messages the node publishes, with the time each stage took.
+use std::time::Instant;
+
+use plume_interfaces::plume_msgs::SmokeSegment;
+use plume_interfaces::sensor_msgs::Image;
+use plume_interfaces::vision_msgs::{BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D};
+
+use crate::decode::{decode, mask, DecodeParams, Mask};
+use crate::image::{to_rgb, ImageError};
+use crate::letterbox::Letterbox;
+use crate::runtime::{ModelError, Task, YoloModel};
+use crate::segment::{choose, mask_image, segment_msg};
+
+#[derive(Debug, thiserror::Error)]
+pub enum FrameError {
+    #[error("bad image: {0}")]
+    Image(#[from] ImageError),
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error("the {0:?} model cannot be used for this mode")]
+    WrongTask(Task),
+    #[error("mode {0:?} has no model (set detect.model / segment.model)")]
+    NoModel(crate::params::Mode),
+}
+
+/// Milliseconds per stage.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Timings {
+    pub pre_ms: f64,
+    pub infer_ms: f64,
+    pub post_ms: f64,
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+/// Detections of `img` as vision_msgs/Detection2DArray (boxes in image pixels, class index as id).
+pub fn detect_frame(model: &mut YoloModel, img: &Image, p: DecodeParams) -> Result<(Detection2DArray, Timings), FrameError> {
+    let t0 = Instant::now();
+    let rgb = to_rgb(img)?;
+    let lb = Letterbox::new(rgb.width, rgb.height, model.input_w, model.input_h);
+    let input = lb.input(&rgb);
+    let pre_ms = ms(t0);
+    let t1 = Instant::now();
+    let out = model.run(input)?;
+    let infer_ms = ms(t1);
+    let t2 = Instant::now();
+    let dets = decode(&out.output0, model.layout, p).map_err(ModelError::from)?;
+    let detections = dets
+        .iter()
+        .map(|d| {
+            let b = d.box_image(&lb);
+            Detection2D {
+                header: img.header.clone(),
+                results: vec![ObjectHypothesisWithPose {
+                    hypothesis: ObjectHypothesis { class_id: d.class.to_string(), score: f64::from(d.score) },
+                    ..Default::default()
+                }],
+                bbox: BoundingBox2D {
+                    center: Pose2D { position: Point2D { x: f64::from(b[0] + b[2]) / 2.0, y: f64::from(b[1] + b[3]) / 2.0 }, theta: 0.0 },
+                    size_x: f64::from(b[2] - b[0]),
+                    size_y: f64::from(b[3] - b[1]),
+                },
+                id: String::new(),
+            }
+        })
+        .collect();
+    Ok((Detection2DArray { header: img.header.clone(), detections }, Timings { pre_ms, infer_ms, post_ms: ms(t2) }))
+}
+
+/// The densest-smoke segment of `img`: `smoke/segment` and the `side` x `side` `smoke/mask`.
+pub fn segment_frame(
+    model: &mut YoloModel,
+    img: &Image,
+    p: DecodeParams,
+    min_area_px: usize,
+    side: usize,
+) -> Result<(SmokeSegment, Image, Timings), FrameError> {
+    if model.task != Task::Segment {
+        return Err(FrameError::WrongTask(model.task));
+    }
+    let t0 = Instant::now();
+    let rgb = to_rgb(img)?;
+    let lb = Letterbox::new(rgb.width, rgb.height, model.input_w, model.input_h);
+    let input = lb.input(&rgb);
+    let pre_ms = ms(t0);
+    let t1 = Instant::now();
+    let out = model.run(input)?;
+    let infer_ms = ms(t1);
+    let t2 = Instant::now();
+    let dets = decode(&out.output0, model.layout, p).map_err(ModelError::from)?;
+    let (protos, shape) = match (&out.protos, model.proto_shape) {
+        (Some(pr), Some(s)) => (pr, s),
+        _ => return Err(FrameError::WrongTask(model.task)),
+    };
+    let mut masks: Vec<(Mask, f32)> = Vec::with_capacity(dets.len());
+    for d in &dets {
+        let m = mask(d, protos, shape, model.input_w, model.input_h).map_err(ModelError::from)?;
+        masks.push((m.to_image(&lb, rgb.width, rgb.height), d.score));
+    }
+    let chosen = choose(&masks, min_area_px);
+    let seg = segment_msg(chosen.as_ref(), rgb.width, rgb.height, img.header.stamp, &img.header.frame_id);
+    let mask_img = mask_image(chosen.as_ref(), side, img.header.stamp, &img.header.frame_id);
+    Ok((seg, mask_img, Timings { pre_ms, infer_ms, post_ms: ms(t2) }))
+}
