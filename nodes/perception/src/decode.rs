@@ -117,8 +117,8 @@ pub fn decode(output0: &[f32], layout: OutputLayout, p: DecodeParams) -> Result<
                 (class, score) = (c, s);
             }
         }
-        // NaN scores fail the comparison and are dropped, as non-finite boxes are
-        if !(score > p.confidence) {
+        // NaN scores are dropped, as non-finite boxes are
+        if score.is_nan() || score <= p.confidence {
             continue;
         }
         let (cx, cy, w, h) = (at(0, i), at(1, i), at(2, i), at(3, i));
