@@ -6,10 +6,10 @@ use plume_interfaces::plume_msgs::SmokeSegment;
 use plume_interfaces::sensor_msgs::Image;
 use plume_interfaces::vision_msgs::{BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D};
 
-use crate::decode::{decode, mask, DecodeParams, Mask};
+use crate::decode::{decode, mask, DecodeParams, Detection, Mask};
 use crate::image::{to_rgb, ImageError};
 use crate::letterbox::Letterbox;
-use crate::runtime::{ModelError, Task, YoloModel};
+use crate::runtime::{ModelError, RawOutputs, Task, YoloModel};
 use crate::segment::{choose, mask_image, segment_msg};
 
 #[derive(Debug, thiserror::Error)]
@@ -36,8 +36,21 @@ fn ms(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
 
-/// Detections of `img` as vision_msgs/Detection2DArray (boxes in image pixels, class index as id).
-pub fn detect_frame(model: &mut YoloModel, img: &Image, p: DecodeParams) -> Result<(Detection2DArray, Timings), FrameError> {
+/// What the shared stages leave for a mode's post-processing.
+struct Stages {
+    width: usize,
+    height: usize,
+    lb: Letterbox,
+    out: RawOutputs,
+    dets: Vec<Detection>,
+    pre_ms: f64,
+    infer_ms: f64,
+    /// Start of post-processing (decoding included).
+    post_start: Instant,
+}
+
+/// Image checks, letterbox, inference and decoding: the stages every mode runs.
+fn stages(model: &mut YoloModel, img: &Image, p: DecodeParams) -> Result<Stages, FrameError> {
     let t0 = Instant::now();
     let rgb = to_rgb(img)?;
     let lb = Letterbox::new(rgb.width, rgb.height, model.input_w, model.input_h);
@@ -46,8 +59,14 @@ pub fn detect_frame(model: &mut YoloModel, img: &Image, p: DecodeParams) -> Resu
     let t1 = Instant::now();
     let out = model.run(input)?;
     let infer_ms = ms(t1);
-    let t2 = Instant::now();
+    let post_start = Instant::now();
     let dets = decode(&out.output0, model.layout, p).map_err(ModelError::from)?;
+    Ok(Stages { width: rgb.width, height: rgb.height, lb, out, dets, pre_ms, infer_ms, post_start })
+}
+
+/// Detections of `img` as vision_msgs/Detection2DArray (boxes in image pixels, class index as id).
+pub fn detect_frame(model: &mut YoloModel, img: &Image, p: DecodeParams) -> Result<(Detection2DArray, Timings), FrameError> {
+    let Stages { lb, dets, pre_ms, infer_ms, post_start, .. } = stages(model, img, p)?;
     let detections = dets
         .iter()
         .map(|d| {
@@ -67,7 +86,7 @@ pub fn detect_frame(model: &mut YoloModel, img: &Image, p: DecodeParams) -> Resu
             }
         })
         .collect();
-    Ok((Detection2DArray { header: img.header.clone(), detections }, Timings { pre_ms, infer_ms, post_ms: ms(t2) }))
+    Ok((Detection2DArray { header: img.header.clone(), detections }, Timings { pre_ms, infer_ms, post_ms: ms(post_start) }))
 }
 
 /// The densest-smoke segment of `img`: `smoke/segment` and the `side` x `side` `smoke/mask`.
@@ -81,16 +100,7 @@ pub fn segment_frame(
     if model.task != Task::Segment {
         return Err(FrameError::WrongTask(model.task));
     }
-    let t0 = Instant::now();
-    let rgb = to_rgb(img)?;
-    let lb = Letterbox::new(rgb.width, rgb.height, model.input_w, model.input_h);
-    let input = lb.input(&rgb);
-    let pre_ms = ms(t0);
-    let t1 = Instant::now();
-    let out = model.run(input)?;
-    let infer_ms = ms(t1);
-    let t2 = Instant::now();
-    let dets = decode(&out.output0, model.layout, p).map_err(ModelError::from)?;
+    let Stages { width, height, lb, out, dets, pre_ms, infer_ms, post_start } = stages(model, img, p)?;
     let (protos, shape) = match (&out.protos, model.proto_shape) {
         (Some(pr), Some(s)) => (pr, s),
         _ => return Err(FrameError::WrongTask(model.task)),
@@ -98,10 +108,10 @@ pub fn segment_frame(
     let mut masks: Vec<(Mask, f32)> = Vec::with_capacity(dets.len());
     for d in &dets {
         let m = mask(d, protos, shape, model.input_w, model.input_h).map_err(ModelError::from)?;
-        masks.push((m.to_image(&lb, rgb.width, rgb.height), d.score));
+        masks.push((m.to_image(&lb, width, height), d.score));
     }
     let chosen = choose(&masks, min_area_px);
-    let seg = segment_msg(chosen.as_ref(), rgb.width, rgb.height, img.header.stamp, &img.header.frame_id);
+    let seg = segment_msg(chosen.as_ref(), width, height, img.header.stamp, &img.header.frame_id);
     let mask_img = mask_image(chosen.as_ref(), side, img.header.stamp, &img.header.frame_id);
-    Ok((seg, mask_img, Timings { pre_ms, infer_ms, post_ms: ms(t2) }))
+    Ok((seg, mask_img, Timings { pre_ms, infer_ms, post_ms: ms(post_start) }))
 }
