@@ -1,0 +1,207 @@
+//! Renders a perception dataset: camera frames of randomised plumes, looks and views with their
+//! ground-truth dense-smoke masks.
+//!
+//! `cargo run --release -p plume_sim --example smoke_dataset -- OUTPUT_DIR COUNT [SEED]`
+//!
+//! Writes `OUTPUT_DIR/images/NNNNNN.png` (RGB, 640x480, the simulator's camera),
+//! `OUTPUT_DIR/masks/NNNNNN.png` (mono, 255 where the column density reaches the renderer's
+//! mask threshold, `DEFAULT_MASK_THRESHOLD_KGPM2`) and `OUTPUT_DIR/frames.jsonl` (one line per
+//! frame: view kind, camera pose, look, plume and wind settings, fraction of smoke pixels).
+//! `scripts/make_smoke_dataset.py` turns the masks into YOLO labels.
+//!
+//! Frames come in episodes of `FRAMES_PER_EPISODE`: one plume (random seed, source strength and
+//! spread, one of the paper's wind scenarios turned to a random heading and scaled), spun up, then
+//! seen from a different random view every few seconds. Views:
+//! - `top_down` (35 %): 20–70 m above a random part of the plume, pitch −90°…−60°, any heading —
+//!   the search phase, where the paper detects the plume with boxes;
+//! - `inside` (35 %): in the plume, 1.5–12 m up, looking upwind ±35°, pitch 0…−35° — the tracking
+//!   phase, where the paper segments the densest part; placed where the smoke around the camera
+//!   still lets it see 12–30 m (deeper in, the frame is a white-out);
+//! - `approach` (20 %): 8–40 m from the plume, outside it, looking at it; a quarter of them turned
+//!   toward the sun (glare);
+//! - `away` (10 %): 60–150 m to the side of the plume looking away from it, pitch +15°…−40°:
+//!   negatives with clouds, sun and bright ground but (usually) no smoke.
+//!
+//! Every frame has its own random look (`Look::random`: sun, exposure, smoke colour and
+//! extinction, haze, distractor clouds, ground cover, noise, blur). Deterministic in SEED.
+
+use anyhow::{bail, Context, Result};
+use plume_sim::camera::{CameraParams, CameraPose};
+use plume_sim::look::Look;
+use plume_sim::plume::{Plume, PlumeParams};
+use plume_sim::render::{write_png, Renderer, DEFAULT_MASK_THRESHOLD_KGPM2};
+use plume_sim::rng::Rng;
+use plume_sim::wind::{scenario, WindModel};
+use serde_json::json;
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use std::io::Write;
+use std::path::PathBuf;
+
+const FRAMES_PER_EPISODE: usize = 8;
+const DT_S: f64 = 0.2;
+const SCENARIOS: [&str; 4] = ["S", "UL", "UH", "U3D"];
+
+struct Episode {
+    plume: Plume,
+    wind: WindModel,
+    /// Heading the wind is turned by, rad, and its speed factor.
+    turn: f64,
+    scale: f64,
+    t_s: f64,
+    settings: serde_json::Value,
+}
+
+impl Episode {
+    fn new(rng: &mut Rng) -> Result<Episode> {
+        let name = SCENARIOS[(rng.uniform() * SCENARIOS.len() as f64) as usize % SCENARIOS.len()];
+        let wind = WindModel::new(&scenario(name).context("wind scenario")?)?;
+        let p = PlumeParams {
+            source_kgps: (rng.range(0.02f64.ln(), 0.12f64.ln())).exp(),
+            growth_m2ps: rng.range(0.18, 0.4),
+            ..PlumeParams::default()
+        };
+        let plume = Plume::new(&p, rng.next_u64())?;
+        let turn = rng.range(0.0, TAU);
+        let scale = rng.range(0.6, 1.4);
+        let settings = json!({"scenario": name, "wind_turn_deg": turn.to_degrees(), "wind_scale": scale,
+            "source_kgps": p.source_kgps, "growth_m2ps": p.growth_m2ps});
+        let mut e = Episode { plume, wind, turn, scale, t_s: 0.0, settings };
+        e.advance(rng.range(45.0, 75.0));
+        Ok(e)
+    }
+
+    fn wind_at(&self, t_s: f64) -> [f64; 3] {
+        let v = self.wind.velocity(t_s);
+        let (s, c) = self.turn.sin_cos();
+        [self.scale * (c * v[0] - s * v[1]), self.scale * (s * v[0] + c * v[1]), self.scale * v[2]]
+    }
+
+    fn advance(&mut self, duration_s: f64) {
+        for _ in 0..(duration_s / DT_S).round() as usize {
+            let w = self.wind_at(self.t_s);
+            self.plume.step(DT_S, w);
+            self.t_s += DT_S;
+        }
+    }
+
+    /// Heading the smoke travels toward (the mean wind), rad ENU.
+    fn downwind(&self) -> f64 {
+        let w = self.wind_at(self.t_s);
+        w[1].atan2(w[0])
+    }
+
+    /// Centre of a random puff of age in `ages` (any puff if none is).
+    fn puff(&self, rng: &mut Rng, ages: (f64, f64)) -> [f64; 3] {
+        let puffs = self.plume.puffs();
+        let young: Vec<_> = puffs.iter().filter(|p| p.age_s >= ages.0 && p.age_s <= ages.1).collect();
+        let pick = |n: usize, rng: &mut Rng| ((rng.uniform() * n as f64) as usize).min(n.saturating_sub(1));
+        if young.is_empty() {
+            puffs.get(pick(puffs.len(), rng)).map_or([0.0, 0.0, 2.0], |p| p.pos)
+        } else {
+            young[pick(young.len(), rng)].pos
+        }
+    }
+}
+
+fn view(rng: &mut Rng, e: &Episode, look: &Look) -> (&'static str, CameraPose) {
+    let down = e.downwind();
+    let upwind = down + PI;
+    let u = rng.uniform();
+    if u < 0.35 {
+        let t = e.puff(rng, (2.0, 40.0));
+        let z = rng.range(20.0, 70.0);
+        let pitch = rng.range(-90.0, -60.0);
+        let yaw = rng.range(0.0, TAU);
+        // Step back along the heading so that the tilted camera still looks at the plume.
+        let back = z / (-pitch as f64).to_radians().tan();
+        let pos = [t[0] - back * yaw.cos() + rng.range(-20.0, 20.0), t[1] - back * yaw.sin() + rng.range(-20.0, 20.0), z];
+        ("top_down", CameraPose::looking(pos, yaw, pitch))
+    } else if u < 0.7 {
+        // In the plume, but where the air around the camera is clear enough to see the denser smoke
+        // ahead (meteorological visibility 3.912 / (k_ext c) of at least 12–30 m): in the dense
+        // core the frame is a uniform white-out whose mask no camera could reproduce.
+        let t = e.puff(rng, (3.0, 30.0));
+        let min_visibility_m = rng.range(12.0, 30.0);
+        let (ss, cs) = (down + FRAC_PI_2).sin_cos();
+        for attempt in 0..24 {
+            let off = rng.range(-1.0, 1.0) * (1.0 + 0.5 * attempt as f64);
+            let pos = [t[0] + off * cs, t[1] + off * ss, (t[2] + rng.range(-2.0, 2.0)).clamp(1.5, 12.0)];
+            let c = e.plume.concentration(pos);
+            if 3.912 / (look.extinction_m2pkg * c).max(1e-9) >= min_visibility_m {
+                let yaw = upwind + rng.range(-35f64.to_radians(), 35f64.to_radians());
+                return ("inside", CameraPose::looking(pos, yaw, rng.range(-35.0, 0.0)));
+            }
+        }
+        ("inside", CameraPose::looking([t[0] + 12.0 * cs, t[1] + 12.0 * ss, t[2].max(2.0)], upwind, -10.0))
+    } else if u < 0.9 {
+        let t = e.puff(rng, (3.0, 35.0));
+        let d = rng.range(8.0, 40.0);
+        let side = if rng.uniform() < 0.5 { 1.0 } else { -1.0 };
+        let bearing = down + side * rng.range(20f64.to_radians(), 90f64.to_radians());
+        let z = rng.range(2.0, 15.0);
+        let pos = [t[0] + d * bearing.cos(), t[1] + d * bearing.sin(), z];
+        let mut yaw = (t[1] - pos[1]).atan2(t[0] - pos[0]);
+        let mut pitch = -((z - t[2]) / d).atan().to_degrees() + rng.range(-10.0, 10.0);
+        if rng.uniform() < 0.25 {
+            // Glare: turned toward the sun, which then stands in or near the frame.
+            yaw = look.sun_azimuth_deg.to_radians() + rng.range(-0.5, 0.5);
+            pitch = rng.range(-10.0, look.sun_elevation_deg.min(30.0));
+        }
+        ("approach", CameraPose::looking(pos, yaw, pitch.clamp(-60.0, 30.0)))
+    } else {
+        let t = e.puff(rng, (0.0, 50.0));
+        let side = if rng.uniform() < 0.5 { 1.0 } else { -1.0 };
+        let bearing = down + side * FRAC_PI_2;
+        let d = rng.range(60.0, 150.0);
+        let pos = [t[0] + d * bearing.cos(), t[1] + d * bearing.sin(), rng.range(3.0, 40.0)];
+        let yaw = bearing + rng.range(-1.0, 1.0);
+        ("away", CameraPose::looking(pos, yaw, rng.range(-40.0, 15.0)))
+    }
+}
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.len() < 2 || args.len() > 3 {
+        bail!("usage: smoke_dataset OUTPUT_DIR COUNT [SEED]");
+    }
+    let dir = PathBuf::from(&args[0]);
+    let count: usize = args[1].parse().with_context(|| format!("COUNT must be a whole number, got {:?}", args[1]))?;
+    let seed: u64 = match args.get(2) {
+        Some(s) => s.parse().with_context(|| format!("SEED must be a whole number, got {s:?}"))?,
+        None => 0,
+    };
+    for sub in ["images", "masks"] {
+        std::fs::create_dir_all(dir.join(sub)).with_context(|| format!("creating {}", dir.join(sub).display()))?;
+    }
+    let meta_path = dir.join("frames.jsonl");
+    let mut meta = std::io::BufWriter::new(std::fs::File::create(&meta_path).with_context(|| format!("creating {}", meta_path.display()))?);
+    let k = CameraParams::default().intrinsics();
+    let mut r = Renderer::new(k);
+    let (mut rgb, mut mask) = (Vec::new(), Vec::new());
+    let mut episode = None;
+    let mut rng = Rng::derive(seed, 0);
+    for i in 0..count {
+        if i % FRAMES_PER_EPISODE == 0 {
+            rng = Rng::derive(seed, 1 + (i / FRAMES_PER_EPISODE) as u64);
+            episode = Some(Episode::new(&mut rng)?);
+        }
+        let e = episode.as_mut().context("episode")?;
+        if i % FRAMES_PER_EPISODE != 0 {
+            e.advance(rng.range(1.0, 5.0));
+        }
+        let look = Look::random(&mut rng);
+        let (kind, pose) = view(&mut rng, e, &look);
+        r.render_rgb(&e.plume, &pose, &look, rng.next_u64(), &mut rgb);
+        r.render_mask(&e.plume, &pose, &k, DEFAULT_MASK_THRESHOLD_KGPM2, &mut mask);
+        let name = format!("{i:06}");
+        write_png(&dir.join("images").join(format!("{name}.png")), k.width, k.height, &rgb, 3)?;
+        write_png(&dir.join("masks").join(format!("{name}.png")), k.width, k.height, &mask, 1)?;
+        let smoke = mask.iter().filter(|&&m| m > 0).count() as f64 / mask.len() as f64;
+        let line = json!({"name": name, "view": kind, "smoke_fraction": smoke, "t_s": e.t_s,
+            "pos": pose.pos, "forward": pose.forward, "episode": e.settings, "look": look});
+        writeln!(meta, "{line}")?;
+    }
+    meta.flush()?;
+    println!("{count} frames in {}", dir.display());
+    Ok(())
+}
