@@ -174,39 +174,54 @@ impl Mask {
     }
 }
 
-/// The mask of `d` from the prototypes (`[nm, mh, mw]` row-major) at the input size.
+/// The mask of `d` from the prototypes (`[nm, mh, mw]` row-major) at the input size, as
+/// ultralytics' `process_mask(..., upsample=True)` makes it: the mask logits (coefficients ×
+/// prototypes) upsampled bilinearly to the input size (`F.interpolate`, half-pixel centres), > 0
+/// (sigmoid > 0.5), then cropped to the box at input resolution. Only the proto pixels under the
+/// box are computed.
 pub fn mask(d: &Detection, protos: &[f32], proto_shape: [usize; 3], input_w: usize, input_h: usize) -> Result<Mask, DecodeError> {
     let [nm, mh, mw] = proto_shape;
     if nm != d.coefficients.len() || protos.len() != nm * mh * mw {
         return Err(DecodeError::ProtoShape(vec![1, nm, mh, mw]));
     }
-    let plane = mh * mw;
-    let (rx, ry) = (mw as f32 / input_w as f32, mh as f32 / input_h as f32);
-    let b = [d.box_input[0] * rx, d.box_input[1] * ry, d.box_input[2] * rx, d.box_input[3] * ry];
-    let mut low = vec![0.0f32; plane];
-    for y in 0..mh {
-        for x in 0..mw {
-            let (fx, fy) = (x as f32, y as f32);
-            if fx >= b[0] && fx < b[2] && fy >= b[1] && fy < b[3] {
-                let i = y * mw + x;
-                let logit: f32 = d.coefficients.iter().enumerate().map(|(k, c)| c * protos[k * plane + i]).sum();
-                low[i] = 1.0 / (1.0 + (-logit).exp());
-            }
-        }
+    let mut data = vec![false; input_w * input_h];
+    // crop_mask keeps the pixels whose index c satisfies x1 <= c < x2 (and likewise for rows)
+    let range = |lo: f32, hi: f32, n: usize| {
+        let a = lo.max(0.0).ceil() as usize;
+        let b = if hi <= 0.0 { 0 } else { (hi.ceil() as usize).min(n) };
+        (a.min(n), b)
+    };
+    let (xa, xb) = range(d.box_input[0], d.box_input[2], input_w);
+    let (ya, yb) = range(d.box_input[1], d.box_input[3], input_h);
+    if xa >= xb || ya >= yb {
+        return Ok(Mask { width: input_w, height: input_h, data });
     }
     let taps = |dst: usize, scale: f32, n: usize| {
         let s = ((dst as f32 + 0.5) * scale - 0.5).max(0.0);
         let i0 = (s.floor() as usize).min(n - 1);
         (i0, (i0 + 1).min(n - 1), s - i0 as f32)
     };
-    let xs: Vec<_> = (0..input_w).map(|x| taps(x, rx, mw)).collect();
-    let mut data = vec![false; input_w * input_h];
-    for y in 0..input_h {
-        let (y0, y1, wy) = taps(y, ry, mh);
-        for (x, &(x0, x1, wx)) in xs.iter().enumerate() {
-            let top = low[y0 * mw + x0] * (1.0 - wx) + low[y0 * mw + x1] * wx;
-            let bot = low[y1 * mw + x0] * (1.0 - wx) + low[y1 * mw + x1] * wx;
-            data[y * input_w + x] = top * (1.0 - wy) + bot * wy > 0.5;
+    let (rx, ry) = (mw as f32 / input_w as f32, mh as f32 / input_h as f32);
+    let xs: Vec<_> = (xa..xb).map(|x| taps(x, rx, mw)).collect();
+    let ys: Vec<_> = (ya..yb).map(|y| taps(y, ry, mh)).collect();
+    // the proto window the taps read
+    let (px0, px1) = (xs[0].0, xs[xs.len() - 1].1 + 1);
+    let (py0, py1) = (ys[0].0, ys[ys.len() - 1].1 + 1);
+    let ww = px1 - px0;
+    let plane = mh * mw;
+    let mut logits = vec![0.0f32; ww * (py1 - py0)];
+    for py in py0..py1 {
+        for px in px0..px1 {
+            let i = py * mw + px;
+            logits[(py - py0) * ww + (px - px0)] = d.coefficients.iter().enumerate().map(|(k, c)| c * protos[k * plane + i]).sum();
+        }
+    }
+    let at = |x: usize, y: usize| logits[(y - py0) * ww + (x - px0)];
+    for (y, &(y0, y1, wy)) in (ya..yb).zip(&ys) {
+        for (x, &(x0, x1, wx)) in (xa..xb).zip(&xs) {
+            let top = at(x0, y0) * (1.0 - wx) + at(x1, y0) * wx;
+            let bot = at(x0, y1) * (1.0 - wx) + at(x1, y1) * wx;
+            data[y * input_w + x] = top * (1.0 - wy) + bot * wy > 0.0;
         }
     }
     Ok(Mask { width: input_w, height: input_h, data })
@@ -281,7 +296,7 @@ mod tests {
         // cropped to the box: only its top-left quarter survives
         let d2 = Detection { box_input: [0.0, 0.0, 4.0, 4.0], ..d.clone() };
         let m2 = mask(&d2, &protos, [2, mh, mw], 8, 8).unwrap();
-        assert!(m2.count() > 0 && m2.count() <= 16 + 8, "{}", m2.count());
+        assert_eq!(m2.count(), 16);
         assert!((0..8).all(|x| !m2.data[7 * 8 + x]), "nothing in the bottom row");
         assert!(mask(&d, &protos[1..], [2, mh, mw], 8, 8).is_err());
         // to the original image: an 8x6 image letterboxed into 8x8 has one padding row top and bottom
