@@ -162,15 +162,42 @@ impl Mask {
     /// The part over the image (padding removed), resized to `w` x `h` by nearest neighbour —
     /// `scale_image`'s crop, for a binary mask.
     pub fn to_image(&self, lb: &Letterbox, w: usize, h: usize) -> Mask {
+        let xs: Vec<usize> = (0..w).map(|x| self.source_x(lb, x, w)).collect();
         let mut data = vec![false; w * h];
         for y in 0..h {
-            let sy = lb.pad_top + ((y as f64 + 0.5) * lb.resized_h as f64 / h as f64) as usize;
-            for x in 0..w {
-                let sx = lb.pad_left + ((x as f64 + 0.5) * lb.resized_w as f64 / w as f64) as usize;
-                data[y * w + x] = self.data[sy.min(self.height - 1) * self.width + sx.min(self.width - 1)];
+            let row = &self.data[self.source_y(lb, y, h) * self.width..][..self.width];
+            for (d, &sx) in data[y * w..(y + 1) * w].iter_mut().zip(&xs) {
+                *d = row[sx];
             }
         }
         Mask { width: w, height: h, data }
+    }
+
+    /// The pixel count of `to_image(lb, w, h)` without making it: each input pixel counts as
+    /// many image pixels as sample it.
+    pub fn image_area(&self, lb: &Letterbox, w: usize, h: usize) -> usize {
+        let mut per_x = vec![0usize; self.width];
+        for x in 0..w {
+            per_x[self.source_x(lb, x, w)] += 1;
+        }
+        let mut per_y = vec![0usize; self.height];
+        for y in 0..h {
+            per_y[self.source_y(lb, y, h)] += 1;
+        }
+        let mut area = 0;
+        for (y, &ny) in per_y.iter().enumerate().filter(|(_, &n)| n > 0) {
+            let row = &self.data[y * self.width..][..self.width];
+            area += ny * row.iter().zip(&per_x).filter(|(&on, _)| on).map(|(_, &nx)| nx).sum::<usize>();
+        }
+        area
+    }
+
+    fn source_x(&self, lb: &Letterbox, x: usize, w: usize) -> usize {
+        (lb.pad_left + ((x as f64 + 0.5) * lb.resized_w as f64 / w as f64) as usize).min(self.width - 1)
+    }
+
+    fn source_y(&self, lb: &Letterbox, y: usize, h: usize) -> usize {
+        (lb.pad_top + ((y as f64 + 0.5) * lb.resized_h as f64 / h as f64) as usize).min(self.height - 1)
     }
 }
 
@@ -276,6 +303,23 @@ mod tests {
     }
 
     #[test]
+    fn image_area_counts_what_to_image_makes() {
+        // a pseudo-random mask on a 320x256 input, back to 640x480 and to an odd 333x251
+        let mut state = 7u64;
+        let data: Vec<bool> = (0..320 * 256)
+            .map(|_| {
+                state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                state >> 62 == 0
+            })
+            .collect();
+        let m = Mask { width: 320, height: 256, data };
+        for (w, h) in [(640, 480), (333, 251), (160, 120)] {
+            let lb = Letterbox::new(w, h, 320, 256);
+            assert_eq!(m.image_area(&lb, w, h), m.to_image(&lb, w, h).count(), "{w}x{h}");
+        }
+    }
+
+    #[test]
     fn masks_from_prototypes() {
         // 2 prototypes at 4x4 for an 8x8 input: proto 0 is +10 everywhere, proto 1 is +10 on the
         // left half; coefficients (-1, 2) give logit +10 left, -10 right.
@@ -303,5 +347,6 @@ mod tests {
         let lb = Letterbox::new(8, 6, 8, 8);
         let full = m.to_image(&lb, 8, 6);
         assert_eq!(full.count(), 4 * 6);
+        assert_eq!(m.image_area(&lb, 8, 6), 4 * 6);
     }
 }

@@ -10,7 +10,7 @@ use crate::decode::{decode, mask, DecodeParams, Detection, Mask};
 use crate::image::{to_rgb, ImageError};
 use crate::letterbox::Letterbox;
 use crate::runtime::{ModelError, RawOutputs, Task, YoloModel};
-use crate::segment::{choose, mask_image, segment_msg};
+use crate::segment::{choose, mask_image, segment_msg, Chosen};
 
 #[derive(Debug, thiserror::Error)]
 pub enum FrameError {
@@ -105,12 +105,14 @@ pub fn segment_frame(
         (Some(pr), Some(s)) => (pr, s),
         _ => return Err(FrameError::WrongTask(model.task)),
     };
-    let mut masks: Vec<(Mask, f32)> = Vec::with_capacity(dets.len());
+    // masks at the input size; only the chosen one is made at the image's
+    let mut masks: Vec<Mask> = Vec::with_capacity(dets.len());
     for d in &dets {
-        let m = mask(d, protos, shape, model.input_w, model.input_h).map_err(ModelError::from)?;
-        masks.push((m.to_image(&lb, width, height), d.score));
+        masks.push(mask(d, protos, shape, model.input_w, model.input_h).map_err(ModelError::from)?);
     }
-    let chosen = choose(&masks, min_area_px);
+    let areas: Vec<usize> = masks.iter().map(|m| m.image_area(&lb, width, height)).collect();
+    let full = choose(&areas, min_area_px).map(|i| (masks[i].to_image(&lb, width, height), dets[i].score));
+    let chosen = full.as_ref().map(|(mask, confidence)| Chosen { mask, confidence: *confidence });
     let seg = segment_msg(chosen.as_ref(), width, height, img.header.stamp, &img.header.frame_id);
     let mask_img = mask_image(chosen.as_ref(), side, img.header.stamp, &img.header.frame_id);
     Ok((seg, mask_img, Timings { pre_ms, infer_ms, post_ms: ms(post_start) }))

@@ -21,14 +21,16 @@ pub struct Chosen<'a> {
     pub confidence: f32,
 }
 
-/// Pick the largest mask (by pixel count) whose area is at least `min_area_px`.
-pub fn choose<'a>(masks: &'a [(Mask, f32)], min_area_px: usize) -> Option<Chosen<'a>> {
-    masks
-        .iter()
-        .map(|(m, c)| (m, *c, m.count()))
-        .filter(|(_, _, n)| *n >= min_area_px)
-        .max_by_key(|(_, _, n)| *n)
-        .map(|(mask, confidence, _)| Chosen { mask, confidence })
+/// The index of the largest segment whose area (px of the image) is at least `min_area_px`; on a
+/// tie, the first (the most confident, as decoding orders them).
+pub fn choose(areas: &[usize], min_area_px: usize) -> Option<usize> {
+    let mut best: Option<usize> = None;
+    for (i, &a) in areas.iter().enumerate() {
+        if a >= min_area_px && best.is_none_or(|b| a > areas[b]) {
+            best = Some(i);
+        }
+    }
+    best
 }
 
 /// `smoke/segment` for the chosen instance (or an invalid one when there is none).
@@ -102,13 +104,15 @@ mod tests {
     #[test]
     fn largest_valid_segment_and_its_errors() {
         // 100x100: a 10x10 (100 px, under the threshold), a 20x30 (600 px) upper right, a 15x15 (225 px)
-        let masks = vec![
+        let masks = [
             (rect(100, 100, 0, 0, 10, 10), 0.9),
             (rect(100, 100, 70, 10, 90, 40), 0.6),
             (rect(100, 100, 40, 60, 55, 75), 0.8),
         ];
-        let c = choose(&masks, DEFAULT_MIN_AREA_PX).unwrap();
-        assert_eq!(c.mask.count(), 600);
+        let areas: Vec<usize> = masks.iter().map(|(m, _)| m.count()).collect();
+        let i = choose(&areas, DEFAULT_MIN_AREA_PX).unwrap();
+        assert_eq!(i, 1);
+        let c = Chosen { mask: &masks[i].0, confidence: masks[i].1 };
         let s = segment_msg(Some(&c), 100, 100, Time::default(), "camera_optical_frame");
         assert!(s.valid);
         assert_eq!(s.area_px, 600);
@@ -117,7 +121,8 @@ mod tests {
         assert!((s.centroid_x - 0.795).abs() < 1e-6 && (s.centroid_y - 0.245).abs() < 1e-6);
         assert!((s.eh - 0.295).abs() < 1e-6 && (s.ev - 0.255).abs() < 1e-6, "right and up positive");
         assert_eq!(s.confidence, 0.6);
-        assert!(choose(&masks[..1], DEFAULT_MIN_AREA_PX).is_none());
+        assert!(choose(&areas[..1], DEFAULT_MIN_AREA_PX).is_none());
+        assert_eq!(choose(&[300, 500, 500], DEFAULT_MIN_AREA_PX), Some(1), "a tie goes to the first");
         let none = segment_msg(None, 100, 100, Time::default(), "f");
         assert!(!none.valid && none.area_px == 0 && none.image_width == 100);
         let img = mask_image(Some(&c), POLICY_MASK_SIDE, Time::default(), "f");
