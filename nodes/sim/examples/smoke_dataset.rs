@@ -1,12 +1,13 @@
 //! Renders a perception dataset: camera frames of randomised plumes, looks and views with their
-//! ground-truth dense-smoke masks.
+//! ground-truth smoke masks.
 //!
 //! `cargo run --release -p plume_sim --example smoke_dataset -- OUTPUT_DIR COUNT [SEED]`
 //!
 //! Writes `OUTPUT_DIR/images/NNNNNN.png` (RGB, 640x480, the simulator's camera),
-//! `OUTPUT_DIR/masks/NNNNNN.png` (mono, 255 where the column density reaches the renderer's
-//! mask threshold, `DEFAULT_MASK_THRESHOLD_KGPM2`) and `OUTPUT_DIR/frames.jsonl` (one line per
-//! frame: view kind, camera pose, look, plume and wind settings, fraction of smoke pixels).
+//! `OUTPUT_DIR/masks/NNNNNN.png` (mono, 255 where the smoke is optically thick: optical depth
+//! k_ext·τ ≥ 1 seen from outside the plume, ≥ 4 from inside it — see `label_optical_depth`) and
+//! `OUTPUT_DIR/frames.jsonl` (one line per frame: view kind, label threshold, camera pose, look,
+//! plume and wind settings, fraction of smoke pixels).
 //! `scripts/make_smoke_dataset.py` turns the masks into YOLO labels.
 //!
 //! Frames come in episodes of `FRAMES_PER_EPISODE`: one plume (random seed, source strength and
@@ -29,7 +30,7 @@ use anyhow::{bail, Context, Result};
 use plume_sim::camera::{CameraParams, CameraPose};
 use plume_sim::look::Look;
 use plume_sim::plume::{Plume, PlumeParams};
-use plume_sim::render::{write_png, Renderer, DEFAULT_MASK_THRESHOLD_KGPM2};
+use plume_sim::render::{write_png, Renderer};
 use plume_sim::rng::Rng;
 use plume_sim::wind::{scenario, WindModel};
 use serde_json::json;
@@ -40,6 +41,21 @@ use std::path::PathBuf;
 const FRAMES_PER_EPISODE: usize = 8;
 const DT_S: f64 = 0.2;
 const SCENARIOS: [&str; 4] = ["S", "UL", "UH", "U3D"];
+/// The labelled smoke of a view: optical depth (k_ext·τ along the pixel's ray) at least this. A
+/// fixed column density would not do: with the extinction randomised over 2000–8000 m²/kg the same
+/// density looks thin in one frame and opaque in another. From outside the plume (above, beside,
+/// away) the label is its visible body, optical depth 1 (it hides 63 % of what lies behind it):
+/// from above, the band a person would outline and the paper's detector boxes. From inside, every
+/// ray soon passes optical depth 1, so the label is the denser smoke the paper segments there,
+/// optical depth 4 — the simulator's ground-truth mask for the DRL policy
+/// (`render.mask_threshold_kgpm2`, 1e-3 kg/m² at the default extinction).
+fn label_optical_depth(view: &str) -> f64 {
+    if view == "inside" {
+        4.0
+    } else {
+        1.0
+    }
+}
 
 struct Episode {
     plume: Plume,
@@ -55,11 +71,7 @@ impl Episode {
     fn new(rng: &mut Rng) -> Result<Episode> {
         let name = SCENARIOS[(rng.uniform() * SCENARIOS.len() as f64) as usize % SCENARIOS.len()];
         let wind = WindModel::new(&scenario(name).context("wind scenario")?)?;
-        let p = PlumeParams {
-            source_kgps: (rng.range(0.02f64.ln(), 0.12f64.ln())).exp(),
-            growth_m2ps: rng.range(0.18, 0.4),
-            ..PlumeParams::default()
-        };
+        let p = PlumeParams { source_kgps: (rng.range(0.02f64.ln(), 0.12f64.ln())).exp(), growth_m2ps: rng.range(0.18, 0.4), ..PlumeParams::default() };
         let plume = Plume::new(&p, rng.next_u64())?;
         let turn = rng.range(0.0, TAU);
         let scale = rng.range(0.6, 1.4);
@@ -192,13 +204,14 @@ fn main() -> Result<()> {
         let look = Look::random(&mut rng);
         let (kind, pose) = view(&mut rng, e, &look);
         r.render_rgb(&e.plume, &pose, &look, rng.next_u64(), &mut rgb);
-        r.render_mask(&e.plume, &pose, &k, DEFAULT_MASK_THRESHOLD_KGPM2, &mut mask);
+        let threshold_kgpm2 = label_optical_depth(kind) / look.extinction_m2pkg;
+        r.render_mask(&e.plume, &pose, &k, threshold_kgpm2, &mut mask);
         let name = format!("{i:06}");
         write_png(&dir.join("images").join(format!("{name}.png")), k.width, k.height, &rgb, 3)?;
         write_png(&dir.join("masks").join(format!("{name}.png")), k.width, k.height, &mask, 1)?;
         let smoke = mask.iter().filter(|&&m| m > 0).count() as f64 / mask.len() as f64;
         let line = json!({"name": name, "view": kind, "smoke_fraction": smoke, "t_s": e.t_s,
-            "pos": pose.pos, "forward": pose.forward, "episode": e.settings, "look": look});
+            "threshold_kgpm2": threshold_kgpm2, "pos": pose.pos, "forward": pose.forward, "episode": e.settings, "look": look});
         writeln!(meta, "{line}")?;
     }
     meta.flush()?;
