@@ -1,0 +1,104 @@
+#!/usr/bin/env python3
+"""Train, validate and export plumetrack's smoke segmentation model (YOLOv8n-seg), fully offline.
+
+    .venv-train/bin/python scripts/train_smoke_models.py --data data/smoke/smoke.yaml --epochs 40
+
+Trains ultralytics YOLOv8n-seg from scratch (`yolov8n-seg.yaml`: no pretrained weights, which
+would have to come from a model hub), or on from earlier weights (`--weights`, e.g.
+models/smoke_seg.pt), on the dataset of scripts/make_smoke_dataset.py at 320 input,
+on the CPU, then exports the best weights to ONNX (opset 17, static shape, simplified) for
+smoke_perception, at 320x256 (WxH) and 320x320 by default (`--export`).
+
+ultralytics runs with no network: YOLO_OFFLINE=1 (no online checks or downloads), YOLO_AUTOINSTALL=0
+(no pip installs), its settings in `<project>/ultralytics-config` (YOLO_CONFIG_DIR) where
+matplotlib's bundled DejaVu Sans stands in for the Arial fonts it would otherwise download for
+its plots.
+
+Writes `<project>/<name>/` (ultralytics' run: weights, results.csv, args.yaml) and
+`<project>/export/smoke_seg_<size>.onnx`, and prints the validation metrics.
+"""
+
+import argparse
+import os
+import shutil
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def offline(project: Path) -> None:
+    """Point ultralytics at a local settings dir with local fonts, before it is imported."""
+    cfg = project / "ultralytics-config"
+    cfg.mkdir(parents=True, exist_ok=True)
+    os.environ["YOLO_OFFLINE"] = "1"
+    os.environ["YOLO_AUTOINSTALL"] = "0"
+    os.environ["YOLO_CONFIG_DIR"] = str(cfg)
+    import matplotlib
+
+    font = Path(matplotlib.get_data_path()) / "fonts" / "ttf" / "DejaVuSans.ttf"
+    for name in ("Arial.ttf", "Arial.Unicode.ttf"):
+        if not (cfg / name).exists():
+            shutil.copyfile(font, cfg / name)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--data", type=Path, default=ROOT / "data" / "smoke" / "smoke.yaml")
+    ap.add_argument("--project", type=Path, default=ROOT / "data" / "runs")
+    ap.add_argument("--epochs", type=int, default=40)
+    ap.add_argument("--hours", type=float, default=0.0,
+                    help="train for this long instead of --epochs (ultralytics fits the epochs and the schedule to it)")
+    ap.add_argument("--batch", type=int, default=16)
+    ap.add_argument("--close-mosaic", type=int, default=3, help="last epochs trained without mosaic")
+    ap.add_argument("--imgsz", type=int, default=320)
+    ap.add_argument("--workers", type=int, default=2, help="dataloader worker processes")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--name", default="seg", help="run name: the run is written to <project>/<name>")
+    ap.add_argument("--fraction", type=float, default=1.0, help="fraction of the training set to use")
+    ap.add_argument("--export", nargs="*", default=["320x256", "320"],
+                    help="ONNX input sizes to export, WxH or a side (default: 320x256, which holds a 4:3 frame "
+                         "letterboxed to 320 wide as ultralytics' own rectangular inference does, and square 320)")
+    ap.add_argument("--nbs", type=int, default=16,
+                    help="nominal batch size: ultralytics accumulates gradients up to it (its default 64 means one "
+                         "optimizer step per 64 images — few steps for a short CPU run)")
+    ap.add_argument("--weights", type=Path, help="start from these weights (a .pt of an earlier run) instead of from scratch")
+    ap.add_argument("--export-only", type=Path, help="skip training: export these weights (best.pt)")
+    a = ap.parse_args()
+    if not a.data.exists():
+        ap.error(f"{a.data}: no dataset there; make it with scripts/make_smoke_dataset.py")
+    project = a.project.resolve()
+    offline(project)
+    from ultralytics import YOLO
+
+    if a.export_only:
+        best = a.export_only
+    else:
+        model = YOLO(str(a.weights) if a.weights else "yolov8n-seg.yaml", task="segment")
+        model.train(
+            data=str(a.data.resolve()), imgsz=a.imgsz, epochs=a.epochs, batch=a.batch, workers=a.workers,
+            device="cpu", pretrained=bool(a.weights), amp=False, nbs=a.nbs, plots=False, seed=a.seed, deterministic=True,
+            project=str(project), name=a.name, exist_ok=True, fraction=a.fraction, cache="ram",
+            close_mosaic=a.close_mosaic, patience=0, verbose=True, warmup_epochs=1.0,
+            **({"time": a.hours} if a.hours > 0 else {}),
+        )
+        best = project / a.name / "weights" / "best.pt"
+    model = YOLO(str(best), task="segment")
+    metrics = model.val(data=str(a.data.resolve()), imgsz=a.imgsz, batch=a.batch, device="cpu", plots=False,
+                        project=str(project), name="val", exist_ok=True)
+    print(f"validation: box mAP50 {metrics.box.map50:.4f} mAP50-95 {metrics.box.map:.4f}; "
+          f"mask mAP50 {metrics.seg.map50:.4f} mAP50-95 {metrics.seg.map:.4f}")
+    out = project / "export"
+    out.mkdir(exist_ok=True)
+    for size in a.export:
+        w, _, h = size.partition("x")
+        imgsz = [int(h), int(w)] if h else int(w)
+        f = model.export(format="onnx", imgsz=imgsz, opset=17, simplify=True, dynamic=False, device="cpu")
+        target = out / f"smoke_seg_{size}.onnx"
+        shutil.move(f, target)
+        print("exported", target)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
