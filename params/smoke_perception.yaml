@@ -1,8 +1,9 @@
 # smoke_perception: every parameter with its default (docs/nodes.md has ranges and meanings).
 #   smoke_perception --ros-args --params-file params/smoke_perception.yaml -p segment.model:=my_seg.onnx
-# Any ultralytics YOLOv8 ONNX export (exported with a fixed input size) works; the project's own
-# trained models are not shipped yet (issue 5), so the model paths are empty here and the node
-# starts in mode "off" until one is given.
+# The shipped model (models/README.md) serves both modes; any ultralytics YOLOv8 det/seg ONNX export
+# with a fixed input size works in its place. Relative paths are from the working directory (the
+# repository root, where the launch scripts run). The node starts in mode "off"; the supervisor
+# (or -p mode:=...) switches it.
 /**/smoke_perception:
   ros__parameters:
     mode: "off"                  # detect (boxes, from above) | segment (masks, inside the plume) | off; settable at run time
@@ -12,12 +13,12 @@
       intra_threads: 1
       spinning: false
     detect:
-      model: ""                  # YOLOv8 detection export; a segmentation export's boxes serve too
+      model: "models/smoke_seg_320x256.onnx"  # YOLOv8 detection export; a segmentation export's boxes serve too
       confidence: 0.4            # the authors' detection thresholds
       iou: 0.45
       max_detections: 100
     segment:
-      model: ""                  # YOLOv8 segmentation export
+      model: "models/smoke_seg_320x256.onnx"  # YOLOv8 segmentation export
       confidence: 0.25           # the authors' segmentation thresholds
       iou: 0.7
       max_detections: 100

@@ -1,5 +1,6 @@
 //! `smoke_perception`: YOLOv8-style detection (boxes, from above) and segmentation (masks, inside
-//! the plume) of smoke, for any ultralytics YOLOv8 det/seg ONNX export (issue 5, in progress).
+//! the plume) of smoke, for any ultralytics YOLOv8 det/seg ONNX export; the project ships its own
+//! (models/README.md).
 //! The library holds the pieces with no DDS in them, each tested on its own (all but `runtime`
 //! without ONNX Runtime):
 //!
