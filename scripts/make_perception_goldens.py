@@ -1,24 +1,52 @@
 #!/usr/bin/env python3
-"""Golden outputs for smoke_perception's decoding tests (tests/fixtures/goldens/), from Python
-onnxruntime and a numpy reference of ultralytics' post-processing (letterbox, non_max_suppression,
-scale_boxes, process_mask with upsample=True). For each tiny model of tests/fixtures/models/ and a
-test image given by a formula (the Rust test builds the same one), writes `<model>.input.bin` (the
-letterboxed input tensor, f32 little endian) and `<model>.json` (kept boxes in image pixels,
-scores, classes, and masks at the input size as run-length rows).
+"""Golden outputs for smoke_perception's decoding tests (tests/fixtures/goldens/), made with
+onnxruntime and ultralytics' own pre- and post-processing: `LetterBox` (auto=False, the model's
+fixed input size), `ops.non_max_suppression`, `ops.process_mask(..., upsample=True)` and
+`ops.scale_boxes`.
 
-    .venv/bin/python scripts/make_perception_goldens.py
+    .venv-train/bin/python scripts/make_perception_goldens.py
+
+Cases:
+- the tiny YOLOv8-layout models of tests/fixtures/models/ (scripts/make_test_models.py) on a test
+  image given by a formula (the Rust test builds the same one); the letterboxed input is stored
+  as `<case>.input.bin` (f32 little endian, NCHW);
+- the shipped models of models/ on camera frames of the held-out set (tests/fixtures/frames/,
+  copied from data/smoke/val by `--frames` when they are to change); the letterboxed input is
+  stored as `<case>.input.png` (ultralytics' uint8 letterbox, exact and small).
+Each `<case>.json` holds the model path, image and input sizes, thresholds, the kept boxes in
+image pixels, scores, classes, and (segmentation) each mask at the input size as run-length rows.
+Needs requirements-train.txt (torch, ultralytics) — run where training runs, never in CI.
 """
+import argparse
 import json
+import os
+import shutil
 from pathlib import Path
 
+import cv2
 import numpy as np
 import onnxruntime as ort
 
+os.environ.setdefault("YOLO_OFFLINE", "1")
+os.environ.setdefault("YOLO_AUTOINSTALL", "0")
+import torch  # noqa: E402
+from ultralytics.data.augment import LetterBox  # noqa: E402
+from ultralytics.utils import nms, ops  # noqa: E402
+
 ROOT = Path(__file__).resolve().parents[1]
-MODELS = ROOT / "tests" / "fixtures" / "models"
-OUT = ROOT / "tests" / "fixtures" / "goldens"
+FIXTURES = ROOT / "tests" / "fixtures"
+OUT = FIXTURES / "goldens"
 IMAGE_W, IMAGE_H = 80, 60
-CONF, IOU, MAX_WH = 0.25, 0.45, 7680.0
+
+# (case, model path relative to the repository, image: "formula" or a frame file, confidence, iou)
+CASES = [
+    ("tiny_det", "tests/fixtures/models/tiny_det.onnx", "formula", 0.25, 0.45),
+    ("tiny_seg", "tests/fixtures/models/tiny_seg.onnx", "formula", 0.25, 0.45),
+    ("tiny_det_96x64", "tests/fixtures/models/tiny_det_96x64.onnx", "formula", 0.25, 0.45),
+    ("smoke_seg_320x256_inside", "models/smoke_seg_320x256.onnx", "tests/fixtures/frames/inside.png", 0.25, 0.7),
+    ("smoke_seg_320x256_top_down", "models/smoke_seg_320x256.onnx", "tests/fixtures/frames/top_down.png", 0.4, 0.45),
+    ("smoke_seg_320_inside", "models/smoke_seg_320.onnx", "tests/fixtures/frames/inside.png", 0.25, 0.7),
+]
 
 
 def test_image():
@@ -30,118 +58,63 @@ def test_image():
     return np.stack([r, g, b], axis=-1).astype(np.uint8)
 
 
-def letterbox(img, w, h):
-    ih, iw = img.shape[:2]
-    gain = min(h / ih, w / iw)
-    rw, rh = int(round(iw * gain)), int(round(ih * gain))
-    left, top = int(round((w - rw) / 2 - 0.1)), int(round((h - rh) / 2 - 0.1))
-
-    def taps(n_out, n_in):
-        s = np.maximum((np.arange(n_out) + 0.5) * (n_in / n_out) - 0.5, 0.0)
-        i0 = np.minimum(np.floor(s).astype(int), n_in - 1)
-        return i0, np.minimum(i0 + 1, n_in - 1), np.clip(s - i0, 0.0, 1.0)
-
-    x0, x1, fx = taps(rw, iw)
-    y0, y1, fy = taps(rh, ih)
-    f = img.astype(np.float32)
-    top_row = f[y0][:, x0] * (1 - fx)[None, :, None] + f[y0][:, x1] * fx[None, :, None]
-    bot_row = f[y1][:, x0] * (1 - fx)[None, :, None] + f[y1][:, x1] * fx[None, :, None]
-    resized = np.round(top_row * (1 - fy)[:, None, None] + bot_row * fy[:, None, None])
-    canvas = np.full((h, w, 3), 114.0, np.float32)
-    canvas[top:top + rh, left:left + rw] = resized
-    return (canvas / 255.0).transpose(2, 0, 1)[None].astype(np.float32), gain, left, top
-
-
-def nms(boxes, scores, classes):
-    order = np.argsort(-scores, kind="stable")
-    shifted = boxes + classes[:, None] * MAX_WH
-    keep = []
-    for i in order:
-        ok = True
-        for k in keep:
-            a, b = shifted[i], shifted[k]
-            iw = max(0.0, min(a[2], b[2]) - max(a[0], b[0]))
-            ih = max(0.0, min(a[3], b[3]) - max(a[1], b[1]))
-            inter = iw * ih
-            union = (a[2] - a[0]) * (a[3] - a[1]) + (b[2] - b[0]) * (b[3] - b[1]) - inter
-            if union > 0 and inter / union > IOU:
-                ok = False
-                break
-        if ok:
-            keep.append(i)
-    return keep
-
-
-def masks_for(protos, coefs, boxes, w, h):
-    nm, mh, mw = protos.shape
-    logits = (coefs @ protos.reshape(nm, -1)).reshape(-1, mh, mw)
-    m = 1.0 / (1.0 + np.exp(-logits))
-    rx, ry = mw / w, mh / h
-    cols, rows = np.arange(mw)[None, :], np.arange(mh)[:, None]
-    out = []
-    for k, b in enumerate(boxes):
-        x1, y1, x2, y2 = b[0] * rx, b[1] * ry, b[2] * rx, b[3] * ry
-        crop = m[k] * ((cols >= x1) & (cols < x2) & (rows >= y1) & (rows < y2))
-        # bilinear, half-pixel centres (F.interpolate align_corners=False)
-        sx = np.maximum((np.arange(w) + 0.5) * rx - 0.5, 0.0)
-        sy = np.maximum((np.arange(h) + 0.5) * ry - 0.5, 0.0)
-        x0 = np.minimum(np.floor(sx).astype(int), mw - 1)
-        y0 = np.minimum(np.floor(sy).astype(int), mh - 1)
-        x1i, y1i = np.minimum(x0 + 1, mw - 1), np.minimum(y0 + 1, mh - 1)
-        wx, wy = sx - x0, sy - y0
-        top = crop[y0][:, x0] * (1 - wx) + crop[y0][:, x1i] * wx
-        bot = crop[y1i][:, x0] * (1 - wx) + crop[y1i][:, x1i] * wx
-        out.append((top * (1 - wy)[:, None] + bot * wy[:, None]) > 0.5)
-    return out
-
-
 def rle(mask):
     """Per row: [start, length, start, length, ...] of true runs."""
     rows = []
     for r in mask:
-        runs, x = [], 0
-        while x < len(r):
-            if r[x]:
-                s = x
-                while x < len(r) and r[x]:
-                    x += 1
-                runs += [s, x - s]
-            else:
-                x += 1
-        rows.append(runs)
+        d = np.diff(np.concatenate([[0], r.astype(np.int8), [0]]))
+        starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1)
+        rows.append([int(v) for pair in zip(starts, ends - starts) for v in pair])
     return rows
 
 
+def golden(case, model_path, image, conf, iou):
+    sess = ort.InferenceSession(str(ROOT / model_path), providers=["CPUExecutionProvider"])
+    _, _, h, w = sess.get_inputs()[0].shape
+    if image == "formula":
+        rgb = test_image()
+    else:
+        bgr = cv2.imread(str(ROOT / image), cv2.IMREAD_COLOR)
+        if bgr is None:
+            raise SystemExit(f"{image}: cannot read it (make the frames with --frames)")
+        rgb = bgr[:, :, ::-1]
+    ih, iw = rgb.shape[:2]
+    # LetterBox works on BGR like cv2; the channels are only moved, so RGB in gives RGB out.
+    boxed = LetterBox(new_shape=(h, w), auto=False, scale_fill=False, scaleup=True, center=True)(image=np.ascontiguousarray(rgb))
+    x = (boxed.astype(np.float32) / 255.0).transpose(2, 0, 1)[None]
+    outs = sess.run(None, {sess.get_inputs()[0].name: x})
+    pred = torch.from_numpy(outs[0])
+    nm = outs[1].shape[1] if len(outs) > 1 else 0
+    nc = pred.shape[1] - 4 - nm
+    det = nms.non_max_suppression(pred, conf_thres=conf, iou_thres=iou, nc=nc, max_det=300)[0]
+    boxes_in = det[:, :4].clone()
+    img_boxes = ops.scale_boxes((h, w), det[:, :4].clone(), (ih, iw))
+    g = {"model": model_path, "image_file": image, "image": [iw, ih], "input": [w, h], "confidence": conf, "iou": iou,
+         "detections": [{"box_image": [float(v) for v in b], "score": float(s), "class": int(c)}
+                        for b, s, c in zip(img_boxes, det[:, 4], det[:, 5])]}
+    if nm:
+        masks = ops.process_mask(torch.from_numpy(outs[1][0]), det[:, 6:], boxes_in, (h, w), upsample=True)
+        g["masks"] = [rle(m.numpy() > 0) for m in masks]
+    if image == "formula":
+        (OUT / f"{case}.input.bin").write_bytes(x.astype("<f4").tobytes())
+    else:
+        cv2.imwrite(str(OUT / f"{case}.input.png"), boxed[:, :, ::-1])
+    (OUT / f"{case}.json").write_text(json.dumps(g, indent=None) + "\n")
+    print(f"{case}: {len(det)} detections")
+
+
 def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--frames", nargs=2, metavar=("INSIDE", "TOP_DOWN"),
+                    help="copy these held-out frames (data/smoke/val/images/NNNNNN.png) to tests/fixtures/frames first")
+    a = ap.parse_args()
+    if a.frames:
+        (FIXTURES / "frames").mkdir(exist_ok=True)
+        for src, name in zip(a.frames, ("inside", "top_down")):
+            shutil.copyfile(src, FIXTURES / "frames" / f"{name}.png")
     OUT.mkdir(parents=True, exist_ok=True)
-    img = test_image()
-    for name in ["tiny_det", "tiny_seg", "tiny_det_96x64"]:
-        sess = ort.InferenceSession(str(MODELS / f"{name}.onnx"), providers=["CPUExecutionProvider"])
-        _, _, h, w = sess.get_inputs()[0].shape
-        x, gain, left, top = letterbox(img, w, h)
-        outs = sess.run(None, {sess.get_inputs()[0].name: x})
-        p = outs[0][0].T  # [N, rows]
-        nm = outs[1].shape[1] if len(outs) > 1 else 0
-        nc = p.shape[1] - 4 - nm
-        scores, classes = p[:, 4:4 + nc].max(1), p[:, 4:4 + nc].argmax(1)
-        sel = scores > CONF
-        xywh = p[sel, :4]
-        boxes = np.stack([xywh[:, 0] - xywh[:, 2] / 2, xywh[:, 1] - xywh[:, 3] / 2,
-                          xywh[:, 0] + xywh[:, 2] / 2, xywh[:, 1] + xywh[:, 3] / 2], 1)
-        keep = nms(boxes, scores[sel], classes[sel])
-        kb, ks, kc = boxes[keep], scores[sel][keep], classes[sel][keep]
-        img_boxes = kb.copy()
-        img_boxes[:, [0, 2]] = np.clip((img_boxes[:, [0, 2]] - left) / gain, 0, IMAGE_W)
-        img_boxes[:, [1, 3]] = np.clip((img_boxes[:, [1, 3]] - top) / gain, 0, IMAGE_H)
-        golden = {"model": name, "image": [IMAGE_W, IMAGE_H], "input": [w, h], "confidence": CONF, "iou": IOU,
-                  "detections": [{"box_image": [float(v) for v in b], "score": float(s), "class": int(c)}
-                                 for b, s, c in zip(img_boxes, ks, kc)]}
-        if nm:
-            coefs = p[sel, 4 + nc:][keep]
-            golden["masks"] = [rle(m) for m in masks_for(outs[1][0], coefs, kb, w, h)]
-        (OUT / f"{name}.input.bin").write_bytes(x.astype("<f4").tobytes())
-        (OUT / f"{name}.json").write_text(json.dumps(golden, indent=None) + "\n")
-        print(f"{name}: {len(keep)} detections")
+    for case in CASES:
+        golden(*case)
 
 
 if __name__ == "__main__":

@@ -1,8 +1,9 @@
-//! Decoding against golden outputs: for the tiny YOLOv8-layout models of tests/fixtures/models
-//! and a test image, the Rust letterbox, inference and decoding match Python onnxruntime with a
-//! numpy reference of ultralytics' post-processing (scripts/make_perception_goldens.py): input
-//! within 1/255, the same detections, boxes within 1 px, mask IoU ≥ 0.99. Also the load-time
-//! checks: a model that is not a YOLOv8 export is refused, a model of another input size works.
+//! Decoding against golden outputs: the Rust letterbox, inference and decoding match Python
+//! onnxruntime with ultralytics' own pre- and post-processing (scripts/make_perception_goldens.py):
+//! input within 1/255, the same detections, boxes within 1 px, mask IoU ≥ 0.99 — for the tiny
+//! YOLOv8-layout models of tests/fixtures/models on a test image, and for the shipped models of
+//! models/ on camera frames of the held-out set (tests/fixtures/frames). Also the load-time checks:
+//! a model that is not a YOLOv8 export is refused, models of other input sizes work.
 use std::path::PathBuf;
 
 use serde_json::Value;
@@ -16,9 +17,8 @@ fn fixtures() -> PathBuf {
 }
 
 fn env() -> ort::environment::Environment {
-    let lib = std::env::var(ORT_DYLIB_PATH).unwrap_or_else(|_| {
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../.local/lib/libonnxruntime.so.1.31.1").display().to_string()
-    });
+    let lib = std::env::var(ORT_DYLIB_PATH)
+        .unwrap_or_else(|_| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../.local/lib/libonnxruntime.so.1.31.1").display().to_string());
     environment(&library_path(&lib).expect("run scripts/setup.sh")).expect("ONNX Runtime loads")
 }
 
@@ -34,6 +34,33 @@ fn test_image(w: usize, h: usize) -> RgbImage {
         }
     }
     RgbImage { width: w, height: h, data }
+}
+
+fn root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// An RGB8 PNG (the camera frames and ultralytics' letterboxed inputs of the goldens).
+fn read_png(path: &std::path::Path) -> RgbImage {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut reader = png::Decoder::new(std::io::BufReader::new(file)).read_info().unwrap();
+    let mut data = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut data).unwrap();
+    assert_eq!((info.color_type, info.bit_depth), (png::ColorType::Rgb, png::BitDepth::Eight), "{}", path.display());
+    data.truncate(info.buffer_size());
+    RgbImage { width: info.width as usize, height: info.height as usize, data }
+}
+
+/// NCHW float in [0, 1] from an RGB image of the input size.
+fn nchw(img: &RgbImage) -> Vec<f32> {
+    let plane = img.width * img.height;
+    let mut out = vec![0.0f32; 3 * plane];
+    for (i, px) in img.data.chunks_exact(3).enumerate() {
+        for c in 0..3 {
+            out[c * plane + i] = f32::from(px[c]) / 255.0;
+        }
+    }
+    out
 }
 
 fn from_rle(rows: &Value, w: usize) -> Vec<bool> {
@@ -59,17 +86,25 @@ fn iou(a: &[bool], b: &[bool]) -> f64 {
     }
 }
 
-fn check(name: &str, task: Task) {
+/// `min_detections`: how many the golden must hold for the case to test anything.
+fn check(name: &str, task: Task, min_detections: usize) {
     let golden: Value = serde_json::from_str(&std::fs::read_to_string(fixtures().join(format!("goldens/{name}.json"))).unwrap()).unwrap();
-    let bytes = std::fs::read(fixtures().join(format!("goldens/{name}.input.bin"))).unwrap();
-    let golden_input: Vec<f32> = bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
     let e = env();
-    let mut m = YoloModel::load(&e, &fixtures().join(format!("models/{name}.onnx")), Threads { intra: 1, spinning: false }).unwrap();
+    let model = root().join(golden["model"].as_str().unwrap());
+    let mut m = YoloModel::load(&e, &model, Threads { intra: 1, spinning: false }).unwrap();
     assert_eq!(m.task, task);
     let (iw, ih) = (golden["image"][0].as_u64().unwrap() as usize, golden["image"][1].as_u64().unwrap() as usize);
     assert_eq!((m.input_w as u64, m.input_h as u64), (golden["input"][0].as_u64().unwrap(), golden["input"][1].as_u64().unwrap()));
+    let (image, golden_input) = match golden["image_file"].as_str().unwrap() {
+        "formula" => {
+            let bytes = std::fs::read(fixtures().join(format!("goldens/{name}.input.bin"))).unwrap();
+            (test_image(iw, ih), bytes.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect::<Vec<f32>>())
+        }
+        file => (read_png(&root().join(file)), nchw(&read_png(&fixtures().join(format!("goldens/{name}.input.png"))))),
+    };
+    assert_eq!((image.width, image.height), (iw, ih));
     let lb = Letterbox::new(iw, ih, m.input_w, m.input_h);
-    let ours = lb.input(&test_image(iw, ih));
+    let ours = lb.input(&image);
     let worst = ours.iter().zip(&golden_input).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
     assert!(worst <= 1.0 / 255.0 + 1e-6, "{name}: letterbox differs by {worst}");
     // decode from the golden input, so the comparison is of inference + decoding alone
@@ -77,7 +112,7 @@ fn check(name: &str, task: Task) {
     let p = DecodeParams { confidence: golden["confidence"].as_f64().unwrap() as f32, iou: golden["iou"].as_f64().unwrap() as f32, max_detections: 300 };
     let dets = decode(&out.output0, m.layout, p).unwrap();
     let want = golden["detections"].as_array().unwrap();
-    assert!(want.len() >= 5, "{name}: the golden should hold several detections");
+    assert!(want.len() >= min_detections, "{name}: the golden should hold at least {min_detections} detection(s)");
     assert_eq!(dets.len(), want.len(), "{name}: number of detections");
     let mut nonempty_masks = 0;
     for (k, (d, g)) in dets.iter().zip(want).enumerate() {
@@ -104,17 +139,32 @@ fn check(name: &str, task: Task) {
 
 #[test]
 fn detection_matches_the_python_reference() {
-    check("tiny_det", Task::Detect);
+    check("tiny_det", Task::Detect, 5);
 }
 
 #[test]
 fn segmentation_matches_the_python_reference() {
-    check("tiny_seg", Task::Segment);
+    check("tiny_seg", Task::Segment, 5);
 }
 
 #[test]
 fn a_model_of_another_input_size_works() {
-    check("tiny_det_96x64", Task::Detect);
+    check("tiny_det_96x64", Task::Detect, 5);
+}
+
+#[test]
+fn the_shipped_model_matches_ultralytics_inside_the_plume() {
+    check("smoke_seg_320x256_inside", Task::Segment, 1);
+}
+
+#[test]
+fn the_shipped_model_matches_ultralytics_from_above() {
+    check("smoke_seg_320x256_top_down", Task::Segment, 1);
+}
+
+#[test]
+fn a_square_export_of_the_shipped_model_matches_ultralytics() {
+    check("smoke_seg_320_inside", Task::Segment, 1);
 }
 
 #[test]
