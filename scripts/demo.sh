@@ -3,8 +3,10 @@
 # plume_sim (ArduCopter on the ground, disarmed; camera off to spare the CPU), mavlink_bridge in
 # front of it with params/mavlink_bridge.yaml, and scripts/mavros_fly_sim.py — a MAVROS user's
 # script — setting GUIDED, arming, taking off to 5 m and flying east at 1 m/s on
-# /mavros/setpoint_velocity/cmd_vel. Then the talker/listener runtime demo (parameters read and
-# set over DDS). Exits non-zero if the flight fails.
+# /mavros/setpoint_velocity/cmd_vel. Then perception: plume_sim hovering in the plume with its
+# 30 Hz camera feeding smoke_perception (the shipped segmentation model), rate and latency
+# printed by scripts/bench_perception_node.py. Then the talker/listener runtime demo (parameters
+# read and set over DDS). Exits non-zero if the flight fails or perception falls behind.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -32,6 +34,8 @@ exec scripts/netns.sh bash -c '
   echo "--- what the bridge logged"
   grep -E "FCU|accepted|watchdog" "$logs/mavlink_bridge.log" | cut -c1-160 || true
   cleanup; trap - EXIT
+  echo "--- perception: plume_sim in the plume, camera 30 Hz -> smoke_perception (segment, models/smoke_seg_320x256.onnx)"
+  $py scripts/bench_perception_node.py --seconds 10
   echo "--- runtime demo: talker in /drone1 with params/talker.yaml, a listener, parameters over DDS"
   target/release/talker --ros-args -r __ns:=/drone1 --params-file params/talker.yaml -p rate_hz:=2.0 &
   talker=$!
