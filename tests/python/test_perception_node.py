@@ -1,15 +1,17 @@
-"""smoke_perception end to end in the private network namespace, with the tiny YOLOv8-layout
-fixture models (tests/fixtures/models; trained models come later): camera frames in over DDS,
-smoke/segment and the 320x320 smoke/mask out in segment mode, smoke/detections after the mode is
-switched at run time, stale frames dropped, a bad image rejected and counted (the node lives on),
-and start-up errors (missing or non-YOLO model, unknown mode) as one line."""
+"""smoke_perception end to end in the private network namespace: with the tiny YOLOv8-layout
+fixture models (tests/fixtures/models), camera frames in over DDS, smoke/segment and the 320x320
+smoke/mask out in segment mode, smoke/detections after the mode is switched at run time, stale
+frames dropped, a bad image rejected and counted (the node lives on), and start-up errors
+(missing or non-YOLO model, unknown mode) as one line; with the shipped model (models/, through
+params/smoke_perception.yaml) and a square export of it standing for a user's own model of
+another input size, held-out camera frames (tests/fixtures/frames) segmented and detected."""
 import subprocess
 import time
 
 import numpy as np
 import pytest
 
-from conftest import ROOT, Proc, binary
+from conftest import ROOT, Proc, binary, read_png_rgb
 from plumetrack_ros.dds import RELIABLE, SENSOR, RosParticipant, wait_matched
 from plumetrack_ros.msgdefs import from_json, to_json
 from plumetrack_ros.params import ParamClient
@@ -28,6 +30,15 @@ def image(stamp_s: float, step_pad: int = 0, encoding: str = "rgb8"):
     return from_json("sensor_msgs/msg/Image", {
         "header": {"stamp": {"sec": int(stamp_s), "nanosec": int((stamp_s % 1) * 1e9)}, "frame_id": "camera_optical_frame"},
         "height": h, "width": w, "encoding": encoding, "is_bigendian": 0, "step": w * 3 + max(step_pad, 0), "data": list(data)})
+
+
+def frame(path, stamp_s: float):
+    """A camera frame of the held-out set as sensor_msgs/Image rgb8."""
+    rgb = read_png_rgb(path)
+    h, w, _ = rgb.shape
+    return from_json("sensor_msgs/msg/Image", {
+        "header": {"stamp": {"sec": int(stamp_s), "nanosec": int((stamp_s % 1) * 1e9)}, "frame_id": "camera_optical_frame"},
+        "height": h, "width": w, "encoding": "rgb8", "is_bigendian": 0, "step": w * 3, "data": rgb.tobytes()})
 
 
 def drain(reader, type_name, timeout_s, cond=lambda m: True):
@@ -129,3 +140,51 @@ def test_start_up_errors_are_one_line(isolated_net):
     assert r.returncode != 0 and "segmentation export" in r.stderr, r.stderr
     r = run("mode:=sideways")
     assert r.returncode == 2 and "parameter 'mode'" in r.stderr, r.stderr
+
+
+def test_shipped_model_and_a_user_model_of_another_size(isolated_net, tmp_path):
+    """params/smoke_perception.yaml's shipped model (320x256) for detection; for segmentation the
+    square 320x320 export of the same weights, as a user would point segment.model at their own."""
+    frames = ROOT / "tests" / "fixtures" / "frames"
+    p = Proc([binary("smoke_perception"), "--ros-args", "--params-file", str(ROOT / "params" / "smoke_perception.yaml"),
+              "-p", "mode:=segment", "-p", f"segment.model:={ROOT / 'models' / 'smoke_seg_320.onnx'}"],
+             env={"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}, tmp_path=tmp_path, name="perception")
+    try:
+        assert p.wait_for("mode Segment", 30), p.text()
+        assert "input 320x320" in p.text() and "input 320x256" in p.text(), p.text()
+        part = RosParticipant()
+        cam = part.publisher("/camera/image_raw", "sensor_msgs/msg/Image", SENSOR)
+        seg = part.subscriber("/smoke/segment", "plume_msgs/msg/SmokeSegment", SENSOR)
+        det = part.subscriber("/smoke/detections", "vision_msgs/msg/Detection2DArray", SENSOR)
+        for e in (cam, seg, det):
+            assert wait_matched(e, 15)
+        inside = frame(frames / "inside.png", 0.0)
+        s = None
+        for _ in range(20):
+            t = time.time()
+            inside.header.stamp.sec, inside.header.stamp.nanosec = int(t), int((t % 1) * 1e9)
+            cam.write(inside)
+            s = drain(seg, "plume_msgs/msg/SmokeSegment", 0.5, lambda m: m["valid"])
+            if s:
+                break
+        assert s is not None, p.text()
+        assert s["area_fraction"] > 0.02 and 0.0 <= s["centroid_x"] <= 1.0 and 0.0 <= s["centroid_y"] <= 1.0, s
+        assert s["confidence"] >= 0.25
+
+        assert ParamClient("/smoke_perception", part).set({"mode": "detect"}) == [(True, "")]
+        assert p.wait_for("mode now Detect", 5), p.text()
+        top = frame(frames / "top_down.png", 0.0)
+        d = None
+        for _ in range(20):
+            t = time.time()
+            top.header.stamp.sec, top.header.stamp.nanosec = int(t), int((t % 1) * 1e9)
+            cam.write(top)
+            d = drain(det, "vision_msgs/msg/Detection2DArray", 0.5, lambda a: len(a["detections"]) > 0)
+            if d:
+                break
+        assert d is not None, p.text()
+        best = max(d["detections"], key=lambda x: x["results"][0]["hypothesis"]["score"])
+        assert best["results"][0]["hypothesis"]["score"] >= 0.4 and best["bbox"]["size_x"] > 20, best
+    finally:
+        assert p.stop() in (0, -2), p.text()
+    assert "panicked" not in p.text()
