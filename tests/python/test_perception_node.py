@@ -52,6 +52,18 @@ def drain(reader, type_name, timeout_s, cond=lambda m: True):
     return None
 
 
+def send_until(cam, img, reader, type_name, cond, tries=20):
+    """Publishes `img`, stamped now, every 0.5 s until `reader` gets a message meeting `cond`."""
+    for _ in range(tries):
+        t = time.time()
+        img.header.stamp.sec, img.header.stamp.nanosec = int(t), int((t % 1) * 1e9)
+        cam.write(img)
+        m = drain(reader, type_name, 0.5, cond)
+        if m is not None:
+            return m
+    return None
+
+
 @pytest.fixture
 def node(isolated_net, tmp_path):
     p = Proc([binary("smoke_perception"), "--ros-args", "-p", "mode:=segment",
@@ -158,30 +170,14 @@ def test_shipped_model_and_a_user_model_of_another_size(isolated_net, tmp_path):
         det = part.subscriber("/smoke/detections", "vision_msgs/msg/Detection2DArray", SENSOR)
         for e in (cam, seg, det):
             assert wait_matched(e, 15)
-        inside = frame(frames / "inside.png", 0.0)
-        s = None
-        for _ in range(20):
-            t = time.time()
-            inside.header.stamp.sec, inside.header.stamp.nanosec = int(t), int((t % 1) * 1e9)
-            cam.write(inside)
-            s = drain(seg, "plume_msgs/msg/SmokeSegment", 0.5, lambda m: m["valid"])
-            if s:
-                break
+        s = send_until(cam, frame(frames / "inside.png", 0.0), seg, "plume_msgs/msg/SmokeSegment", lambda m: m["valid"])
         assert s is not None, p.text()
         assert s["area_fraction"] > 0.02 and 0.0 <= s["centroid_x"] <= 1.0 and 0.0 <= s["centroid_y"] <= 1.0, s
         assert s["confidence"] >= 0.25
 
         assert ParamClient("/smoke_perception", part).set({"mode": "detect"}) == [(True, "")]
         assert p.wait_for("mode now Detect", 5), p.text()
-        top = frame(frames / "top_down.png", 0.0)
-        d = None
-        for _ in range(20):
-            t = time.time()
-            top.header.stamp.sec, top.header.stamp.nanosec = int(t), int((t % 1) * 1e9)
-            cam.write(top)
-            d = drain(det, "vision_msgs/msg/Detection2DArray", 0.5, lambda a: len(a["detections"]) > 0)
-            if d:
-                break
+        d = send_until(cam, frame(frames / "top_down.png", 0.0), det, "vision_msgs/msg/Detection2DArray", lambda a: len(a["detections"]) > 0)
         assert d is not None, p.text()
         best = max(d["detections"], key=lambda x: x["results"][0]["hypothesis"]["score"])
         assert best["results"][0]["hypothesis"]["score"] >= 0.4 and best["bbox"]["size_x"] > 20, best
