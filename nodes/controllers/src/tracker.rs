@@ -1,0 +1,229 @@
+//! The controller's logic with no DDS in it: it takes `smoke/segment` and `smoke/mask` messages
+//! and the clock, and gives the command of each 20 Hz step. Inputs are checked first; a bad one
+//! is refused with the reason and changes nothing.
+use plume_interfaces::plume_msgs::{ControllerAction, SelectControllerResponse, SmokeSegment};
+use plume_interfaces::sensor_msgs::Image;
+
+use crate::params::ControllerParams;
+use crate::pid::{Axis, BodyVelocity, InPlumePid, Limits};
+
+/// Largest disagreement tolerated between a segment's `eh`/`ev` and its centroid (they are the
+/// same number, `cx − 0.5` and `0.5 − cy`, rounded to f32 by the sender).
+const ERROR_TOLERANCE: f32 = 1e-3;
+
+/// Why an input message was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum InputError {
+    #[error("smoke/segment: {0}")]
+    Segment(String),
+    #[error("smoke/mask: {0}")]
+    Mask(String),
+}
+
+/// What the controller is doing this step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Status {
+    /// The newest segment is valid: the PID acts on it.
+    Tracking,
+    /// No valid segment since `for_s`: slow forward on the last estimate, until `lost.timeout_s`.
+    Lost { for_s: f64 },
+    /// Smoke lost for longer than `lost.timeout_s` (the authors' end condition): hover.
+    LostTimedOut,
+    /// No segment newer than `max_input_age_s` (perception stopped): hover.
+    NoInput,
+}
+
+impl Status {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Status::Tracking => "tracking",
+            Status::Lost { .. } => "smoke lost",
+            Status::LostTimedOut => "smoke lost, timed out",
+            Status::NoInput => "no input",
+        }
+    }
+}
+
+/// One step's decision.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    pub status: Status,
+    pub command: BodyVelocity,
+    /// The errors the command was made on (the last valid segment's; 0 before any).
+    pub eh: f64,
+    pub ev: f64,
+}
+
+impl Step {
+    /// As a `controller/action` message.
+    pub fn action(&self, controller: &str) -> ControllerAction {
+        ControllerAction {
+            header: Default::default(),
+            controller: controller.to_owned(),
+            action: ControllerAction::ACTION_CONTINUOUS,
+            forward_mps: self.command.forward_mps as f32,
+            left_mps: self.command.left_mps as f32,
+            up_mps: self.command.up_mps as f32,
+            eh: self.eh as f32,
+            ev: self.ev as f32,
+            smoke_visible: self.status == Status::Tracking,
+            inference_ms: 0.0,
+        }
+    }
+}
+
+/// The newest segment the controller holds.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Seen {
+    stamp_ns: i64,
+    valid: bool,
+}
+
+/// The in-plume tracker: input checks, the PID, smoke-lost and stale-input behaviour.
+#[derive(Debug, Clone)]
+pub struct Tracker {
+    params: ControllerParams,
+    pid: InPlumePid,
+    newest: Option<Seen>,
+    /// Since when smoke is lost: the stamp of the first invalid segment after a valid one (or of
+    /// the first segment, when smoke was never seen); `None` while tracking.
+    lost_since_ns: Option<i64>,
+    /// The last valid segment's errors and the command made on them.
+    last_estimate: Option<(f64, f64, BodyVelocity)>,
+}
+
+impl Tracker {
+    pub fn new(params: ControllerParams) -> Tracker {
+        let p = &params.pid;
+        let l = &params.limits;
+        let pid = InPlumePid {
+            horizontal: Axis::new(p.kh, p.ki_h, p.kd_h, p.integral_limit),
+            vertical: Axis::new(p.kv, p.ki_v, p.kd_v, p.integral_limit),
+            forward_mps: p.forward_mps,
+            limits: Limits { forward_mps: l.forward_mps, lateral_mps: l.lateral_mps, vertical_mps: l.vertical_mps },
+        };
+        Tracker { params, pid, newest: None, lost_since_ns: None, last_estimate: None }
+    }
+
+    /// The active controller's name (`controller/action`'s `controller`).
+    pub fn controller(&self) -> &str {
+        &self.params.controller
+    }
+
+    /// Takes a segment. Refuses malformed ones and ones older than the newest held.
+    pub fn on_segment(&mut self, s: &SmokeSegment) -> Result<(), InputError> {
+        check_segment(s).map_err(InputError::Segment)?;
+        let stamp_ns = s.header.stamp.as_nanos();
+        if let Some(n) = self.newest {
+            if stamp_ns < n.stamp_ns {
+                return Err(InputError::Segment(format!("stamp {stamp_ns} ns is older than the newest segment's ({} ns)", n.stamp_ns)));
+            }
+        }
+        self.newest = Some(Seen { stamp_ns, valid: s.valid });
+        if s.valid {
+            let (eh, ev) = (s.eh as f64, s.ev as f64);
+            if self.lost_since_ns.take().is_some() {
+                self.pid.reset();
+            }
+            let cmd = self.pid.command(eh, ev, stamp_ns as f64 * 1e-9);
+            self.last_estimate = Some((eh, ev, cmd));
+        } else if self.lost_since_ns.is_none() {
+            self.lost_since_ns = Some(stamp_ns);
+        }
+        Ok(())
+    }
+
+    fn lost_for_ns(&self, now_ns: i64) -> i64 {
+        self.lost_since_ns.map_or(0, |t| now_ns - t)
+    }
+
+    /// Checks a mask (mono8, `mask_side` square, 0/255 only). The PID tracks on the segment;
+    /// the mask is the DRL policy's input, checked here so that a bad one shows in the
+    /// diagnostics.
+    pub fn check_mask(&self, m: &Image) -> Result<(), InputError> {
+        let side = self.params.mask_side as u32;
+        let fail = |why: String| Err(InputError::Mask(why));
+        if m.encoding != "mono8" {
+            return fail(format!("encoding '{}', expected mono8", m.encoding));
+        }
+        if m.width != side || m.height != side {
+            return fail(format!("{}x{}, expected {side}x{side} (mask_side)", m.width, m.height));
+        }
+        if m.step != m.width {
+            return fail(format!("step {} for width {} (mono8 rows are width bytes)", m.step, m.width));
+        }
+        if m.data.len() != (m.step as usize) * (m.height as usize) {
+            return fail(format!("{} data bytes, expected step x height = {}", m.data.len(), m.step as usize * m.height as usize));
+        }
+        if let Some(v) = m.data.iter().find(|&&v| v != 0 && v != 255) {
+            return fail(format!("pixel value {v}: a mask holds 0 and 255 only"));
+        }
+        Ok(())
+    }
+
+    /// The decision at `now_ns` (the node clock).
+    pub fn step(&self, now_ns: i64) -> Step {
+        let (eh, ev, last_cmd) = self.last_estimate.unwrap_or((0.0, 0.0, BodyVelocity::default()));
+        let hover = BodyVelocity::default();
+        let max_age_ns = (self.params.max_input_age_s * 1e9) as i64;
+        let status = match self.newest {
+            None => Status::NoInput,
+            Some(n) if now_ns - n.stamp_ns > max_age_ns => Status::NoInput,
+            Some(n) if n.valid => Status::Tracking,
+            Some(_) => {
+                let lost_s = self.lost_for_ns(now_ns) as f64 * 1e-9;
+                if lost_s > self.params.lost.timeout_s {
+                    Status::LostTimedOut
+                } else {
+                    Status::Lost { for_s: lost_s }
+                }
+            }
+        };
+        let command = match status {
+            Status::Tracking => last_cmd,
+            Status::Lost { .. } => {
+                let keep = self.params.lost.keep_last_estimate && self.last_estimate.is_some();
+                let (left, up) = if keep { (last_cmd.left_mps, last_cmd.up_mps) } else { (0.0, 0.0) };
+                self.pid.limits.clamp(BodyVelocity { forward_mps: self.params.lost.forward_mps, left_mps: left, up_mps: up })
+            }
+            Status::LostTimedOut | Status::NoInput => hover,
+        };
+        Step { status, command, eh, ev }
+    }
+
+    /// The `controller/select` service. Only the PID exists so far: `drl` and `auto` are
+    /// refused, saying so.
+    pub fn select(&mut self, name: &str) -> SelectControllerResponse {
+        let active = self.params.controller.clone();
+        match name {
+            "pid" => SelectControllerResponse { success: true, message: "pid active".into(), active },
+            "drl" | "auto" => SelectControllerResponse {
+                success: false,
+                message: format!("{name}: not available — this build has no PPO policy controller yet; {active} stays active"),
+                active,
+            },
+            other => SelectControllerResponse { success: false, message: format!("unknown controller '{other}': expected pid, drl or auto"), active },
+        }
+    }
+}
+
+fn check_segment(s: &SmokeSegment) -> Result<(), String> {
+    if s.image_width == 0 || s.image_height == 0 {
+        return Err(format!("image size {}x{}", s.image_width, s.image_height));
+    }
+    if !(s.area_fraction.is_finite() && (0.0..=1.0).contains(&s.area_fraction)) {
+        return Err(format!("area_fraction {} outside [0, 1]", s.area_fraction));
+    }
+    if !s.valid {
+        return Ok(());
+    }
+    for (name, v) in [("centroid_x", s.centroid_x), ("centroid_y", s.centroid_y)] {
+        if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+            return Err(format!("{name} {v} outside [0, 1]"));
+        }
+    }
+    if !((s.eh - (s.centroid_x - 0.5)).abs() <= ERROR_TOLERANCE && (s.ev - (0.5 - s.centroid_y)).abs() <= ERROR_TOLERANCE) {
+        return Err(format!("eh {} / ev {} disagree with the centroid ({}, {})", s.eh, s.ev, s.centroid_x, s.centroid_y));
+    }
+    Ok(())
+}
