@@ -62,6 +62,11 @@ def main() -> int:
     ap.add_argument("--nbs", type=int, default=16,
                     help="nominal batch size: ultralytics accumulates gradients up to it (its default 64 means one "
                          "optimizer step per 64 images — few steps for a short CPU run)")
+    ap.add_argument("--mosaic", type=float, default=1.0,
+                    help="probability of a mosaic sample (ultralytics' default 1.0); 0 trains on whole frames only")
+    ap.add_argument("--optimizer", default="auto", help="ultralytics optimizer: auto (AdamW lr 0.002 for short runs), AdamW, SGD, ...")
+    ap.add_argument("--lr0", type=float, default=0.01, help="initial learning rate; used only with an explicit --optimizer")
+    ap.add_argument("--warmup-epochs", type=float, default=1.0)
     ap.add_argument("--weights", type=Path, help="start from these weights (a .pt of an earlier run) instead of from scratch")
     ap.add_argument("--export-only", type=Path, help="skip training: export these weights (best.pt)")
     a = ap.parse_args()
@@ -79,7 +84,8 @@ def main() -> int:
             data=str(a.data.resolve()), imgsz=a.imgsz, epochs=a.epochs, batch=a.batch, workers=a.workers,
             device="cpu", pretrained=bool(a.weights), amp=False, nbs=a.nbs, plots=False, seed=a.seed, deterministic=True,
             project=str(project), name=a.name, exist_ok=True, fraction=a.fraction, cache="ram",
-            close_mosaic=a.close_mosaic, patience=0, verbose=True, warmup_epochs=1.0,
+            close_mosaic=a.close_mosaic, mosaic=a.mosaic, optimizer=a.optimizer, lr0=a.lr0, patience=0, verbose=True,
+            warmup_epochs=a.warmup_epochs,
             **({"time": a.hours} if a.hours > 0 else {}),
         )
         best = project / a.name / "weights" / "best.pt"
