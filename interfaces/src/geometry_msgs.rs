@@ -38,6 +38,13 @@ impl Quaternion {
         let h = yaw_rad * 0.5;
         Quaternion { x: 0.0, y: 0.0, z: h.sin(), w: h.cos() }
     }
+
+    /// The yaw (rotation about z, radians in (−π, π]) of this orientation, by the ZYX Euler
+    /// convention; for an ENU orientation that is the ENU heading, 0 = facing east.
+    pub fn yaw(&self) -> f64 {
+        let Quaternion { x, y, z, w } = *self;
+        (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]

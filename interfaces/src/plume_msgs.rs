@@ -77,15 +77,16 @@ pub struct MissionState {
 
 impl MissionState {
     pub const PHASE_IDLE: u8 = 0;
-    pub const PHASE_TAKEOFF: u8 = 1;
+    pub const PHASE_WAIT_FOR_GUIDED: u8 = 1;
     pub const PHASE_SEARCH: u8 = 2;
     pub const PHASE_FLOW_SURVEY: u8 = 3;
     pub const PHASE_ALIGN_UPWIND: u8 = 4;
     pub const PHASE_DESCEND: u8 = 5;
-    pub const PHASE_IN_PLUME: u8 = 6;
+    pub const PHASE_TRACKING: u8 = 6;
     pub const PHASE_SMOKE_LOST: u8 = 7;
-    pub const PHASE_COMPLETE: u8 = 8;
-    pub const PHASE_ABORTED: u8 = 9;
+    pub const PHASE_DONE: u8 = 8;
+    pub const PHASE_HOLD: u8 = 9;
+    pub const PHASE_FAILSAFE: u8 = 10;
 }
 
 /// plume_msgs/msg/TrackingMetrics: the paper's Table 1 metrics for a run so far.

@@ -1,14 +1,21 @@
 # Mission supervisor state, latched (transient local), on change and at 1 Hz.
 uint8 PHASE_IDLE=0
-uint8 PHASE_TAKEOFF=1
+# started; waiting for the vehicle to be in GUIDED (ArduPilot) / OFFBOARD (PX4)
+uint8 PHASE_WAIT_FOR_GUIDED=1
+# descending phase (arrives with the descent)
 uint8 PHASE_SEARCH=2
 uint8 PHASE_FLOW_SURVEY=3
 uint8 PHASE_ALIGN_UPWIND=4
 uint8 PHASE_DESCEND=5
-uint8 PHASE_IN_PLUME=6
+# in-plume phase
+uint8 PHASE_TRACKING=6
 uint8 PHASE_SMOKE_LOST=7
-uint8 PHASE_COMPLETE=8
-uint8 PHASE_ABORTED=9
+# the run ended (smoke lost too long, duration reached, aborted by the operator)
+uint8 PHASE_DONE=8
+# commanding zero velocity until perception and the link are back
+uint8 PHASE_HOLD=9
+# a safety limit was hit or a hold lasted too long: zero velocity, the run is over
+uint8 PHASE_FAILSAFE=10
 std_msgs/Header header
 uint8 phase
 string phase_name

@@ -1,0 +1,35 @@
+//! `mission_supervisor`: the mission state machine, its failsafes, and the only node that
+//! commands the vehicle. In the in-plume phase it forwards `controller/cmd_vel` (body FLU),
+//! rotated to ENU by the vehicle's yaw, on `/mavros/setpoint_velocity/cmd_vel` at 20 Hz — only
+//! while the vehicle is in a guided mode with the link up; it holds (zero velocity) when
+//! perception or the link go quiet, and ends the run when smoke is lost for 2 s.
+//!
+//! | | name | type | QoS |
+//! |---|---|---|---|
+//! | in | `/mavros/state` | mavros_msgs/State | latched |
+//! | in | `/mavros/local_position/pose` | geometry_msgs/PoseStamped (ENU, home at the origin) | sensor |
+//! | in | `smoke/segment` | plume_msgs/SmokeSegment | sensor |
+//! | in | `controller/cmd_vel` | geometry_msgs/TwistStamped (body FLU) | reliable KL1 |
+//! | in | `controller/action` | plume_msgs/ControllerAction (the controller's name) | reliable |
+//! | out | `/mavros/setpoint_velocity/cmd_vel` | geometry_msgs/TwistStamped (ENU, frame `map`), 20 Hz while commanding | sensor |
+//! | out | `/mavros/mount_control/command` | mavros_msgs/MountControl, on entering tracking | reliable |
+//! | out | `supervisor/state` | plume_msgs/MissionState, on change and every `state_period_s` | latched |
+//! | out | `/diagnostics` | diagnostic_msgs/DiagnosticArray, 1 Hz | reliable |
+//! | service | `supervisor/start`, `supervisor/abort` | std_srvs/Trigger | |
+//!
+//! Parameters ([`params::SupervisorParams`], `params/mission_supervisor.yaml`): `autostart`,
+//! `rate_hz`, `duration_s`, `guided_modes`, `perception_timeout_s`, `link_timeout_s`,
+//! `hold_timeout_s`, `smoke_lost_timeout_s`, `min_height_m`, `min_height_margin_m`, `climb_mps`,
+//! `geofence_radius_m`, `tracking_gimbal_pitch_deg`, `max_horizontal_mps`, `max_vertical_mps`,
+//! `state_period_s`, `diagnostics_period_s`.
+//!
+//! | module | what |
+//! |---|---|
+//! | [`machine`] | states, events in priority order, the transition table |
+//! | [`supervisor`] | inputs, the events that hold, the step, the setpoint, `supervisor/state` |
+//! | [`frames`] | body FLU → ENU by yaw |
+//! | [`params`] | the node's parameters |
+pub mod frames;
+pub mod machine;
+pub mod params;
+pub mod supervisor;

@@ -1,0 +1,323 @@
+//! The supervisor's logic with no DDS in it: fed `/mavros/state`, the local pose, segments,
+//! the controller's commands and the operator's start/abort, it steps the state machine
+//! ([`crate::machine`]) at 20 Hz and gives the ENU velocity setpoint to send, if any. It is the
+//! only part of plumetrack that commands the vehicle, and it never does unless the vehicle is
+//! in a guided mode with the link up.
+use plume_interfaces::geometry_msgs::{PoseStamped, Twist, TwistStamped, Vector3};
+use plume_interfaces::mavros_msgs::{MountControl, State as FcuState};
+use plume_interfaces::plume_msgs::{MissionState, SmokeSegment};
+use plume_interfaces::std_srvs::TriggerResponse;
+
+use crate::frames::body_to_enu;
+use crate::machine::{fire, next, Event, State};
+use crate::params::SupervisorParams;
+
+const NS: f64 = 1e9;
+
+#[derive(Debug, Clone, PartialEq)]
+struct Vehicle {
+    connected: bool,
+    mode: String,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Pose {
+    x: f64,
+    y: f64,
+    z: f64,
+    yaw: f64,
+    received_ns: i64,
+}
+
+/// A state change: what fired and why.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Transition {
+    pub from: State,
+    pub to: State,
+    pub event: Event,
+    pub reason: String,
+}
+
+/// One step's output.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Output {
+    pub transition: Option<Transition>,
+    /// The ENU velocity setpoint to send now (`/mavros/setpoint_velocity/cmd_vel`), if any.
+    pub setpoint: Option<Twist>,
+    /// A gimbal command to send now (`/mavros/mount_control/command`), if any.
+    pub mount: Option<MountControl>,
+}
+
+/// The mission supervisor.
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    p: SupervisorParams,
+    state: State,
+    entered_ns: i64,
+    reason: String,
+    run_started_ns: Option<i64>,
+    start_requested: bool,
+    abort_requested: bool,
+    vehicle: Option<Vehicle>,
+    pose: Option<Pose>,
+    /// Newest segment: stamp and `valid`.
+    segment: Option<(i64, bool)>,
+    lost_since_ns: Option<i64>,
+    /// Newest controller command: when received, and the body-frame twist.
+    command: Option<(i64, Twist)>,
+    controller: String,
+}
+
+impl Supervisor {
+    pub fn new(p: SupervisorParams, now_ns: i64) -> Supervisor {
+        let start_requested = p.autostart;
+        Supervisor {
+            p,
+            state: State::Idle,
+            entered_ns: now_ns,
+            reason: "started up".into(),
+            run_started_ns: None,
+            start_requested,
+            abort_requested: false,
+            vehicle: None,
+            pose: None,
+            segment: None,
+            lost_since_ns: None,
+            command: None,
+            controller: String::new(),
+        }
+    }
+
+    pub fn state(&self) -> State {
+        self.state
+    }
+
+    pub fn reason(&self) -> &str {
+        &self.reason
+    }
+
+    pub fn on_fcu_state(&mut self, s: &FcuState) {
+        self.vehicle = Some(Vehicle { connected: s.connected, mode: s.mode.clone() });
+    }
+
+    /// `/mavros/local_position/pose`, ENU relative to home. A pose with non-finite values is
+    /// refused (the last good one stays, and ages).
+    pub fn on_pose(&mut self, m: &PoseStamped, now_ns: i64) -> Result<(), String> {
+        let (p, q) = (m.pose.position, m.pose.orientation);
+        if ![p.x, p.y, p.z, q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite()) {
+            return Err(format!("/mavros/local_position/pose: non-finite value in {m:?}"));
+        }
+        self.pose = Some(Pose { x: p.x, y: p.y, z: p.z, yaw: q.yaw(), received_ns: now_ns });
+        Ok(())
+    }
+
+    /// `smoke/segment` (the controller checks its contents; here only its stamp and `valid` count).
+    pub fn on_segment(&mut self, s: &SmokeSegment) {
+        let stamp_ns = s.header.stamp.as_nanos();
+        if self.segment.is_some_and(|(t, _)| stamp_ns < t) {
+            return;
+        }
+        self.segment = Some((stamp_ns, s.valid));
+        if s.valid {
+            self.lost_since_ns = None;
+        } else if self.lost_since_ns.is_none() {
+            self.lost_since_ns = Some(stamp_ns);
+        }
+    }
+
+    /// `controller/cmd_vel` (body FLU). A command with non-finite values is refused.
+    pub fn on_command(&mut self, c: &TwistStamped, now_ns: i64) -> Result<(), String> {
+        let (l, a) = (c.twist.linear, c.twist.angular);
+        if ![l.x, l.y, l.z, a.x, a.y, a.z].iter().all(|v| v.is_finite()) {
+            return Err(format!("controller/cmd_vel: non-finite value in {:?}", c.twist));
+        }
+        self.command = Some((now_ns, c.twist));
+        Ok(())
+    }
+
+    /// The controller's name as `controller/action` gives it.
+    pub fn on_controller(&mut self, name: &str) {
+        name.clone_into(&mut self.controller);
+    }
+
+    /// `supervisor/start`: begins a run from IDLE or DONE (on the next step).
+    pub fn start(&mut self) -> TriggerResponse {
+        if next(self.state, Event::Start).is_some() {
+            self.start_requested = true;
+            TriggerResponse { success: true, message: format!("starting from {}: waiting for a guided mode", self.state.name()) }
+        } else {
+            TriggerResponse { success: false, message: format!("cannot start in {}: abort first", self.state.name()) }
+        }
+    }
+
+    /// `supervisor/abort`: ends the run (DONE) or resets to IDLE (from WAIT_FOR_GUIDED, DONE, FAILSAFE).
+    pub fn abort(&mut self) -> TriggerResponse {
+        match next(self.state, Event::Abort) {
+            Some(to) => {
+                self.abort_requested = true;
+                TriggerResponse { success: true, message: format!("aborting: {} -> {}", self.state.name(), to.name()) }
+            }
+            None => TriggerResponse { success: false, message: format!("nothing to abort in {}", self.state.name()) },
+        }
+    }
+
+    fn link_ok(&self, now_ns: i64) -> bool {
+        let pose_fresh = self.pose.is_some_and(|p| (now_ns - p.received_ns) as f64 / NS <= self.p.link_timeout_s);
+        self.vehicle.as_ref().is_some_and(|v| v.connected) && pose_fresh
+    }
+
+    fn guided(&self) -> bool {
+        self.vehicle.as_ref().is_some_and(|v| self.p.guided_modes.contains(&v.mode))
+    }
+
+    fn segment_age_s(&self, now_ns: i64) -> Option<f64> {
+        self.segment.map(|(t, _)| (now_ns - t) as f64 / NS)
+    }
+
+    fn command_age_s(&self, now_ns: i64) -> Option<f64> {
+        self.command.map(|(t, _)| (now_ns - t) as f64 / NS)
+    }
+
+    fn stale(&self, now_ns: i64) -> bool {
+        let old = |age: Option<f64>| age.is_none_or(|a| a > self.p.perception_timeout_s);
+        old(self.segment_age_s(now_ns)) || old(self.command_age_s(now_ns))
+    }
+
+    /// The events that hold at `now_ns`.
+    pub fn events(&self, now_ns: i64) -> Vec<Event> {
+        let link = self.link_ok(now_ns);
+        let since = |t: i64| (now_ns - t) as f64 / NS;
+        let mut e = Vec::new();
+        let mut add = |cond: bool, ev: Event| {
+            if cond {
+                e.push(ev)
+            }
+        };
+        add(self.abort_requested, Event::Abort);
+        add(self.start_requested, Event::Start);
+        add(link && !self.guided(), Event::NotGuided);
+        add(!link, Event::LinkLost);
+        add(self.pose.is_some_and(|p| p.z < self.p.min_height_m), Event::BelowMinHeight);
+        add(self.p.geofence_radius_m > 0.0 && self.pose.is_some_and(|p| p.x.hypot(p.y) > self.p.geofence_radius_m), Event::OutsideGeofence);
+        add(self.p.duration_s > 0.0 && self.run_started_ns.is_some_and(|t| since(t) >= self.p.duration_s), Event::DurationOver);
+        add(self.state == State::Hold && since(self.entered_ns) > self.p.hold_timeout_s, Event::HoldTooLong);
+        add(self.stale(now_ns), Event::PerceptionStale);
+        add(self.lost_since_ns.is_some_and(|t| since(t) > self.p.smoke_lost_timeout_s), Event::LostTooLong);
+        add(link && self.guided(), Event::Guided);
+        add(link && self.guided() && !self.stale(now_ns), Event::AllClear);
+        add(self.segment.is_some_and(|(_, v)| !v), Event::SmokeLost);
+        add(self.segment.is_some_and(|(_, v)| v), Event::SmokeSeen);
+        e
+    }
+
+    fn explain(&self, e: Event, now_ns: i64) -> String {
+        let age = |a: Option<f64>| a.map_or("never".to_owned(), |a| format!("{a:.2} s ago"));
+        let pose = self.pose;
+        match e {
+            Event::Abort => "aborted by the operator (supervisor/abort)".into(),
+            Event::Start => "started by the operator (supervisor/start)".into(),
+            Event::NotGuided => {
+                format!(
+                    "vehicle in {}, not in a guided mode ({}): the pilot has it, commands stop",
+                    self.vehicle.as_ref().map_or("?", |v| &v.mode),
+                    self.p.guided_modes.join(", ")
+                )
+            }
+            Event::LinkLost => match (&self.vehicle, pose) {
+                (Some(v), _) if !v.connected => "link lost: /mavros/state says disconnected".into(),
+                (None, _) => "link lost: no /mavros/state yet".into(),
+                (_, p) => format!("link lost: last local pose {}", age(p.map(|p| (now_ns - p.received_ns) as f64 / NS))),
+            },
+            Event::BelowMinHeight => format!("below the minimum height: {:.2} m above home < {:.2} m", pose.map_or(f64::NAN, |p| p.z), self.p.min_height_m),
+            Event::OutsideGeofence => {
+                format!("outside the geofence: {:.1} m from home > {:.1} m", pose.map_or(f64::NAN, |p| p.x.hypot(p.y)), self.p.geofence_radius_m)
+            }
+            Event::DurationOver => format!("duration of {:.1} s reached", self.p.duration_s),
+            Event::HoldTooLong => format!("held for more than {:.1} s", self.p.hold_timeout_s),
+            Event::PerceptionStale => format!(
+                "perception stale: last smoke/segment stamp {}, last controller/cmd_vel {} (limit {:.2} s)",
+                age(self.segment_age_s(now_ns)),
+                age(self.command_age_s(now_ns)),
+                self.p.perception_timeout_s
+            ),
+            Event::LostTooLong => format!("smoke lost for more than {:.1} s", self.p.smoke_lost_timeout_s),
+            Event::Guided => format!("vehicle in {}: tracking", self.vehicle.as_ref().map_or("?", |v| &v.mode)),
+            Event::AllClear => "link, perception and controller back: tracking".into(),
+            Event::SmokeLost => "smoke lost: no valid segment".into(),
+            Event::SmokeSeen => "smoke regained".into(),
+        }
+    }
+
+    /// One step at `now_ns`: at most one transition, then the setpoint for the (new) state.
+    pub fn tick(&mut self, now_ns: i64) -> Output {
+        let mut out = Output::default();
+        let events = self.events(now_ns);
+        self.start_requested = false;
+        self.abort_requested = false;
+        if let Some((event, to)) = fire(self.state, &events) {
+            let reason = self.explain(event, now_ns);
+            let from = self.state;
+            if from == State::WaitForGuided && to == State::Tracking {
+                out.mount = Some(MountControl {
+                    mode: MountControl::MAV_MOUNT_MODE_MAVLINK_TARGETING,
+                    pitch: self.p.tracking_gimbal_pitch_deg as f32,
+                    ..Default::default()
+                });
+                if self.run_started_ns.is_none() {
+                    self.run_started_ns = Some(now_ns);
+                }
+            }
+            if event == Event::Start {
+                self.run_started_ns = None;
+            }
+            self.state = to;
+            self.entered_ns = now_ns;
+            self.reason.clone_from(&reason);
+            out.transition = Some(Transition { from, to, event, reason });
+        }
+        out.setpoint = self.setpoint(now_ns);
+        out
+    }
+
+    /// The ENU setpoint for the current state, if the supervisor may command now.
+    fn setpoint(&self, now_ns: i64) -> Option<Twist> {
+        if !(self.state.commands() && self.link_ok(now_ns) && self.guided()) {
+            return None;
+        }
+        let pose = self.pose?;
+        let forward = matches!(self.state, State::Tracking | State::SmokeLost) && !self.stale(now_ns);
+        let mut v = match (forward, self.command) {
+            (true, Some((_, c))) => body_to_enu(c.linear, pose.yaw),
+            _ => Vector3::default(),
+        };
+        let h = v.x.hypot(v.y);
+        if h > self.p.max_horizontal_mps {
+            let k = self.p.max_horizontal_mps / h;
+            v.x *= k;
+            v.y *= k;
+        }
+        v.z = v.z.clamp(-self.p.max_vertical_mps, self.p.max_vertical_mps);
+        if pose.z < self.p.min_height_m {
+            v.z = self.p.climb_mps.min(self.p.max_vertical_mps);
+        } else if pose.z < self.p.min_height_m + self.p.min_height_margin_m {
+            v.z = v.z.max(0.0);
+        }
+        Some(Twist { linear: v, angular: Vector3::default() })
+    }
+
+    /// `supervisor/state` at `now_ns`.
+    pub fn state_msg(&self, now_ns: i64) -> MissionState {
+        let tracking = matches!(self.state, State::Tracking | State::SmokeLost | State::Hold);
+        MissionState {
+            header: Default::default(),
+            phase: self.state.phase(),
+            phase_name: self.state.name().into(),
+            controller: if tracking { self.controller.clone() } else { String::new() },
+            reason: self.reason.clone(),
+            altitude_m: self.pose.map_or(f32::NAN, |p| p.z as f32),
+            smoke_visible: self.segment.is_some_and(|(_, v)| v),
+            time_in_phase_s: ((now_ns - self.entered_ns) as f64 / NS) as f32,
+            upwind_heading_rad: f32::NAN,
+        }
+    }
+}
