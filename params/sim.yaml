@@ -89,6 +89,7 @@
       rate_attitude_hz: 10.0
       rate_attitude_quaternion_hz: 10.0
       rate_mount_orientation_hz: 10.0
+      airborne_mode: ""           # airborne start: "" = GUIDED (PX4 AUTO.LOITER); LOITER = the pilot hands over to GUIDED
     render:
       enabled: true
       look_seed: 0                # 0 = default look; else randomised from this seed

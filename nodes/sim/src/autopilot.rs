@@ -253,6 +253,7 @@ pub enum VersionPolicy {
 /// | `rate_local_position_hz`, `rate_global_position_hz` | 10, 10 | SR_POSITION 10 (companion link) |
 /// | `rate_attitude_hz`, `rate_attitude_quaternion_hz` | 10, 10 | SR_EXTRA1 10 |
 /// | `rate_mount_orientation_hz` | 10 | the mission's gimbal read-back |
+/// | `airborne_mode` | "" | the mode of a vehicle that starts airborne: "" = GUIDED (ArduPilot) / AUTO.LOITER (PX4); a hold mode such as LOITER lets a launch script hand over to GUIDED as the pilot does |
 ///
 /// A rate of 0 turns the stream off (HEARTBEAT must stay on).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -276,6 +277,7 @@ pub struct AutopilotParams {
     pub rate_attitude_hz: f64,
     pub rate_attitude_quaternion_hz: f64,
     pub rate_mount_orientation_hz: f64,
+    pub airborne_mode: String,
 }
 
 impl Default for AutopilotParams {
@@ -299,6 +301,7 @@ impl Default for AutopilotParams {
             rate_attitude_hz: DEFAULT_RATE_EXTRA1_HZ,
             rate_attitude_quaternion_hz: DEFAULT_RATE_EXTRA1_HZ,
             rate_mount_orientation_hz: DEFAULT_RATE_MOUNT_HZ,
+            airborne_mode: String::new(),
         }
     }
 }
@@ -310,6 +313,13 @@ impl AutopilotParams {
         }
         if self.component_id == 0 {
             return Err("autopilot.component_id must be 1..=255 (0 is MAV_COMP_ID_ALL)".into());
+        }
+        if !self.airborne_mode.is_empty() {
+            match mode_by_name(self.flavour, &self.airborne_mode) {
+                Some(m) if matches!(m.behaviour, Behaviour::Hold | Behaviour::Guided) => {}
+                Some(_) => return Err(format!("autopilot.airborne_mode {}: not a mode that holds the vehicle (e.g. GUIDED, LOITER, BRAKE; PX4: AUTO.LOITER, POSCTL)", self.airborne_mode)),
+                None => return Err(format!("autopilot.airborne_mode {}: no such {} mode", self.airborne_mode, self.flavour)),
+            }
         }
         let positive = [
             ("guided_timeout_s", self.guided_timeout_s),
@@ -944,6 +954,7 @@ impl Autopilot {
         self.armed = !s.on_ground;
         let name = match (self.p.flavour, s.on_ground) {
             (Flavour::Ardupilot, true) => "STABILIZE",
+            (_, false) if !self.p.airborne_mode.is_empty() => self.p.airborne_mode.as_str(),
             (Flavour::Ardupilot, false) => "GUIDED",
             (Flavour::Px4, _) => "AUTO.LOITER",
         };

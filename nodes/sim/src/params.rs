@@ -249,6 +249,7 @@ impl SimParams {
             ParamSpec::new("start.yaw_rad", "start heading, ENU rad").read_only(),
             ParamSpec::new("start.gimbal_pitch_deg", "start gimbal pitch, deg (0 forward, -90 down)").double_range(-90.0, 0.0).read_only(),
             ParamSpec::new("start.airborne", "start hovering, armed, in GUIDED (else disarmed on the ground)").read_only(),
+            ParamSpec::new("autopilot.airborne_mode", "mode of an airborne start: empty = GUIDED (PX4: AUTO.LOITER), or a hold mode such as LOITER").read_only(),
             ParamSpec::new("mavlink.bind", "UDP address of the autopilot endpoint (loopback)").read_only(),
             ParamSpec::new("mavlink.remote", "UDP address to send to before a peer speaks (empty: none)").read_only(),
             ParamSpec::new("render.enabled", "publish camera/image_raw and camera_info").read_only(),

@@ -89,7 +89,7 @@ impl SimCore {
         let world = World::new(&p.world_config(), seed)?;
         let mut world = world;
         let mut autopilot = Autopilot::new(&p.autopilot, &p.home).map_err(SimError::Invalid)?;
-        // airborne: armed and holding in GUIDED (PX4: AUTO.LOITER); on the ground: disarmed
+        // airborne: armed and holding in GUIDED (PX4: AUTO.LOITER) or autopilot.airborne_mode; on the ground: disarmed
         autopilot.reset(0.0, world.vehicle_mut());
         let intrinsics = *world.intrinsics();
         let look = if p.render.look_seed == 0 { Look::default() } else { Look::random(&mut Rng::derive(p.render.look_seed as u64, LOOK_STREAM)) };
@@ -323,6 +323,25 @@ mod tests {
         let img = core.image(Time::default());
         assert_eq!((img.width, img.height, img.step, img.data.len()), (64, 48, 192, 64 * 48 * 3));
         assert_eq!(core.camera_info(Time::default()).k, [41.7, 0.0, 32.0, 0.0, 41.7, 24.0, 0.0, 0.0, 1.0]);
+    }
+
+    #[test]
+    fn an_airborne_start_in_a_hold_mode_is_not_tracked_until_guided() {
+        let mut p = params(2.0);
+        p.autopilot.airborne_mode = "LOITER".into();
+        let mut core = SimCore::new(&p).unwrap();
+        assert_eq!(core.autopilot.mode_name(), "LOITER");
+        assert!(core.autopilot.armed() && !core.tracking(), "armed, hovering, not flown by the companion");
+        run(&mut core, 1.0);
+        assert!(core.metrics().samples().is_empty(), "no metrics before GUIDED");
+        for (mode, why) in [("AUTO", "not a mode that holds"), ("WARP", "no such ardupilot mode"), ("RTL", "not a mode that holds")] {
+            p.autopilot.airborne_mode = mode.into();
+            let e = p.autopilot.validate().unwrap_err();
+            assert!(e.contains(why), "{mode}: {e}");
+        }
+        p.autopilot.flavour = crate::autopilot::Flavour::Px4;
+        p.autopilot.airborne_mode = "POSCTL".into();
+        p.autopilot.validate().unwrap();
     }
 
     #[test]
