@@ -56,7 +56,8 @@ pub struct Supervisor {
     entered_ns: i64,
     reason: String,
     run_started_ns: Option<i64>,
-    start_requested: bool,
+    /// A start asked for, and by whom (`supervisor/start` or `autostart`).
+    start_requested: Option<&'static str>,
     abort_requested: bool,
     vehicle: Option<Vehicle>,
     pose: Option<Pose>,
@@ -70,7 +71,7 @@ pub struct Supervisor {
 
 impl Supervisor {
     pub fn new(p: SupervisorParams, now_ns: i64) -> Supervisor {
-        let start_requested = p.autostart;
+        let start_requested = p.autostart.then_some("autostart");
         Supervisor {
             p,
             state: State::Idle,
@@ -143,7 +144,7 @@ impl Supervisor {
     /// `supervisor/start`: begins a run from IDLE or DONE (on the next step).
     pub fn start(&mut self) -> TriggerResponse {
         if next(self.state, Event::Start).is_some() {
-            self.start_requested = true;
+            self.start_requested = Some("the operator (supervisor/start)");
             TriggerResponse { success: true, message: format!("starting from {}: waiting for a guided mode", self.state.name()) }
         } else {
             TriggerResponse { success: false, message: format!("cannot start in {}: abort first", self.state.name()) }
@@ -194,7 +195,7 @@ impl Supervisor {
             }
         };
         add(self.abort_requested, Event::Abort);
-        add(self.start_requested, Event::Start);
+        add(self.start_requested.is_some(), Event::Start);
         add(link && !self.guided(), Event::NotGuided);
         add(!link, Event::LinkLost);
         add(self.pose.is_some_and(|p| p.z < self.p.min_height_m), Event::BelowMinHeight);
@@ -215,7 +216,7 @@ impl Supervisor {
         let pose = self.pose;
         match e {
             Event::Abort => "aborted by the operator (supervisor/abort)".into(),
-            Event::Start => "started by the operator (supervisor/start)".into(),
+            Event::Start => format!("started by {}", self.start_requested.unwrap_or("the operator")),
             Event::NotGuided => {
                 format!(
                     "vehicle in {}, not in a guided mode ({}): the pilot has it, commands stop",
@@ -252,10 +253,10 @@ impl Supervisor {
     pub fn tick(&mut self, now_ns: i64) -> Output {
         let mut out = Output::default();
         let events = self.events(now_ns);
-        self.start_requested = false;
+        let fired = fire(self.state, &events).map(|(event, to)| (event, to, self.explain(event, now_ns)));
+        self.start_requested = None;
         self.abort_requested = false;
-        if let Some((event, to)) = fire(self.state, &events) {
-            let reason = self.explain(event, now_ns);
+        if let Some((event, to, reason)) = fired {
             let from = self.state;
             if from == State::WaitForGuided && to == State::Tracking {
                 out.mount = Some(MountControl {

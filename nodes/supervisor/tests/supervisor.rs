@@ -301,5 +301,7 @@ fn autostart_and_determinism() {
     };
     let a = trace();
     assert!(a.iter().any(|(_, o)| o.transition.as_ref().is_some_and(|t| t.to == State::Tracking)));
+    let started = a.iter().find_map(|(_, o)| o.transition.clone()).unwrap();
+    assert_eq!((started.event, started.reason.as_str()), (Event::Start, "started by autostart"));
     assert_eq!(a, trace(), "same inputs, same outputs");
 }
