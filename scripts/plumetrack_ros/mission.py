@@ -1,0 +1,113 @@
+"""The mission from the ground station: follow ``supervisor/state``, start or abort the mission,
+hand the vehicle over in a flight mode (as the pilot does), print a run's metrics.
+
+    python -m plumetrack_ros.mission wait WAIT_FOR_GUIDED --timeout 30
+    python -m plumetrack_ros.mission wait DONE,FAILSAFE --timeout 90 --fail-on FAILSAFE
+    python -m plumetrack_ros.mission set-mode GUIDED          # /mavros/set_mode, like a pilot's switch
+    python -m plumetrack_ros.mission start | abort            # supervisor/start, supervisor/abort
+    python -m plumetrack_ros.mission report runs/S-pid        # report.json of plume_sim: ours vs the paper
+
+``wait`` prints every transition (phase and reason) it sees and exits 0 when the state is one of
+those named, 1 when it is one of ``--fail-on`` or on timeout, 2 when the supervisor is not found.
+Over Cyclone DDS with ROS 2 naming (the nodes must run with RMW_IMPLEMENTATION=rmw_cyclonedds_cpp
+for their services to answer it); run inside scripts/netns.sh here.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+METRICS = [("mean_dm_pct", "mu_m %"), ("max_dm_pct", "d_m,max %"), ("mean_dc_pct", "mu_c %"), ("max_dc_pct", "d_c,max %"), ("t_r_pct", "t_R %")]
+
+
+def wait(states: list[str], fail_on: list[str], timeout_s: float, ns: str) -> int:
+    from .dds import LATCHED, RosParticipant, wait_matched
+    from .msgdefs import to_json
+
+    part = RosParticipant()
+    r = part.subscriber(f"{ns}/supervisor/state", "plume_msgs/msg/MissionState", LATCHED)
+    if not wait_matched(r, min(timeout_s, 20.0)):
+        print(f"mission: no {ns}/supervisor/state publisher", file=sys.stderr)
+        return 2
+    last = None
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        for s in r.take(N=64):
+            m = to_json("plume_msgs/msg/MissionState", s)
+            key = (m["phase_name"], m["reason"])
+            if key != last:
+                last = key
+                print(f"supervisor: {m['phase_name']} ({m['reason']})", flush=True)
+            if m["phase_name"] in fail_on:
+                return 1
+            if m["phase_name"] in states:
+                return 0
+        time.sleep(0.02)
+    print(f"mission: not {'/'.join(states)} within {timeout_s:.0f} s (last: {last[0] if last else 'nothing'})", file=sys.stderr)
+    return 1
+
+
+def call(service: str, srv_type: str, request: dict, timeout_s: float) -> dict:
+    from .dds import RosParticipant
+    from .params import ServiceClient
+
+    return ServiceClient(RosParticipant(), service, srv_type).call(request, timeout_s)
+
+
+def report(run_dir: Path) -> int:
+    path = run_dir / "report.json"
+    if not path.exists():
+        print(f"mission: {path}: no report (did plume_sim run with run.report_dir?)", file=sys.stderr)
+        return 1
+    r = json.loads(path.read_text())
+    paper = r.get("paper") or {}
+    fmt = lambda v: "n/a" if v is None or (isinstance(v, float) and math.isnan(v)) else f"{v:.1f}"
+    print(f"run {run_dir}: scenario {r['scenario']}, controller {r['controller']}, {r['samples']} samples, L_ref {fmt(r['l_ref_m'])} m")
+    print(f"  {'metric':<10} {'this run':>9} {'paper':>14}")
+    for key, label in METRICS:
+        p = paper.get(key)
+        ptxt = f"{p[0]:.1f} ± {p[1]:.1f}" if isinstance(p, list) and len(p) == 2 else "—"
+        print(f"  {label:<10} {fmt(r['metrics'].get(key)):>9} {ptxt:>14}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="mission", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--ns", default="", help="namespace of the supervisor (e.g. /drone1)")
+    sub = ap.add_subparsers(dest="verb", required=True)
+    w = sub.add_parser("wait")
+    w.add_argument("states", help="comma-separated phase names")
+    w.add_argument("--fail-on", default="", help="comma-separated phase names that mean failure")
+    w.add_argument("--timeout", type=float, default=30.0)
+    m = sub.add_parser("set-mode")
+    m.add_argument("mode")
+    m.add_argument("--timeout", type=float, default=10.0)
+    for verb in ("start", "abort"):
+        sub.add_parser(verb).add_argument("--timeout", type=float, default=10.0)
+    rp = sub.add_parser("report")
+    rp.add_argument("run_dir", type=Path)
+    a = ap.parse_args(argv)
+    ns = a.ns.rstrip("/")
+    try:
+        if a.verb == "wait":
+            return wait(a.states.split(","), [s for s in a.fail_on.split(",") if s], a.timeout, ns)
+        if a.verb == "set-mode":
+            r = call("/mavros/set_mode", "mavros_msgs/srv/SetMode", {"base_mode": 0, "custom_mode": a.mode}, a.timeout)
+            print(f"set_mode {a.mode}: {'sent' if r['mode_sent'] else 'refused'}")
+            return 0 if r["mode_sent"] else 1
+        if a.verb in ("start", "abort"):
+            r = call(f"{ns}/supervisor/{a.verb}", "std_srvs/srv/Trigger", {}, a.timeout)
+            print(f"supervisor/{a.verb}: {r['message']}")
+            return 0 if r["success"] else 1
+        return report(a.run_dir)
+    except TimeoutError as e:
+        print(f"mission: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
