@@ -96,6 +96,29 @@ def parse_fields(type_name: str) -> list[Field]:
     return out
 
 
+def full_definition(type_name: str) -> str:
+    """The ``ros2msg`` schema text of a message (MCAP, rosbag2): its own definition, then each
+    message type it uses, once, after a line of 80 ``=`` and ``MSG: pkg/Name`` — as the Rust
+    crate's ``definitions::full_definition``."""
+    out = _text(type_name).rstrip() + "\n"
+    seen, order, queue = set(), [], [type_name]
+    while queue:
+        for f in parse_fields(queue.pop(0)):
+            if f.base not in PRIMITIVES and f.base not in seen:
+                seen.add(f.base)
+                order.append(f.base)
+                queue.append(f.base)
+    for dep in order:
+        out += "=" * 80 + "\nMSG: " + dep.replace("/msg/", "/", 1) + "\n" + _text(dep).rstrip() + "\n"
+    return out
+
+
+def ros_type_name(dds_name: str) -> str | None:
+    """``pkg::msg::dds_::Name_`` → ``pkg/msg/Name`` (None for a name not built that way)."""
+    m = re.fullmatch(r"(\w+)::(msg|srv)::dds_::(\w+)_", dds_name)
+    return f"{m.group(1)}/{m.group(2)}/{m.group(3)}" if m else None
+
+
 def dds_type_name(type_name: str) -> str:
     pkg, kind, name = type_name.split("/")
     return f"{pkg}::{kind}::dds_::{name}_"
