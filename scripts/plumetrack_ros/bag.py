@@ -193,7 +193,8 @@ def play(bag: Path, rate: float, clock: bool, clock_hz: float, topics: list[str]
         if stop:
             break
         if clock_w is not None:
-            publish_clock(log_ns)
+            # The bag time now, never behind this message's log time (and never going back).
+            publish_clock(max(log_ns, t0 + int((time.monotonic() - start) * rate * 1e9)))
         w, cls = writers[topic]
         w.write(cls.deserialize(data))
     print(f"bag: played {len(msgs)} messages from {bag}")
