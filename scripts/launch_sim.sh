@@ -4,14 +4,16 @@
 # pilot hands it over in GUIDED; it tracks the plume until the duration, the source, or smoke lost
 # for 2 s. Then everything is stopped cleanly and the run's metrics printed.
 #
-#   scripts/launch_sim.sh --scenario S --controller pid --duration 60 [--out runs/S-pid] [--seed 1]
+#   scripts/launch_sim.sh --scenario S --controller pid --duration 60 [--out runs/S-pid] [--seed 1] [--bag]
 #
 # Starts, each with its params/ file, waiting until each is up: plume_sim (params/sim.yaml +
 # params/scenarios/<scenario>.yaml, airborne in LOITER), mavlink_bridge, smoke_perception (segment
 # mode, the shipped model), plume_controller, mission_supervisor (autostart, duration). Hands over
 # with /mavros/set_mode GUIDED, follows supervisor/state, stops the nodes (SIGINT) and prints the
 # metrics of plume_sim's report. Writes to --out: report.json, timeseries.csv, topdown.png (the
-# simulator's run report), logs/<node>.log, launch.log (every supervisor transition).
+# simulator's run report), logs/<node>.log, launch.log (every supervisor transition), and with
+# --bag a rosbag2 MCAP bag of the run (bag/: masks, segments, commands, states, pose, ground truth;
+# python -m plumetrack_ros.bag info/play reads it, as do rosbags and Foxglove).
 # DDS stays on loopback: outside a private network namespace the script re-runs itself inside one
 # (scripts/netns.sh). Exits 0 when the run ended in DONE, 1 on FAILSAFE, a node failing or a
 # timeout, 2 on bad arguments.
@@ -19,8 +21,11 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 
-usage() { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
-scenario=S controller=pid duration=60 seed=1 out=""
+usage() { sed -n '2,/^set -e/{/^#/p}' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
+scenario=S controller=pid duration=60 seed=1 out="" bag=0
+BAG_TOPICS=(/smoke/mask /smoke/segment /controller/cmd_vel /controller/action /supervisor/state /mavros/state
+  /mavros/local_position/pose /mavros/setpoint_velocity/cmd_vel /sim/ground_truth /sim/metrics)
+args=("$@")
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --scenario) scenario=${2:?}; shift 2 ;;
@@ -28,6 +33,7 @@ while [[ $# -gt 0 ]]; do
     --duration) duration=${2:?}; shift 2 ;;
     --seed) seed=${2:?}; shift 2 ;;
     --out) out=${2:?}; shift 2 ;;
+    --bag) bag=1; shift ;;
     -h|--help) usage ;;
     *) echo "launch_sim: unknown argument $1" >&2; usage ;;
   esac
@@ -40,7 +46,7 @@ out=${out:-runs/$scenario-$controller-$(date +%Y%m%d-%H%M%S)}
 
 ifaces=$(tail -n +3 /proc/net/dev | cut -d: -f1 | tr -d ' ' | sort | tr '\n' ' ')
 if [[ $ifaces != "lo " ]]; then
-  exec scripts/netns.sh "$0" --scenario "$scenario" --controller "$controller" --duration "$duration" --seed "$seed" --out "$out"
+  exec scripts/netns.sh "$0" "${args[@]}" --out "$out"
 fi
 
 bin=${PLUME_BIN_DIR:-target/release}
@@ -58,8 +64,8 @@ log() { echo "launch_sim: $*" | tee -a "$out/launch.log"; }
 
 declare -A pids=()
 stop_all() {
-  # The simulator last: it writes the report when it stops.
-  for n in mission_supervisor plume_controller smoke_perception mavlink_bridge plume_sim; do
+  # The recorder first (it writes the bag's metadata when it stops), the simulator last (its report).
+  for n in recorder mission_supervisor plume_controller smoke_perception mavlink_bridge plume_sim; do
     local p=${pids[$n]:-}
     [[ -n $p ]] || continue
     kill -INT "$p" 2>/dev/null || true
@@ -94,6 +100,13 @@ start plume_controller "commands at" --params-file params/plume_controller.yaml 
 start mission_supervisor "setpoints at" --params-file params/mission_supervisor.yaml -p autostart:=true -p duration_s:="$duration"
 
 mission wait WAIT_FOR_GUIDED --timeout 20 | tee -a "$out/launch.log"
+if [[ $bag == 1 ]]; then
+  PYTHONPATH=scripts $py -m plumetrack_ros.bag record "$out/bag" "${BAG_TOPICS[@]}" >"$out/logs/recorder.log" 2>&1 &
+  pids[recorder]=$!
+  for _ in $(seq 200); do grep -q "recording /sim/metrics" "$out/logs/recorder.log" && break; sleep 0.1; done
+  grep -q "recording /sim/metrics" "$out/logs/recorder.log" || { log "the recorder did not start:"; cat "$out/logs/recorder.log"; exit 1; }
+  log "recording ${#BAG_TOPICS[@]} topics to $out/bag"
+fi
 log "pilot: GUIDED"
 mission set-mode GUIDED --timeout 15 | tee -a "$out/launch.log"
 status=0

@@ -6,8 +6,9 @@ with message encoding ``cdr``, schemas ``ros2msg`` with the full definitions; re
     python -m plumetrack_ros.bag record runs/b /smoke/mask /smoke/segment /mavros/state --duration 30
     python -m plumetrack_ros.bag play runs/b [--clock] [--rate 1.0] [--topics /smoke/segment ...]
     python -m plumetrack_ros.bag info runs/b
+    python -m plumetrack_ros.bag filter runs/b runs/masks /smoke/mask /smoke/segment [--start 2 --duration 5]
 
-``record`` finds each topic's type and QoS on the graph (DDS discovery) and subscribes with a QoS
+``record`` writes zstd-compressed chunks (``--compression none`` for plain ones), finds each topic's type and QoS on the graph (DDS discovery) and subscribes with a QoS
 that matches the publisher (reliable or best effort, transient local for latched topics); each
 message is stored with its receive time (``log_time``, ns since the epoch) and its header stamp
 as ``publish_time`` where it has one. It stops after ``--duration`` or on SIGINT/SIGTERM and
@@ -68,7 +69,7 @@ def discover(part: RosParticipant, topics: list[str], timeout_s: float) -> dict[
     return found
 
 
-def record(out: Path, topics: list[str], duration_s: float, discovery_s: float) -> int:
+def record(out: Path, topics: list[str], duration_s: float, discovery_s: float, compression: str = "zstd") -> int:
     from mcap.writer import CompressionType, Writer
 
     if out.exists() and any(out.iterdir()):
@@ -83,7 +84,7 @@ def record(out: Path, topics: list[str], duration_s: float, discovery_s: float) 
         return 1
     mcap_path = out / f"{out.name}_0.mcap"
     f = open(mcap_path, "wb")
-    w = Writer(f, compression=CompressionType.NONE)
+    w = Writer(f, compression=CompressionType.ZSTD if compression == "zstd" else CompressionType.NONE)
     w.start(profile="ros2", library="plumetrack_ros.bag")
     chans = {}
     for name in topics:
@@ -115,25 +116,63 @@ def record(out: Path, topics: list[str], duration_s: float, discovery_s: float) 
         time.sleep(0.002)
     w.finish()
     f.close()
+    write_metadata(out, mcap_path.name, {n: (found[n], counts[n]) for n in topics}, first, last)
     total = sum(counts.values())
+    print(f"bag: {total} messages in {out} ({', '.join(f'{n} {c}' for n, c in counts.items())})")
+    return 0
+
+
+def write_metadata(out: Path, mcap_name: str, topics: dict[str, tuple[tuple[str, bool, bool], int]], first: int | None, last: int | None) -> None:
+    """rosbag2's metadata.yaml for one MCAP file; topics: name → ((type, reliable, latched), count)."""
+    total = sum(c for _, c in topics.values())
+    span = (last - first) if total else 0
+    start = first if total else 0
     meta = {"rosbag2_bagfile_information": {
         "version": METADATA_VERSION,
         "storage_identifier": "mcap",
-        "duration": {"nanoseconds": (last - first) if total else 0},
-        "starting_time": {"nanoseconds_since_epoch": first if total else 0},
+        "duration": {"nanoseconds": span},
+        "starting_time": {"nanoseconds_since_epoch": start},
         "message_count": total,
         "topics_with_message_count": [{
-            "topic_metadata": {"name": n, "type": found[n][0], "serialization_format": "cdr",
-                               "offered_qos_profiles": _qos_profile(found[n][1], found[n][2])},
-            "message_count": counts[n]} for n in topics],
+            "topic_metadata": {"name": n, "type": t, "serialization_format": "cdr", "offered_qos_profiles": _qos_profile(rel, lat)},
+            "message_count": c} for n, ((t, rel, lat), c) in topics.items()],
         "compression_format": "",
         "compression_mode": "",
-        "relative_file_paths": [mcap_path.name],
-        "files": [{"path": mcap_path.name, "starting_time": {"nanoseconds_since_epoch": first if total else 0},
-                   "duration": {"nanoseconds": (last - first) if total else 0}, "message_count": total}],
+        "relative_file_paths": [mcap_name],
+        "files": [{"path": mcap_name, "starting_time": {"nanoseconds_since_epoch": start}, "duration": {"nanoseconds": span}, "message_count": total}],
     }}
     (out / "metadata.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
-    print(f"bag: {total} messages in {out} ({', '.join(f'{n} {c}' for n, c in counts.items())})")
+
+
+def filter_bag(src: Path, out: Path, topics: list[str], start_s: float, duration_s: float) -> int:
+    """A new bag with `topics` of `src` only, from `start_s` into it, `duration_s` long (0: to the end)."""
+    from mcap.writer import CompressionType, Writer
+
+    msgs = read(src, topics)
+    if not msgs:
+        print(f"bag: none of {', '.join(topics)} in {src}", file=sys.stderr)
+        return 1
+    t0 = msgs[0][2] + int(start_s * 1e9)
+    t1 = t0 + int(duration_s * 1e9) if duration_s > 0 else None
+    msgs = [m for m in msgs if m[2] >= t0 and (t1 is None or m[2] <= t1)]
+    out.mkdir(parents=True, exist_ok=False)
+    mcap_path = out / f"{out.name}_0.mcap"
+    with open(mcap_path, "wb") as f:
+        w = Writer(f, compression=CompressionType.ZSTD)
+        w.start(profile="ros2", library="plumetrack_ros.bag")
+        info: dict[str, tuple[tuple[str, bool, bool], int]] = {}
+        chans = {}
+        for topic, t, log_ns, data, (reliable, latched) in msgs:
+            if topic not in chans:
+                schema = w.register_schema(name=t, encoding="ros2msg", data=full_definition(t).encode())
+                chans[topic] = w.register_channel(topic=topic, message_encoding="cdr", schema_id=schema,
+                                                  metadata={"offered_qos_profiles": _qos_profile(reliable, latched)})
+                info[topic] = ((t, reliable, latched), 0)
+            w.add_message(channel_id=chans[topic], log_time=log_ns, publish_time=log_ns, data=data, sequence=sum(c for _, c in info.values()) + 1)
+            info[topic] = (info[topic][0], info[topic][1] + 1)
+        w.finish()
+    write_metadata(out, mcap_path.name, {t: info[t] for t in topics if t in info}, msgs[0][2] if msgs else None, msgs[-1][2] if msgs else None)
+    print(f"bag: {len(msgs)} messages of {src} in {out}")
     return 0
 
 
@@ -219,6 +258,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("topics", nargs="+")
     r.add_argument("--duration", type=float, default=0.0, help="seconds (0: until SIGINT/SIGTERM)")
     r.add_argument("--discovery", type=float, default=20.0, help="seconds to wait for every topic's publisher")
+    r.add_argument("--compression", choices=["zstd", "none"], default="zstd", help="MCAP chunk compression (rosbag2's default preset: zstd)")
     p = sub.add_parser("play")
     p.add_argument("bag", type=Path)
     p.add_argument("--rate", type=float, default=1.0)
@@ -226,15 +266,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--clock-hz", type=float, default=100.0)
     p.add_argument("--topics", nargs="*")
     p.add_argument("--delay", type=float, default=1.0, help="seconds to wait after creating the publishers (discovery)")
+    fl = sub.add_parser("filter", help="copy some topics (and a time window) of a bag into a new one")
+    fl.add_argument("bag", type=Path)
+    fl.add_argument("out", type=Path)
+    fl.add_argument("topics", nargs="+")
+    fl.add_argument("--start", type=float, default=0.0, help="seconds into the bag")
+    fl.add_argument("--duration", type=float, default=0.0, help="seconds (0: to the end)")
     i = sub.add_parser("info")
     i.add_argument("bag", type=Path)
     a = ap.parse_args(argv)
     if a.verb == "record":
-        return record(a.out, a.topics, a.duration, a.discovery)
+        return record(a.out, a.topics, a.duration, a.discovery, a.compression)
     if a.verb == "play":
         if a.rate <= 0:
             ap.error("--rate must be > 0")
         return play(a.bag, a.rate, a.clock, a.clock_hz, a.topics or None, a.delay)
+    if a.verb == "filter":
+        return filter_bag(a.bag, a.out, a.topics, a.start, a.duration)
     return info(a.bag)
 
 

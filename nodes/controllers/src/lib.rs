@@ -22,6 +22,8 @@
 //! | [`pid`] | the PID law and speed limits |
 //! | [`tracker`] | input checks, smoke-lost and no-input behaviour, the step at 20 Hz, `controller/select` |
 //! | [`params`] | the node's parameters |
+//! | [`replay`] | recorded segments and masks (a rosbag2 MCAP file) replayed into the tracker on their own clock |
 pub mod params;
 pub mod pid;
+pub mod replay;
 pub mod tracker;
