@@ -17,14 +17,17 @@
 //!   the search phase, where the paper detects the plume with boxes;
 //! - `inside` (35 %): in the plume, 1.5–12 m up, looking upwind ±35°, pitch 0…−35° — the tracking
 //!   phase, where the paper segments the densest part; placed where the smoke around the camera
-//!   still lets it see 12–30 m (deeper in, the frame is a white-out);
+//!   lets it see at least 4–30 m (meteorological visibility): from clear views of the denser
+//!   column ahead down to the near white-out of the simulator's default plume (about 8 m at the
+//!   start of a run), where the dense smoke is every direction the plume extends in;
 //! - `approach` (20 %): 8–40 m from the plume, outside it, looking at it; a quarter of them turned
 //!   toward the sun (glare);
 //! - `away` (10 %): 60–150 m to the side of the plume looking away from it, pitch +15°…−40°:
 //!   negatives with clouds, sun and bright ground but (usually) no smoke.
 //!
 //! Every frame has its own random look (`Look::random`: sun, exposure, smoke colour and
-//! extinction, haze, distractor clouds, ground cover, noise, blur). Deterministic in SEED.
+//! extinction, haze, distractor clouds, ground cover, noise, blur), but `DEFAULT_LOOK_SHARE` of
+//! them the simulator's default look, the one its runs use. Deterministic in SEED.
 
 use anyhow::{bail, Context, Result};
 use plume_sim::camera::{CameraParams, CameraPose};
@@ -41,6 +44,9 @@ use std::path::PathBuf;
 const FRAMES_PER_EPISODE: usize = 8;
 const DT_S: f64 = 0.2;
 const SCENARIOS: [&str; 4] = ["S", "UL", "UH", "U3D"];
+/// Share of frames in the simulator's default look (`render.look_seed` 0): the closed-loop runs
+/// see that look, so the model must know it, not only random ones.
+const DEFAULT_LOOK_SHARE: f64 = 0.15;
 /// The labelled smoke of a view: optical depth (k_ext·τ along the pixel's ray) at least this. A
 /// fixed column density would not do: with the extinction randomised over 2000–8000 m²/kg the same
 /// density looks thin in one frame and opaque in another. From outside the plume (above, beside,
@@ -129,11 +135,11 @@ fn view(rng: &mut Rng, e: &Episode, look: &Look) -> (&'static str, CameraPose) {
         let pos = [t[0] - back * yaw.cos() + rng.range(-20.0, 20.0), t[1] - back * yaw.sin() + rng.range(-20.0, 20.0), z];
         ("top_down", CameraPose::looking(pos, yaw, pitch))
     } else if u < 0.7 {
-        // In the plume, but where the air around the camera is clear enough to see the denser smoke
-        // ahead (meteorological visibility 3.912 / (k_ext c) of at least 12–30 m): in the dense
-        // core the frame is a uniform white-out whose mask no camera could reproduce.
+        // In the plume, where the air around the camera still lets it see at least 4–30 m
+        // (meteorological visibility 3.912 / (k_ext c)): down to the near white-out of the
+        // simulator's default plume, not into the uniform white of its densest core.
         let t = e.puff(rng, (3.0, 30.0));
-        let min_visibility_m = rng.range(12.0, 30.0);
+        let min_visibility_m = rng.range(4.0, 30.0);
         let (ss, cs) = (down + FRAC_PI_2).sin_cos();
         for attempt in 0..24 {
             let off = rng.range(-1.0, 1.0) * (1.0 + 0.5 * attempt as f64);
@@ -201,7 +207,7 @@ fn main() -> Result<()> {
         if i % FRAMES_PER_EPISODE != 0 {
             e.advance(rng.range(1.0, 5.0));
         }
-        let look = Look::random(&mut rng);
+        let look = if rng.uniform() < DEFAULT_LOOK_SHARE { Look::default() } else { Look::random(&mut rng) };
         let (kind, pose) = view(&mut rng, e, &look);
         r.render_rgb(&e.plume, &pose, &look, rng.next_u64(), &mut rgb);
         let threshold_kgpm2 = label_optical_depth(kind) / look.extinction_m2pkg;
