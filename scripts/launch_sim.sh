@@ -49,46 +49,12 @@ if [[ $ifaces != "lo " ]]; then
   exec scripts/netns.sh "$0" "${args[@]}" --out "$out"
 fi
 
-bin=${PLUME_BIN_DIR:-target/release}
-for b in plume_sim mavlink_bridge smoke_perception plume_controller mission_supervisor; do
-  [[ -x $bin/$b ]] || { echo "launch_sim: $bin/$b not built (scripts/setup.sh builds everything)" >&2; exit 1; }
-done
-# shellcheck source=/dev/null
-source .local/env.sh
-export ROS_LOCALHOST_ONLY=1 RMW_IMPLEMENTATION=rmw_cyclonedds_cpp
-py=.venv/bin/python
-mission() { PYTHONPATH=scripts $py -m plumetrack_ros.mission "$@"; }
-mkdir -p "$out/logs"
-log() { echo "launch_sim: $*" | tee -a "$out/launch.log"; }
-: >"$out/launch.log"
-
-declare -A pids=()
-stop_all() {
-  # The recorder first (it writes the bag's metadata when it stops), the simulator last (its report).
-  for n in recorder mission_supervisor plume_controller smoke_perception mavlink_bridge plume_sim; do
-    local p=${pids[$n]:-}
-    [[ -n $p ]] || continue
-    kill -INT "$p" 2>/dev/null || true
-    for _ in $(seq 100); do kill -0 "$p" 2>/dev/null || break; sleep 0.1; done
-    kill -KILL "$p" 2>/dev/null || true
-    wait "$p" 2>/dev/null || true
-    unset "pids[$n]"
-  done
-}
-trap stop_all EXIT
-
-# start NAME READY_LINE ARGS...: starts a node, waits (20 s) for READY_LINE in its log.
-start() {
-  local name=$1 ready=$2; shift 2
-  "$bin/$name" --ros-args "$@" >"$out/logs/$name.log" 2>&1 &
-  pids[$name]=$!
-  for _ in $(seq 200); do
-    grep -q -- "$ready" "$out/logs/$name.log" && { log "$name up"; return 0; }
-    kill -0 "${pids[$name]}" 2>/dev/null || break
-    sleep 0.1
-  done
-  log "$name did not come up; its log:"; tail -n 20 "$out/logs/$name.log" | tee -a "$out/launch.log"; exit 1
-}
+name=launch_sim
+STOP_ORDER=(recorder mission_supervisor plume_controller smoke_perception mavlink_bridge plume_sim)
+# shellcheck source=scripts/launch_common.sh
+source scripts/launch_common.sh
+launch_setup plume_sim mavlink_bridge smoke_perception plume_controller mission_supervisor
+export ROS_LOCALHOST_ONLY=1
 
 log "scenario $scenario, controller $controller, $duration s; writing to $out"
 start plume_sim "autopilot ready" --params-file params/sim.yaml --params-file "params/scenarios/$scenario.yaml" \
@@ -100,25 +66,30 @@ start plume_controller "commands at" --params-file params/plume_controller.yaml 
 start mission_supervisor "setpoints at" --params-file params/mission_supervisor.yaml -p autostart:=true -p duration_s:="$duration"
 
 mission wait WAIT_FOR_GUIDED --timeout 20 | tee -a "$out/launch.log"
-if [[ $bag == 1 ]]; then
-  PYTHONPATH=scripts $py -m plumetrack_ros.bag record "$out/bag" "${BAG_TOPICS[@]}" >"$out/logs/recorder.log" 2>&1 &
-  pids[recorder]=$!
-  for _ in $(seq 200); do grep -q "recording /sim/metrics" "$out/logs/recorder.log" && break; sleep 0.1; done
-  grep -q "recording /sim/metrics" "$out/logs/recorder.log" || { log "the recorder did not start:"; cat "$out/logs/recorder.log"; exit 1; }
-  log "recording ${#BAG_TOPICS[@]} topics to $out/bag"
-fi
+if [[ $bag == 1 ]]; then record "${BAG_TOPICS[@]}"; fi
 log "pilot: GUIDED"
 mission set-mode GUIDED --timeout 15 | tee -a "$out/launch.log"
 status=0
-mission wait DONE,FAILSAFE --fail-on FAILSAFE --timeout "$(awk "BEGIN{print $duration + 30}")" | tee -a "$out/launch.log" || status=$?
-[[ ${PIPESTATUS[0]} -eq 0 ]] || status=1
+# Until DONE or FAILSAFE, or until plume_sim ends the run itself (the source reached).
+(mission wait DONE,FAILSAFE --fail-on FAILSAFE --timeout "$(awk "BEGIN{print $duration + 30}")" | tee -a "$out/launch.log") &
+waiter=$!
+sim_ended=0
+while kill -0 "$waiter" 2>/dev/null; do
+  if ! kill -0 "${pids[plume_sim]}" 2>/dev/null; then
+    sim_ended=1
+    log "plume_sim ended the run: the source reached"
+    pkill -P "$waiter" 2>/dev/null || true
+    break
+  fi
+  sleep 0.2
+done
+if ! wait "$waiter" && [[ $sim_ended == 0 ]]; then status=1; fi
 for n in "${!pids[@]}"; do
-  kill -0 "${pids[$n]}" 2>/dev/null || { [[ $n == plume_sim ]] && log "plume_sim ended the run (source reached)" || { log "$n died"; status=1; }; }
+  [[ $n == plume_sim && $sim_ended == 1 ]] && continue
+  kill -0 "${pids[$n]}" 2>/dev/null || { log "$n died"; status=1; }
 done
 stop_all
 trap - EXIT
-for n in plume_sim mavlink_bridge smoke_perception plume_controller mission_supervisor; do
-  ! grep -q "panicked" "$out/logs/$n.log" || { log "$n panicked"; status=1; }
-done
+check_logs plume_sim mavlink_bridge smoke_perception plume_controller mission_supervisor || status=1
 mission report "$out" | tee -a "$out/launch.log"
 exit $status

@@ -27,6 +27,8 @@ from pathlib import Path
 
 import yaml
 
+from cyclonedds.sub import InvalidSample
+
 from .dds import RosParticipant, qos
 from .msgdefs import full_definition, msg_type, ros_type_name
 
@@ -55,6 +57,8 @@ def discover(part: RosParticipant, topics: list[str], timeout_s: float) -> dict[
     end = time.monotonic() + timeout_s
     while time.monotonic() < end and len(found) < len(topics):
         for pub in reader.take(N=256):
+            if isinstance(pub, InvalidSample):
+                continue
             name = "/" + pub.topic_name[3:] if pub.topic_name.startswith("rt/") else None
             if name not in topics or name in found:
                 continue
@@ -105,6 +109,8 @@ def record(out: Path, topics: list[str], duration_s: float, discovery_s: float, 
     while not stop and time.monotonic() < end:
         for name, (cid, reader, _) in chans.items():
             for s in reader.take(N=READER_DEPTH):
+                if isinstance(s, InvalidSample):
+                    continue  # a publisher went away: an instance-state change, no data
                 now = time.time_ns()
                 header = getattr(s, "header", None)
                 stamp = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec if header is not None else now

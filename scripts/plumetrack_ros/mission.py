@@ -3,6 +3,7 @@ hand the vehicle over in a flight mode (as the pilot does), print a run's metric
 
     python -m plumetrack_ros.mission wait WAIT_FOR_GUIDED --timeout 30
     python -m plumetrack_ros.mission wait DONE,FAILSAFE --timeout 90 --fail-on FAILSAFE
+    python -m plumetrack_ros.mission follow                   # print every transition until Ctrl-C
     python -m plumetrack_ros.mission set-mode GUIDED          # /mavros/set_mode, like a pilot's switch
     python -m plumetrack_ros.mission start | abort            # supervisor/start, supervisor/abort
     python -m plumetrack_ros.mission report runs/S-pid        # report.json of plume_sim: ours vs the paper
@@ -25,18 +26,22 @@ METRICS = [("mean_dm_pct", "mu_m %"), ("max_dm_pct", "d_m,max %"), ("mean_dc_pct
 
 
 def wait(states: list[str], fail_on: list[str], timeout_s: float, ns: str) -> int:
+    from cyclonedds.sub import InvalidSample
+
     from .dds import LATCHED, RosParticipant, wait_matched
     from .msgdefs import to_json
 
     part = RosParticipant()
     r = part.subscriber(f"{ns}/supervisor/state", "plume_msgs/msg/MissionState", LATCHED)
-    if not wait_matched(r, min(timeout_s, 20.0)):
+    if not wait_matched(r, min(timeout_s, 20.0 if states else 3600.0)):
         print(f"mission: no {ns}/supervisor/state publisher", file=sys.stderr)
         return 2
     last = None
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
         for s in r.take(N=64):
+            if isinstance(s, InvalidSample):
+                continue  # the publisher went away (an instance-state change, no data)
             m = to_json("plume_msgs/msg/MissionState", s)
             key = (m["phase_name"], m["reason"])
             if key != last:
@@ -83,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     w.add_argument("states", help="comma-separated phase names")
     w.add_argument("--fail-on", default="", help="comma-separated phase names that mean failure")
     w.add_argument("--timeout", type=float, default=30.0)
+    sub.add_parser("follow")
     m = sub.add_parser("set-mode")
     m.add_argument("mode")
     m.add_argument("--timeout", type=float, default=10.0)
@@ -93,6 +99,11 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     ns = a.ns.rstrip("/")
     try:
+        if a.verb == "follow":
+            try:
+                return wait([], [], float("inf"), ns)
+            except KeyboardInterrupt:
+                return 0
         if a.verb == "wait":
             return wait(a.states.split(","), [s for s in a.fail_on.split(",") if s], a.timeout, ns)
         if a.verb == "set-mode":
