@@ -4,7 +4,7 @@ hand the vehicle over in a flight mode (as the pilot does), print a run's metric
     python -m plumetrack_ros.mission wait WAIT_FOR_GUIDED --timeout 30
     python -m plumetrack_ros.mission wait DONE,FAILSAFE --timeout 90 --fail-on FAILSAFE
     python -m plumetrack_ros.mission follow                   # print every transition until Ctrl-C
-    python -m plumetrack_ros.mission set-mode GUIDED          # /mavros/set_mode, like a pilot's switch
+    python -m plumetrack_ros.mission set-mode GUIDED          # /mavros/set_mode once connected, like a pilot's switch
     python -m plumetrack_ros.mission start | abort            # supervisor/start, supervisor/abort
     python -m plumetrack_ros.mission report runs/S-pid        # report.json of plume_sim: ours vs the paper
 
@@ -54,6 +54,21 @@ def wait(states: list[str], fail_on: list[str], timeout_s: float, ns: str) -> in
         time.sleep(0.02)
     print(f"mission: not {'/'.join(states)} within {timeout_s:.0f} s (last: {last[0] if last else 'nothing'})", file=sys.stderr)
     return 1
+
+
+def wait_connected(timeout_s: float) -> bool:
+    """Waits for /mavros/state to say connected (the bridge hears the FCU's heartbeat)."""
+    from cyclonedds.sub import InvalidSample
+
+    from .dds import LATCHED, RosParticipant
+
+    r = RosParticipant().subscriber("/mavros/state", "mavros_msgs/msg/State", LATCHED)
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if any(not isinstance(s, InvalidSample) and s.connected for s in r.take(N=64)):
+            return True
+        time.sleep(0.05)
+    return False
 
 
 def call(service: str, srv_type: str, request: dict, timeout_s: float) -> dict:
@@ -107,6 +122,9 @@ def main(argv: list[str] | None = None) -> int:
         if a.verb == "wait":
             return wait(a.states.split(","), [s for s in a.fail_on.split(",") if s], a.timeout, ns)
         if a.verb == "set-mode":
+            if not wait_connected(a.timeout):
+                print(f"mission: /mavros/state not connected within {a.timeout:.0f} s", file=sys.stderr)
+                return 1
             r = call("/mavros/set_mode", "mavros_msgs/srv/SetMode", {"base_mode": 0, "custom_mode": a.mode}, a.timeout)
             print(f"set_mode {a.mode}: {'sent' if r['mode_sent'] else 'refused'}")
             return 0 if r["mode_sent"] else 1
