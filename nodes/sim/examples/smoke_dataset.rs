@@ -17,9 +17,10 @@
 //!   the search phase, where the paper detects the plume with boxes;
 //! - `inside` (35 %): in the plume, 1.5–12 m up, looking upwind ±35°, pitch 0…−35° — the tracking
 //!   phase, where the paper segments the densest part; placed where the smoke around the camera
-//!   lets it see at least 4–30 m (meteorological visibility): from clear views of the denser
-//!   column ahead down to the near white-out of the simulator's default plume (about 8 m at the
-//!   start of a run), where the dense smoke is every direction the plume extends in;
+//!   lets it see at least 1.5–30 m (meteorological visibility, log-uniform: a third of them under
+//!   4 m): from clear views of the denser column ahead down to the white-out of the simulator's
+//!   default plume — about 8 m at the start of a run, 2–4 m in its core, where a tracking drone
+//!   flies — in which the dense smoke is every direction the plume extends in;
 //! - `approach` (20 %): 8–40 m from the plume, outside it, looking at it; a quarter of them turned
 //!   toward the sun (glare);
 //! - `away` (10 %): 60–150 m to the side of the plume looking away from it, pitch +15°…−40°:
@@ -135,11 +136,11 @@ fn view(rng: &mut Rng, e: &Episode, look: &Look) -> (&'static str, CameraPose) {
         let pos = [t[0] - back * yaw.cos() + rng.range(-20.0, 20.0), t[1] - back * yaw.sin() + rng.range(-20.0, 20.0), z];
         ("top_down", CameraPose::looking(pos, yaw, pitch))
     } else if u < 0.7 {
-        // In the plume, where the air around the camera still lets it see at least 4–30 m
-        // (meteorological visibility 3.912 / (k_ext c)): down to the near white-out of the
-        // simulator's default plume, not into the uniform white of its densest core.
+        // In the plume, where the air around the camera still lets it see at least 1.5–30 m
+        // (meteorological visibility 3.912 / (k_ext c)), log-uniform so that the white-out of the
+        // dense core, where the tracking drone flies, is a third of these views.
         let t = e.puff(rng, (3.0, 30.0));
-        let min_visibility_m = rng.range(4.0, 30.0);
+        let min_visibility_m = rng.range(1.5f64.ln(), 30f64.ln()).exp();
         let (ss, cs) = (down + FRAC_PI_2).sin_cos();
         for attempt in 0..24 {
             let off = rng.range(-1.0, 1.0) * (1.0 + 0.5 * attempt as f64);
