@@ -32,6 +32,16 @@ import time  # noqa: E402
 import pytest  # noqa: E402
 
 
+@pytest.fixture(autouse=True)
+def _no_orphans():
+    yield
+    for p in Proc.live:
+        if p.p.poll() is None:
+            p.p.kill()
+            p.p.wait()
+    Proc.live.clear()
+
+
 @pytest.fixture
 def isolated_net():
     """DDS tests run only in a private network namespace with loopback alone (scripts/test.sh
@@ -44,12 +54,16 @@ def isolated_net():
 
 
 class Proc:
-    """A node process whose output is collected in a file."""
+    """A node process whose output is collected in a file. Any still running when its test ends
+    is killed (`_no_orphans`), so a test failing before its own clean-up leaves nothing behind."""
+
+    live: list["Proc"] = []
 
     def __init__(self, args, env=None, tmp_path=None, name="node"):
         self.log = (tmp_path / f"{name}.log") if tmp_path else Path(os.devnull)
         self.out = open(self.log, "w")
         self.p = subprocess.Popen(args, stdout=self.out, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})})
+        Proc.live.append(self)
 
     def text(self) -> str:
         if not self.out.closed:

@@ -50,19 +50,22 @@ def newest(reader, type_name: str, window_s: float):
 def graph(isolated_net, tmp_path):
     node = Proc([binary("plume_controller"), "--ros-args", "--params-file", str(ROOT / "params" / "plume_controller.yaml")],
                 env=CYCLONE, tmp_path=tmp_path, name="controller")
-    assert node.wait_for("commands at 20 Hz", 20), node.text()
-    part = RosParticipant()
-    ends = {
-        "seg": part.publisher("/smoke/segment", "plume_msgs/msg/SmokeSegment", SENSOR),
-        "mask": part.publisher("/smoke/mask", "sensor_msgs/msg/Image", SENSOR),
-        "cmd": part.subscriber("/controller/cmd_vel", "geometry_msgs/msg/TwistStamped", RELIABLE_LAST),
-        "action": part.subscriber("/controller/action", "plume_msgs/msg/ControllerAction", RELIABLE),
-        "diag": part.subscriber("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", RELIABLE),
-    }
-    for e in ends.values():
-        assert wait_matched(e, 15), node.text()
-    yield node, part, ends
-    assert node.stop() in (0, -2), node.text()
+    try:
+        assert node.wait_for("commands at 20 Hz", 20), node.text()
+        part = RosParticipant()
+        ends = {
+            "seg": part.publisher("/smoke/segment", "plume_msgs/msg/SmokeSegment", SENSOR),
+            "mask": part.publisher("/smoke/mask", "sensor_msgs/msg/Image", SENSOR),
+            "cmd": part.subscriber("/controller/cmd_vel", "geometry_msgs/msg/TwistStamped", RELIABLE_LAST),
+            "action": part.subscriber("/controller/action", "plume_msgs/msg/ControllerAction", RELIABLE),
+            "diag": part.subscriber("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", RELIABLE),
+        }
+        for e in ends.values():
+            assert wait_matched(e, 15), node.text()
+        yield node, part, ends
+    finally:
+        rc = node.stop()
+    assert rc in (0, -2), node.text()
     assert "panicked" not in node.text()
 
 

@@ -32,6 +32,9 @@ class Graph:
         self.tmp = tmp_path
         self.sim_port, self.bridge_port = free_udp_port(), free_udp_port()
         self.procs = {}
+        self.phase = None
+
+    def launch(self):
         self.start("plume_sim", "autopilot ready", "--params-file", P / "sim.yaml", "--params-file", P / "scenarios" / "S.yaml",
                    "-p", "autopilot.airborne_mode:=LOITER", "-p", f"mavlink.bind:=127.0.0.1:{self.sim_port}")
         self.start_bridge()
@@ -47,12 +50,11 @@ class Graph:
         self.set_mode_client = ServiceClient(self.part, "/mavros/set_mode", "mavros_msgs/srv/SetMode")
         for e in (self.state, self.setpoints, self.truth):
             assert wait_matched(e, 20), self.logs()
-        self.phase = None
 
     def start(self, name, ready, *args, env=None):
         p = Proc([binary(name), "--ros-args", *map(str, args)], env={**CYCLONE, **(env or {})}, tmp_path=self.tmp, name=name)
-        assert p.wait_for(ready, 30), p.text()
         self.procs[name] = p
+        assert p.wait_for(ready, 30), p.text()
         return p
 
     def start_bridge(self):
@@ -98,22 +100,28 @@ class Graph:
         return "\n".join(f"--- {n} ---\n{p.text()[-1500:]}" for n, p in self.procs.items())
 
     def stop(self):
+        """Stops every process (even when one misbehaves), then checks how each ended."""
+        ended = []
         for name in ["mission_supervisor", "plume_controller", "smoke_perception", "mavlink_bridge", "plume_sim"]:
             p = self.procs.pop(name, None)
             if p is not None:
-                rc = p.stop()
-                assert "panicked" not in p.text(), p.text()[-3000:]
-                assert rc in (0, -2), f"{name} exit {rc}\n{p.text()[-3000:]}"
+                ended.append((name, p.stop(), p.text()))
+        for name, rc, text in ended:
+            assert "panicked" not in text, text[-3000:]
+            assert rc in (0, -2), f"{name} exit {rc}\n{text[-3000:]}"
 
 
 @pytest.fixture
 def graph(isolated_net, tmp_path):
     g = Graph(tmp_path)
-    g.wait_phase(["WAIT_FOR_GUIDED"], 20)
-    g.set_mode("GUIDED")
-    g.wait_phase(["TRACKING", "SMOKE_LOST"], 10)
-    yield g
-    g.stop()
+    try:
+        g.launch()
+        g.wait_phase(["WAIT_FOR_GUIDED"], 20)
+        g.set_mode("GUIDED")
+        g.wait_phase(["TRACKING", "SMOKE_LOST"], 10)
+        yield g
+    finally:
+        g.stop()
 
 
 def test_perception_killed_holds_within_its_limit_and_resumes(graph):

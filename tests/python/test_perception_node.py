@@ -69,9 +69,12 @@ def node(isolated_net, tmp_path):
     p = Proc([binary("smoke_perception"), "--ros-args", "-p", "mode:=segment",
               "-p", f"segment.model:={MODELS / 'tiny_seg.onnx'}", "-p", f"detect.model:={MODELS / 'tiny_det.onnx'}",
               "-p", "segment.min_area_px:=50", "-p", "detect.confidence:=0.05", "-p", "segment.confidence:=0.05"], env={"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}, tmp_path=tmp_path, name="perception")
-    assert p.wait_for("mode Segment", 20), p.text()
-    yield p
-    assert p.stop() in (0, -2), p.text()
+    try:
+        assert p.wait_for("mode Segment", 20), p.text()
+        yield p
+    finally:
+        rc = p.stop()
+    assert rc in (0, -2), p.text()
     assert "panicked" not in p.text()
 
 
