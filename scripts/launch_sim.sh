@@ -73,19 +73,23 @@ log "pilot: GUIDED"
 mission set-mode GUIDED --timeout 15 | tee -a "$out/launch.log"
 status=0
 # Until DONE or FAILSAFE, or until plume_sim ends the run itself (the source reached).
-(mission wait DONE,FAILSAFE --fail-on FAILSAFE --timeout "$(awk "BEGIN{print $duration + 30}")" | tee -a "$out/launch.log") &
+(PYTHONPATH=scripts exec $py -m plumetrack_ros.mission wait DONE,FAILSAFE --fail-on FAILSAFE \
+  --timeout "$(awk "BEGIN{print $duration + 30}")" >>"$out/launch.log" 2>&1) &
 waiter=$!
+tail -n 0 -f "$out/launch.log" --pid "$waiter" &
+tailer=$!
 sim_ended=0
 while kill -0 "$waiter" 2>/dev/null; do
   if ! kill -0 "${pids[plume_sim]}" 2>/dev/null; then
     sim_ended=1
-    log "plume_sim ended the run: the source reached"
-    pkill -P "$waiter" 2>/dev/null || true
+    kill "$waiter" 2>/dev/null || true
     break
   fi
   sleep 0.2
 done
 if ! wait "$waiter" && [[ $sim_ended == 0 ]]; then status=1; fi
+wait "$tailer" 2>/dev/null || true
+[[ $sim_ended == 0 ]] || log "plume_sim ended the run: the source reached"
 for n in "${!pids[@]}"; do
   [[ $n == plume_sim && $sim_ended == 1 ]] && continue
   kill -0 "${pids[$n]}" 2>/dev/null || { log "$n died"; status=1; }

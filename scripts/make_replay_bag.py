@@ -8,7 +8,8 @@ Flies scripts/launch_sim.sh --scenario S --bag (the whole graph: simulator, brid
 with the shipped model, controller, supervisor; in a private network namespace), keeps the first
 `--seconds` of its /smoke/mask, /smoke/segment, /mavros/state and /mavros/local_position/pose
 (plumetrack_ros.bag filter) as the committed bag OUT/, and writes OUT.golden.txt: every 20 Hz step
-of the controller replaying that bag (`cargo run -p plume_controller --example replay`).
+of the controller replaying that bag (`cargo run -p plume_controller --example replay`), and
+OUT.responses.txt: its decision right after each segment (`--responses`).
 tests replay it: nodes/controllers/tests/replay.rs (the library, twice, against the golden) and
 tests/python/test_replay.py (the node, over DDS with the bag's /clock).
 """
@@ -44,10 +45,14 @@ def main() -> int:
         a.out.parent.mkdir(parents=True, exist_ok=True)
         subprocess.run([str(ROOT / ".venv" / "bin" / "python"), "-m", "plumetrack_ros.bag", "filter", str(run / "bag"), str(a.out), *TOPICS,
                         "--duration", str(a.seconds)], check=True, env=env)
-    golden = subprocess.run(["cargo", "run", "--quiet", "--release", "-p", "plume_controller", "--example", "replay", "--",
-                             str(a.out / f"{a.out.name}_0.mcap")], check=True, capture_output=True, text=True, cwd=ROOT).stdout
+    def replay(*flags: str) -> str:
+        return subprocess.run(["cargo", "run", "--quiet", "--release", "-p", "plume_controller", "--example", "replay", "--",
+                               str(a.out / f"{a.out.name}_0.mcap"), *flags], check=True, capture_output=True, text=True, cwd=ROOT).stdout
+
+    golden = replay()
     gpath = a.out.with_name(a.out.name + ".golden.txt")
     gpath.write_text(golden)
+    a.out.with_name(a.out.name + ".responses.txt").write_text(replay("--responses"))
     steps = golden.splitlines()[1:]
     tracking = sum(1 for s in steps if s.split()[1] == "tracking")
     size = sum(f.stat().st_size for f in a.out.iterdir())

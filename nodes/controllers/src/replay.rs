@@ -64,6 +64,37 @@ pub fn replay(params: &ControllerParams, inputs: &[Recorded]) -> Vec<ReplayStep>
     out
 }
 
+/// The decision right after each segment, at its receive time: what a step falling between that
+/// segment and the next would send. A node stepping on another phase of the same clock (replayed
+/// over DDS) sends only commands from this list.
+pub fn responses(params: &ControllerParams, inputs: &[Recorded]) -> Vec<ReplayStep> {
+    let mut tracker = Tracker::new(params.clone());
+    let mut refused = 0;
+    let mut out = Vec::new();
+    for r in inputs {
+        let res = match &r.input {
+            Input::Segment(s) => tracker.on_segment(s),
+            Input::Mask(m) => tracker.check_mask(m),
+        };
+        refused += usize::from(res.is_err());
+        if let Input::Segment(_) = r.input {
+            let s = tracker.step(r.log_ns);
+            let c = s.command;
+            out.push(ReplayStep {
+                t_ns: r.log_ns,
+                status: s.status,
+                forward_mps: c.forward_mps,
+                left_mps: c.left_mps,
+                up_mps: c.up_mps,
+                eh: s.eh,
+                ev: s.ev,
+                refused,
+            });
+        }
+    }
+    out
+}
+
 /// The steps as text, one line each, every number exact (Rust's shortest round-trip form): the
 /// golden file format.
 pub fn to_text(steps: &[ReplayStep]) -> String {
