@@ -11,7 +11,7 @@ SET_POSITION_TARGET_LOCAL_NED with its time on the wire. After the hand-over to 
 /smoke/segment and /mavros/local_position/pose over DDS. Each valid segment (its stamp is its
 camera frame's) determines the setpoint it should cause: the PID law (params/plume_controller.yaml
 defaults), rotated by the vehicle's yaw, in NED; the first setpoint on the wire with those values is
-that frame's, and frame → wire latency is its wire time less the frame stamp (one clock: the
+that frame's (within 1 s), and frame → wire latency is its wire time less the frame stamp (one clock: the
 machine's). Frames superseded before a 20 Hz step never reach the wire and are not counted.
 Prints p50/p90/p99 latency and each node's CPU (% of one core, from /proc over the window).
 """
@@ -37,6 +37,9 @@ P = ROOT / "params"
 NODES = ["plume_sim", "mavlink_bridge", "smoke_perception", "plume_controller", "mission_supervisor"]
 KH, KV, FORWARD = 3.0, 5.0, 1.0  # params/plume_controller.yaml
 SET_POSITION_TARGET_LOCAL_NED = 84
+#: A frame's setpoint is looked for this long after its stamp; one not on the wire by then was
+#: superseded (or its values recur later by chance) and is not counted.
+MATCH_WINDOW_S = 1.0
 
 
 def free_port() -> int:
@@ -165,6 +168,8 @@ def main() -> int:
     for stamp, eh, ev, y in segments:
         want = expected_ned(eh, ev, y)
         for t, vx, vy, vz in wire:
+            if t > stamp + MATCH_WINDOW_S:
+                break
             if t >= stamp and abs(vx - want[0]) < 1e-4 and abs(vy - want[1]) < 1e-4 and abs(vz - want[2]) < 1e-4:
                 lat.append(1e3 * (t - stamp))
                 break
