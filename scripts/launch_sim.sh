@@ -6,6 +6,7 @@
 #
 #   scripts/launch_sim.sh --scenario S --controller pid --duration 60 [--out runs/S-pid] [--seed 1] [--bag]
 #                         [--model my_seg.onnx]   (a segmentation model in place of the shipped one)
+#                         [--sim-param NAME:=VALUE ...]   (plume_sim parameters, e.g. start.position_m:=[0.0,70.0,4.0])
 #
 # Starts, each with its params/ file, waiting until each is up: plume_sim (params/sim.yaml +
 # params/scenarios/<scenario>.yaml, airborne in LOITER), mavlink_bridge, smoke_perception (segment
@@ -23,7 +24,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 
 usage() { sed -n '2,/^set -e/{/^#/p}' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
-scenario=S controller=pid duration=60 seed=1 out="" bag=0 model=""
+scenario=S controller=pid duration=60 seed=1 out="" bag=0 model="" sim_params=()
 BAG_TOPICS=(/smoke/mask /smoke/segment /controller/cmd_vel /controller/action /supervisor/state /mavros/state
   /mavros/local_position/pose /mavros/setpoint_velocity/cmd_vel /sim/ground_truth /sim/metrics)
 args=("$@")
@@ -36,6 +37,7 @@ while [[ $# -gt 0 ]]; do
     --out) out=${2:?}; shift 2 ;;
     --bag) bag=1; shift ;;
     --model) model=${2:?}; shift 2 ;;
+    --sim-param) sim_params+=(-p "${2:?}"); shift 2 ;;
     -h|--help) usage ;;
     *) echo "launch_sim: unknown argument $1" >&2; usage ;;
   esac
@@ -61,7 +63,7 @@ export ROS_LOCALHOST_ONLY=1
 log "scenario $scenario, controller $controller, $duration s; writing to $out"
 start plume_sim "autopilot ready" --params-file params/sim.yaml --params-file "params/scenarios/$scenario.yaml" \
   -p seed:="$seed" -p autopilot.airborne_mode:=LOITER -p run.controller:="$controller" -p run.report_dir:="$out" \
-  -p run.stop_at_source_m:=5.0
+  -p run.stop_at_source_m:=5.0 "${sim_params[@]}"
 start mavlink_bridge "FCU link" --params-file params/mavlink_bridge.yaml
 start smoke_perception "mode Segment" --params-file params/smoke_perception.yaml -p mode:=segment ${model:+-p segment.model:="$model"}
 start plume_controller "commands at" --params-file params/plume_controller.yaml -p controller:="$controller"
