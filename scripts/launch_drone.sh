@@ -3,7 +3,8 @@
 # the simulator — mavlink_bridge to the flight controller, a camera source, smoke_perception,
 # plume_controller, mission_supervisor — each with its params/ file, each waited for. The pilot
 # flies to the plume, hovering, facing upwind, and hands over by switching to GUIDED (PX4:
-# OFFBOARD); switching out of it takes the vehicle back at once. Runs until Ctrl-C (SIGINT/SIGTERM),
+# OFFBOARD); switching out of it takes the vehicle back at once. Runs until Ctrl-C or SIGTERM
+# (a shell that starts it in the background ignores its SIGINT: stop it with SIGTERM there),
 # printing every supervisor transition, then stops the nodes cleanly.
 #
 #   scripts/launch_drone.sh --fcu-url serial:///dev/ttyACM0:115200 --camera-folder /data/frames
@@ -70,7 +71,7 @@ start plume_controller "commands at" --params-file params/plume_controller.yaml 
 start mission_supervisor "setpoints at" --params-file params/mission_supervisor.yaml -p autostart:="$autostart" -p duration_s:="$duration"
 if [[ $bag == 1 ]]; then record "${BAG_TOPICS[@]}"; fi
 log "up; the pilot hands over with GUIDED (PX4: OFFBOARD); Ctrl-C stops"
-mission follow >>"$out/launch.log" 2>&1 &
+(PYTHONPATH=scripts exec $py -m plumetrack_ros.mission follow >>"$out/launch.log" 2>&1) &
 pids[follower]=$!
 tail -n +1 -f "$out/launch.log" --pid "${pids[follower]}" &
 tailer=$!

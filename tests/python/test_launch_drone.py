@@ -3,7 +3,8 @@ namespace: against a fake ArduCopter (tests/python/fake_fcu.py, pymavlink over 1
 hovering at 5 m in LOITER) with image_folder_camera publishing the held-out camera frames of
 tests/fixtures/frames. The graph comes up; the pilot's switch to GUIDED brings velocity setpoints
 (SET_POSITION_TARGET_LOCAL_NED, velocity only) to the FCU, the switch back to LOITER stops them;
-SIGINT stops everything cleanly. (A V4L2 camera and a real flight controller are not tested here.)"""
+SIGTERM stops everything cleanly. (A V4L2 camera and a real flight controller are not tested here.)"""
+import os
 import signal
 import subprocess
 import time
@@ -23,7 +24,7 @@ def test_launch_drone_against_a_fake_fcu_and_a_frame_folder(isolated_net, tmp_pa
     out = tmp_path / "run"
     p = subprocess.Popen([str(ROOT / "scripts" / "launch_drone.sh"), "--fcu-url", f"udp://127.0.0.1:{bridge_port}@127.0.0.1:{fcu.port}",
                           "--camera-folder", str(ROOT / "tests" / "fixtures" / "frames"), "--autostart", "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
         log = out / "launch.log"
         end = time.monotonic() + 90
@@ -47,9 +48,17 @@ def test_launch_drone_against_a_fake_fcu_and_a_frame_folder(isolated_net, tmp_pa
         assert late == [], f"{len(late)} setpoints 1.5 s after the pilot took over"
         assert "WAIT_FOR_GUIDED (vehicle in LOITER" in log.read_text(), log.read_text()
     finally:
-        p.send_signal(signal.SIGINT)
-        text, _ = p.communicate(timeout=60)
-        fcu.stop()
+        # SIGTERM: a test run from a background shell (as CI's is) inherits SIGINT ignored, and a
+        # bash script cannot trap a signal ignored on entry.
+        p.send_signal(signal.SIGTERM)
+        try:
+            text, _ = p.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            text, _ = p.communicate()
+            raise AssertionError(f"launch_drone.sh did not stop within 60 s of SIGTERM\n{text}")
+        finally:
+            fcu.stop()
     assert p.returncode == 0, text
     assert "stopping" in text and "died" not in text, text
     for n in ("mavlink_bridge", "image_folder_camera", "smoke_perception", "plume_controller", "mission_supervisor"):
