@@ -19,6 +19,7 @@ Writes `<project>/<name>/` (ultralytics' run: weights, results.csv, args.yaml) a
 """
 
 import argparse
+import json
 import os
 import shutil
 import sys
@@ -40,6 +41,32 @@ def offline(project: Path) -> None:
     for name in ("Arial.ttf", "Arial.Unicode.ttf"):
         if not (cfg / name).exists():
             shutil.copyfile(font, cfg / name)
+
+
+def repeated_split(ap: argparse.ArgumentParser, data: Path, repeat: list[str]) -> Path:
+    """A dataset yaml beside `data` whose training split lists each frame of the named view kinds K times.
+
+    ultralytics takes a text file of image paths as a split and keeps repeated lines, so a frame
+    listed twice is drawn twice an epoch (each time with its own augmentation)."""
+    counts = {}
+    for r in repeat:
+        view, _, k = r.partition("=")
+        if not k.isdigit() or int(k) < 1:
+            ap.error(f"--repeat wants VIEW=K with K a whole number ≥ 1, got {r!r}")
+        counts[view] = int(k)
+    root = data.parent
+    frames = [json.loads(line) for line in open(root / "train" / "frames.jsonl")]
+    unknown = set(counts) - {f["view"] for f in frames}
+    if unknown:
+        ap.error(f"--repeat: no training frames of view kind(s) {sorted(unknown)}")
+    images = (root / "train" / "images").resolve()
+    lines = [f"{images / (f['name'] + '.png')}\n" for f in frames for _ in range(counts.get(f["view"], 1))]
+    tag = "_".join(f"{v}{k}" for v, k in sorted(counts.items()))
+    (root / f"train_{tag}.txt").write_text("".join(lines))
+    out = root / f"smoke_{tag}.yaml"
+    out.write_text(f"path: {root.resolve()}\ntrain: train_{tag}.txt\nval: val/images\nnames:\n  0: smoke\n")
+    print(f"training split {out}: {len(lines)} frames an epoch ({len(frames)} distinct)", flush=True)
+    return out
 
 
 def main() -> int:
@@ -69,9 +96,14 @@ def main() -> int:
     ap.add_argument("--warmup-epochs", type=float, default=1.0)
     ap.add_argument("--weights", type=Path, help="start from these weights (a .pt of an earlier run) instead of from scratch")
     ap.add_argument("--export-only", type=Path, help="skip training: export these weights (best.pt)")
+    ap.add_argument("--repeat", action="append", default=[], metavar="VIEW=K",
+                    help="train on each frame of this view kind K times an epoch (e.g. inside=2: the views from inside "
+                         "the plume, the hardest masks, weigh double); repeatable")
     a = ap.parse_args()
     if not a.data.exists():
         ap.error(f"{a.data}: no dataset there; make it with scripts/make_smoke_dataset.py")
+    if a.repeat:
+        a.data = repeated_split(ap, a.data, a.repeat)
     project = a.project.resolve()
     offline(project)
     from ultralytics import YOLO
