@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from make_smoke_dataset import write_dataset_yaml  # noqa: E402
 from train_smoke_models import offline  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -53,8 +54,7 @@ def main() -> int:
     top = work / "val_top_down.txt"
     top.write_text("".join(f"{(val / 'images' / (f['name'] + '.png')).resolve()}\n" for f in frames if f["view"] == "top_down"))
     for key, split in (("all", "val/images"), ("top_down", str(top.resolve()))):
-        yaml = work / f"{key}.yaml"
-        yaml.write_text(f"path: {a.data.resolve()}\ntrain: train/images\nval: {split}\nnames:\n  0: smoke\n")
+        yaml = write_dataset_yaml(work / f"{key}.yaml", a.data, "train/images", split)
         m = YOLO(str(a.model), task="segment").val(data=str(yaml), imgsz=a.imgsz, batch=1, device="cpu", plots=False,
                                                   project=str(work), name=f"val_{key}", exist_ok=True, verbose=False)
         report[f"map_{key}"] = {"box_map50": m.box.map50, "box_map50_95": m.box.map, "mask_map50": m.seg.map50, "mask_map50_95": m.seg.map}

@@ -58,6 +58,13 @@ def label_lines(mask: np.ndarray, min_area: int, epsilon_px: float) -> list[str]
     return lines
 
 
+def write_dataset_yaml(path: Path, root: Path, train: str, val: str) -> Path:
+    """An ultralytics dataset description at `path`: splits `train` and `val` (folders of images or
+    list files, relative to `root`), one class `smoke`."""
+    path.write_text(f"path: {root.resolve()}\ntrain: {train}\nval: {val}\nnames:\n  0: smoke\n")
+    return path
+
+
 def render(split_dir: Path, count: int, seed: int) -> None:
     cmd = ["cargo", "run", "--quiet", "--release", "-p", "plume_sim", "--example", "smoke_dataset", "--", str(split_dir / "raw"), str(count), str(seed)]
     print("+", " ".join(cmd), flush=True)
@@ -117,7 +124,7 @@ def main() -> int:
         summary[split] = convert(d, (w, h) if split == "train" else None, a.min_area, a.epsilon)
         summary[split]["seed"] = seed
         print(split, summary[split], flush=True)
-    (a.out / "smoke.yaml").write_text(f"path: {a.out.resolve()}\ntrain: train/images\nval: val/images\nnames:\n  0: smoke\n")
+    write_dataset_yaml(a.out / "smoke.yaml", a.out, "train/images", "val/images")
     (a.out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return 0
 

@@ -26,6 +26,8 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from make_smoke_dataset import write_dataset_yaml  # noqa: E402
 
 
 def offline(project: Path) -> None:
@@ -63,8 +65,7 @@ def repeated_split(ap: argparse.ArgumentParser, data: Path, repeat: list[str]) -
     lines = [f"{images / (f['name'] + '.png')}\n" for f in frames for _ in range(counts.get(f["view"], 1))]
     tag = "_".join(f"{v}{k}" for v, k in sorted(counts.items()))
     (root / f"train_{tag}.txt").write_text("".join(lines))
-    out = root / f"smoke_{tag}.yaml"
-    out.write_text(f"path: {root.resolve()}\ntrain: train_{tag}.txt\nval: val/images\nnames:\n  0: smoke\n")
+    out = write_dataset_yaml(root / f"smoke_{tag}.yaml", root, f"train_{tag}.txt", "val/images")
     print(f"training split {out}: {len(lines)} frames an epoch ({len(frames)} distinct)", flush=True)
     return out
 
