@@ -96,6 +96,10 @@ def main() -> int:
     ap.add_argument("--lr0", type=float, default=0.01, help="initial learning rate; used only with an explicit --optimizer")
     ap.add_argument("--warmup-epochs", type=float, default=1.0)
     ap.add_argument("--weights", type=Path, help="start from these weights (a .pt of an earlier run) instead of from scratch")
+    ap.add_argument("--save-period", type=int, default=-1, help="also keep the weights of every Nth epoch (weights/epochN.pt)")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="any other ultralytics training setting, e.g. hsv_v=0 (its augmentations: hsv_h, hsv_s, hsv_v, "
+                         "translate, scale, fliplr, ...); a number where it parses as one; repeatable")
     ap.add_argument("--export-only", type=Path, help="skip training: export these weights (best.pt)")
     ap.add_argument("--repeat", action="append", default=[], metavar="VIEW=K",
                     help="train on each frame of this view kind K times an epoch (e.g. inside=2: the views from inside "
@@ -105,6 +109,15 @@ def main() -> int:
         ap.error(f"{a.data}: no dataset there; make it with scripts/make_smoke_dataset.py")
     if a.repeat:
         a.data = repeated_split(ap, a.data, a.repeat)
+    extra = {}
+    for kv in a.set:
+        key, eq, value = kv.partition("=")
+        if not eq or not key:
+            ap.error(f"--set wants KEY=VALUE, got {kv!r}")
+        try:
+            extra[key] = float(value) if any(c in value for c in ".eE") else int(value)
+        except ValueError:
+            extra[key] = value
     project = a.project.resolve()
     offline(project)
     from ultralytics import YOLO
@@ -113,14 +126,15 @@ def main() -> int:
         best = a.export_only
     else:
         model = YOLO(str(a.weights) if a.weights else "yolov8n-seg.yaml", task="segment")
-        model.train(
+        settings = dict(
             data=str(a.data.resolve()), imgsz=a.imgsz, epochs=a.epochs, batch=a.batch, workers=a.workers,
             device="cpu", pretrained=bool(a.weights), amp=False, nbs=a.nbs, plots=False, seed=a.seed, deterministic=True,
             project=str(project), name=a.name, exist_ok=True, fraction=a.fraction, cache="ram",
             close_mosaic=a.close_mosaic, mosaic=a.mosaic, optimizer=a.optimizer, lr0=a.lr0, patience=0, verbose=True,
-            warmup_epochs=a.warmup_epochs,
+            warmup_epochs=a.warmup_epochs, save_period=a.save_period,
             **({"time": a.hours} if a.hours > 0 else {}),
         )
+        model.train(**{**settings, **extra})
         best = project / a.name / "weights" / "best.pt"
     model = YOLO(str(best), task="segment")
     metrics = model.val(data=str(a.data.resolve()), imgsz=a.imgsz, batch=a.batch, device="cpu", plots=False,
