@@ -6,13 +6,14 @@
 //! Writes `OUTPUT_DIR/images/NNNNNN.png` (RGB, 640x480, the simulator's camera),
 //! `OUTPUT_DIR/masks/NNNNNN.png` (mono, 255 where the smoke is optically thick: optical depth
 //! k_ext·τ ≥ 1 seen from outside the plume, ≥ 4 from inside it — see `label_optical_depth`) and
-//! `OUTPUT_DIR/frames.jsonl` (one line per frame: view kind, label threshold, camera pose, look,
-//! plume and wind settings, fraction of smoke pixels).
+//! `OUTPUT_DIR/frames.jsonl` (one line per frame: view kind and the placement it came from,
+//! visibility at the camera, label threshold, camera pose, look, plume and wind settings, fraction
+//! of smoke pixels).
 //! `scripts/make_smoke_dataset.py` turns the masks into YOLO labels.
 //!
 //! Frames come in episodes of `FRAMES_PER_EPISODE`: one plume (random seed, source strength and
 //! spread, one of the paper's wind scenarios turned to a random heading and scaled), spun up, then
-//! seen from a different random view every few seconds. Views:
+//! seen from a different random view every few seconds. Views (shares of the placements):
 //! - `top_down` (35 %): 20–70 m above a random part of the plume, pitch −90°…−60°, any heading —
 //!   the search phase, where the paper detects the plume with boxes;
 //! - `inside` (35 %): in the plume, 1.5–12 m up, looking upwind ±35°, pitch 0…−35° — the tracking
@@ -21,10 +22,16 @@
 //!   4 m): from clear views of the denser column ahead down to the white-out of the simulator's
 //!   default plume — about 8 m at the start of a run, 2–4 m in its core, where a tracking drone
 //!   flies — in which the dense smoke is every direction the plume extends in;
-//! - `approach` (20 %): 8–40 m from the plume, outside it, looking at it; a quarter of them turned
-//!   toward the sun (glare);
+//! - `approach` (20 %): 8–40 m from the plume, looking at it; a quarter of them turned toward the
+//!   sun (glare);
 //! - `away` (10 %): 60–150 m to the side of the plume looking away from it, pitch +15°…−40°:
 //!   negatives with clouds, sun and bright ground but (usually) no smoke.
+//!
+//! `inside` and `approach` frames are named, and labelled, by where the camera ends up, not by
+//! which of the two placed it: `inside` where the visibility at the camera is under
+//! `IN_SMOKE_VISIBILITY_M` (in the smoke), else `approach`. Placed by puffs that spread and drift,
+//! an `approach` camera can stand in the plume's haze and an `inside` one in clear air beside the
+//! column; named by the placement, look-alike frames would be labelled at optical depth 1 and 4.
 //!
 //! Every frame has its own random look (`Look::random`: sun, exposure, smoke colour and
 //! extinction, haze, distractor clouds, ground cover, noise, blur), but `DEFAULT_LOOK_SHARE` of
@@ -61,6 +68,25 @@ fn label_optical_depth(view: &str) -> f64 {
         4.0
     } else {
         1.0
+    }
+}
+
+/// A camera is in the smoke where the meteorological visibility (3.912 / (k_ext·c)) is under this,
+/// m: the top of the range the `inside` views are placed in.
+const IN_SMOKE_VISIBILITY_M: f64 = 30.0;
+
+/// Meteorological visibility at `pos`, m (capped at 1e6: clear air).
+fn visibility_m(plume: &Plume, look: &Look, pos: [f64; 3]) -> f64 {
+    (3.912 / (look.extinction_m2pkg * plume.concentration(pos)).max(1e-9)).min(1e6)
+}
+
+/// The kind of a placed view by where its camera is (see the module docs): `inside` and
+/// `approach` by `visibility`, the others as placed.
+fn kind_at(placed: &'static str, visibility: f64) -> &'static str {
+    match placed {
+        "inside" | "approach" if visibility < IN_SMOKE_VISIBILITY_M => "inside",
+        "inside" | "approach" => "approach",
+        other => other,
     }
 }
 
@@ -145,8 +171,7 @@ fn view(rng: &mut Rng, e: &Episode, look: &Look) -> (&'static str, CameraPose) {
         for attempt in 0..24 {
             let off = rng.range(-1.0, 1.0) * (1.0 + 0.5 * attempt as f64);
             let pos = [t[0] + off * cs, t[1] + off * ss, (t[2] + rng.range(-2.0, 2.0)).clamp(1.5, 12.0)];
-            let c = e.plume.concentration(pos);
-            if 3.912 / (look.extinction_m2pkg * c).max(1e-9) >= min_visibility_m {
+            if visibility_m(&e.plume, look, pos) >= min_visibility_m {
                 let yaw = upwind + rng.range(-35f64.to_radians(), 35f64.to_radians());
                 return ("inside", CameraPose::looking(pos, yaw, rng.range(-35.0, 0.0)));
             }
@@ -209,7 +234,9 @@ fn main() -> Result<()> {
             e.advance(rng.range(1.0, 5.0));
         }
         let look = if rng.uniform() < DEFAULT_LOOK_SHARE { Look::default() } else { Look::random(&mut rng) };
-        let (kind, pose) = view(&mut rng, e, &look);
+        let (placed, pose) = view(&mut rng, e, &look);
+        let visibility = visibility_m(&e.plume, &look, pose.pos);
+        let kind = kind_at(placed, visibility);
         r.render_rgb(&e.plume, &pose, &look, rng.next_u64(), &mut rgb);
         let threshold_kgpm2 = label_optical_depth(kind) / look.extinction_m2pkg;
         r.render_mask(&e.plume, &pose, &k, threshold_kgpm2, &mut mask);
@@ -217,8 +244,8 @@ fn main() -> Result<()> {
         write_png(&dir.join("images").join(format!("{name}.png")), k.width, k.height, &rgb, 3)?;
         write_png(&dir.join("masks").join(format!("{name}.png")), k.width, k.height, &mask, 1)?;
         let smoke = mask.iter().filter(|&&m| m > 0).count() as f64 / mask.len() as f64;
-        let line = json!({"name": name, "view": kind, "smoke_fraction": smoke, "t_s": e.t_s,
-            "threshold_kgpm2": threshold_kgpm2, "pos": pose.pos, "forward": pose.forward, "episode": e.settings, "look": look});
+        let line = json!({"name": name, "view": kind, "placed": placed, "smoke_fraction": smoke, "t_s": e.t_s,
+            "threshold_kgpm2": threshold_kgpm2, "visibility_m": visibility, "pos": pose.pos, "forward": pose.forward, "episode": e.settings, "look": look});
         writeln!(meta, "{line}")?;
     }
     meta.flush()?;
