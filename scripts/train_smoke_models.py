@@ -100,11 +100,17 @@ def main() -> int:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="any other ultralytics training setting, e.g. hsv_v=0 (its augmentations: hsv_h, hsv_s, hsv_v, "
                          "translate, scale, fliplr, ...); a number where it parses as one; repeatable")
+    ap.add_argument("--ema-decay", type=float,
+                    help="keep the averaged weights (ultralytics' EMA, what best.pt and epochN.pt hold) with this decay "
+                         "per step from the first step, e.g. 0.995 (about the last 200 steps); by default the decay ramps "
+                         "up over thousands of steps from zero, so a run of a few epochs barely averages at all")
     ap.add_argument("--export-only", type=Path, help="skip training: export these weights (best.pt)")
     ap.add_argument("--repeat", action="append", default=[], metavar="VIEW=K",
                     help="train on each frame of this view kind K times an epoch (e.g. inside=2: the views from inside "
                          "the plume, the hardest masks, weigh double); repeatable")
     a = ap.parse_args()
+    if a.ema_decay is not None and not 0.0 <= a.ema_decay < 1.0:
+        ap.error(f"--ema-decay must be in [0, 1), got {a.ema_decay}")
     if not a.data.exists():
         ap.error(f"{a.data}: no dataset there; make it with scripts/make_smoke_dataset.py")
     if a.repeat:
@@ -134,6 +140,10 @@ def main() -> int:
             warmup_epochs=a.warmup_epochs, save_period=a.save_period,
             **({"time": a.hours} if a.hours > 0 else {}),
         )
+        if a.ema_decay is not None:
+            def constant_ema_decay(trainer, d=a.ema_decay):
+                trainer.ema.decay = lambda _updates: d
+            model.add_callback("on_pretrain_routine_end", constant_ema_decay)
         model.train(**{**settings, **extra})
         best = project / a.name / "weights" / "best.pt"
     model = YOLO(str(best), task="segment")
