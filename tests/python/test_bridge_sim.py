@@ -16,7 +16,7 @@ def test_mavros_script_flies_plume_sim_through_the_bridge(isolated_net, tmp_path
                 "-p", "start.airborne:=false", "-p", "render.enabled:=false"], tmp_path=tmp_path, name="plume_sim")
     bridge = None
     try:
-        assert sim.wait_for("started", 20), sim.text()
+        assert sim.wait_for(f"on 127.0.0.1:{sim_port}", 20), sim.text()  # MAVLink bound
         bridge, _ = start_bridge(tmp_path, sim_port)
         r = subprocess.run([sys.executable, str(ROOT / "scripts" / "mavros_fly_sim.py"), "--altitude", "5", "--speed", "1",
                             "--seconds", "3"], capture_output=True, text=True, timeout=150)

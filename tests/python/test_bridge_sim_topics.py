@@ -34,7 +34,7 @@ def sim_and_bridge(isolated_net, tmp_path, request):
     port = free_udp_port()
     sim = Proc([binary("plume_sim"), "--ros-args", "--params-file", str(ROOT / "params" / "sim.yaml"),
                 "-p", f"mavlink.bind:=127.0.0.1:{port}", "-p", "render.enabled:=false"], tmp_path=tmp_path, name="plume_sim")
-    assert sim.wait_for("started", 20), sim.text()
+    assert sim.wait_for(f"on 127.0.0.1:{port}", 20), sim.text()  # MAVLink bound
     bridge, _ = start_bridge(tmp_path, port, *getattr(request, "param", ()))
     part = RosParticipant()
     yield part, bridge

@@ -37,7 +37,9 @@ def sim(isolated_net, tmp_path):
     p = Proc([binary("plume_sim"), "--ros-args", *PARAMS, "--params-file", str(ROOT / "params" / "scenarios" / "UL.yaml"),
               "-p", f"mavlink.bind:=127.0.0.1:{port}", "-p", "clock.publish:=true", "-p", f"run.report_dir:={tmp_path / 'run'}"],
              tmp_path=tmp_path, name="plume_sim")
-    assert p.wait_for("started", 20), p.text()
+    # "started" comes before the MAVLink socket is bound; this line comes after it (a datagram sent
+    # before the bind is lost, and the sim only talks to peers it has heard from)
+    assert p.wait_for(f"on 127.0.0.1:{port}", 20), p.text()
     yield p, port, tmp_path
     assert p.stop() in (0, -2), p.text()
     assert "panicked" not in p.text()
