@@ -14,6 +14,10 @@ ultralytics runs with no network: YOLO_OFFLINE=1 (no online checks or downloads)
 matplotlib's bundled DejaVu Sans stands in for the Arial fonts it would otherwise download for
 its plots.
 
+ultralytics scores every epoch on the dataset's val split and keeps the best as best.pt; with
+`--val DATASET` it scores a separate selection split instead, so that the held-out frames the
+model card reports on are never looked at during training.
+
 Writes `<project>/<name>/` (ultralytics' run: weights, results.csv, args.yaml) and
 `<project>/export/smoke_seg_<size>.onnx`, and prints the validation metrics.
 """
@@ -45,8 +49,9 @@ def offline(project: Path) -> None:
             shutil.copyfile(font, cfg / name)
 
 
-def repeated_split(ap: argparse.ArgumentParser, data: Path, repeat: list[str]) -> Path:
-    """A dataset yaml beside `data` whose training split lists each frame of the named view kinds K times.
+def repeated_list(ap: argparse.ArgumentParser, root: Path, repeat: list[str]) -> tuple[str, str]:
+    """A training list beside the dataset at `root` that lists each frame of the named view kinds K
+    times; returns its file name and a tag naming it.
 
     ultralytics takes a text file of image paths as a split and keeps repeated lines, so a frame
     listed twice is drawn twice an epoch (each time with its own augmentation)."""
@@ -56,7 +61,6 @@ def repeated_split(ap: argparse.ArgumentParser, data: Path, repeat: list[str]) -
         if not k.isdigit() or int(k) < 1:
             ap.error(f"--repeat wants VIEW=K with K a whole number ≥ 1, got {r!r}")
         counts[view] = int(k)
-    root = data.parent
     frames = [json.loads(line) for line in open(root / "train" / "frames.jsonl")]
     unknown = set(counts) - {f["view"] for f in frames}
     if unknown:
@@ -65,8 +69,29 @@ def repeated_split(ap: argparse.ArgumentParser, data: Path, repeat: list[str]) -
     lines = [f"{images / (f['name'] + '.png')}\n" for f in frames for _ in range(counts.get(f["view"], 1))]
     tag = "_".join(f"{v}{k}" for v, k in sorted(counts.items()))
     (root / f"train_{tag}.txt").write_text("".join(lines))
-    out = write_dataset_yaml(root / f"smoke_{tag}.yaml", root, f"train_{tag}.txt", "val/images")
-    print(f"training split {out}: {len(lines)} frames an epoch ({len(frames)} distinct)", flush=True)
+    print(f"training split: {len(lines)} frames an epoch ({len(frames)} distinct)", flush=True)
+    return f"train_{tag}.txt", tag
+
+
+def training_yaml(ap: argparse.ArgumentParser, data: Path, repeat: list[str], val: Path | None) -> Path:
+    """The dataset yaml to train on: `data` itself, or one beside it with the training split
+    repeated (`--repeat`) and/or another dataset's held-out split to validate on (`--val`)."""
+    if not repeat and val is None:
+        return data
+    root = data.parent
+    train, tags = "train/images", []
+    if repeat:
+        train, tag = repeated_list(ap, root, repeat)
+        tags.append(tag)
+    val_images = "val/images"
+    if val is not None:
+        images = val / "val" / "images"
+        if not images.is_dir():
+            ap.error(f"--val {val}: no val/images there; make it with scripts/make_smoke_dataset.py --train 0")
+        val_images = str(images.resolve())
+        tags.append(f"val-{val.resolve().name}")
+    out = write_dataset_yaml(root / f"smoke_{'_'.join(tags)}.yaml", root, train, val_images)
+    print(f"training on {out} (validating on {val_images})", flush=True)
     return out
 
 
@@ -108,13 +133,16 @@ def main() -> int:
     ap.add_argument("--repeat", action="append", default=[], metavar="VIEW=K",
                     help="train on each frame of this view kind K times an epoch (e.g. inside=2: the views from inside "
                          "the plume, the hardest masks, weigh double); repeatable")
+    ap.add_argument("--val", type=Path, metavar="DATASET",
+                    help="validate on this dataset's val split (a folder of scripts/make_smoke_dataset.py, e.g. a "
+                         "selection split) instead of --data's: what ultralytics scores every epoch and picks best.pt "
+                         "by, so that --data's held-out frames stay unseen until the final evaluation")
     a = ap.parse_args()
     if a.ema_decay is not None and not 0.0 <= a.ema_decay < 1.0:
         ap.error(f"--ema-decay must be in [0, 1), got {a.ema_decay}")
     if not a.data.exists():
         ap.error(f"{a.data}: no dataset there; make it with scripts/make_smoke_dataset.py")
-    if a.repeat:
-        a.data = repeated_split(ap, a.data, a.repeat)
+    a.data = training_yaml(ap, a.data, a.repeat, a.val)
     extra = {}
     for kv in a.set:
         key, eq, value = kv.partition("=")
