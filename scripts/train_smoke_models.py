@@ -49,9 +49,9 @@ def offline(project: Path) -> None:
             shutil.copyfile(font, cfg / name)
 
 
-def repeated_list(ap: argparse.ArgumentParser, root: Path, repeat: list[str]) -> tuple[str, str]:
-    """A training list beside the dataset at `root` that lists each frame of the named view kinds K
-    times; returns its file name and a tag naming it.
+def training_list(ap: argparse.ArgumentParser, roots: list[Path], repeat: list[str]) -> tuple[str, str]:
+    """A training list beside the first dataset of `roots` that lists the training frames of all of
+    them, each frame of the view kinds named in `repeat` K times; returns its file name and a tag.
 
     ultralytics takes a text file of image paths as a split and keeps repeated lines, so a frame
     listed twice is drawn twice an epoch (each time with its own augmentation)."""
@@ -61,27 +61,37 @@ def repeated_list(ap: argparse.ArgumentParser, root: Path, repeat: list[str]) ->
         if not k.isdigit() or int(k) < 1:
             ap.error(f"--repeat wants VIEW=K with K a whole number ≥ 1, got {r!r}")
         counts[view] = int(k)
-    frames = [json.loads(line) for line in open(root / "train" / "frames.jsonl")]
-    unknown = set(counts) - {f["view"] for f in frames}
+    lines, distinct, views = [], 0, set()
+    for root in roots:
+        jsonl = root / "train" / "frames.jsonl"
+        if not jsonl.exists():
+            ap.error(f"{root}: no training split there (train/frames.jsonl); make it with scripts/make_smoke_dataset.py")
+        frames = [json.loads(line) for line in open(jsonl)]
+        if not frames:
+            ap.error(f"{root}: its training split has no frames")
+        images = (root / "train" / "images").resolve()
+        lines += [f"{images / (f['name'] + '.png')}\n" for f in frames for _ in range(counts.get(f["view"], 1))]
+        distinct += len(frames)
+        views |= {f["view"] for f in frames}
+    unknown = set(counts) - views
     if unknown:
         ap.error(f"--repeat: no training frames of view kind(s) {sorted(unknown)}")
-    images = (root / "train" / "images").resolve()
-    lines = [f"{images / (f['name'] + '.png')}\n" for f in frames for _ in range(counts.get(f["view"], 1))]
-    tag = "_".join(f"{v}{k}" for v, k in sorted(counts.items()))
-    (root / f"train_{tag}.txt").write_text("".join(lines))
-    print(f"training split: {len(lines)} frames an epoch ({len(frames)} distinct)", flush=True)
+    tag = "_".join([f"{v}{k}" for v, k in sorted(counts.items())] + [f"and-{r.resolve().name}" for r in roots[1:]])
+    (roots[0] / f"train_{tag}.txt").write_text("".join(lines))
+    print(f"training split: {len(lines)} frames an epoch ({distinct} distinct)", flush=True)
     return f"train_{tag}.txt", tag
 
 
-def training_yaml(ap: argparse.ArgumentParser, data: Path, repeat: list[str], val: Path | None) -> Path:
-    """The dataset yaml to train on: `data` itself, or one beside it with the training split
-    repeated (`--repeat`) and/or another dataset's held-out split to validate on (`--val`)."""
-    if not repeat and val is None:
+def training_yaml(ap: argparse.ArgumentParser, data: Path, extra: list[Path], repeat: list[str], val: Path | None) -> Path:
+    """The dataset yaml to train on: `data` itself, or one beside it with the training frames of the
+    `extra` datasets added (`--extra-train`), some repeated (`--repeat`), and/or another dataset's
+    held-out split to validate on (`--val`)."""
+    if not extra and not repeat and val is None:
         return data
     root = data.parent
     train, tags = "train/images", []
-    if repeat:
-        train, tag = repeated_list(ap, root, repeat)
+    if extra or repeat:
+        train, tag = training_list(ap, [root, *extra], repeat)
         tags.append(tag)
     val_images = "val/images"
     if val is not None:
@@ -133,6 +143,9 @@ def main() -> int:
     ap.add_argument("--repeat", action="append", default=[], metavar="VIEW=K",
                     help="train on each frame of this view kind K times an epoch (e.g. inside=2: the views from inside "
                          "the plume, the hardest masks, weigh double); repeatable")
+    ap.add_argument("--extra-train", type=Path, action="append", default=[], metavar="DATASET",
+                    help="also train on this dataset's training split (a folder of scripts/make_smoke_dataset.py, "
+                         "rendered with another --seed); repeatable")
     ap.add_argument("--val", type=Path, metavar="DATASET",
                     help="validate on this dataset's val split (a folder of scripts/make_smoke_dataset.py, e.g. a "
                          "selection split) instead of --data's: what ultralytics scores every epoch and picks best.pt "
@@ -142,7 +155,7 @@ def main() -> int:
         ap.error(f"--ema-decay must be in [0, 1), got {a.ema_decay}")
     if not a.data.exists():
         ap.error(f"{a.data}: no dataset there; make it with scripts/make_smoke_dataset.py")
-    a.data = training_yaml(ap, a.data, a.repeat, a.val)
+    a.data = training_yaml(ap, a.data, a.extra_train, a.repeat, a.val)
     extra = {}
     for kv in a.set:
         key, eq, value = kv.partition("=")
