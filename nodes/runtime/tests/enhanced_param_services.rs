@@ -45,21 +45,22 @@ where
             plume_runtime::qos::SERVICES,
         )
         .unwrap();
+    // wait_for_service sees only this side of discovery: the server may not yet have matched this
+    // client's request writer or response reader, and then the request or its answer is lost
+    // (volatile durability). Like any ROS 2 client, ask again after a while.
     smol::block_on(async {
-        let timeout = async {
-            smol::Timer::after(Duration::from_secs(20)).await;
-            panic!("no answer from {service}");
-        };
-        futures::future::select(
-            Box::pin(async {
-                client.wait_for_service(node).await;
-                client.async_call_service(req).await.expect("service call")
-            }),
-            Box::pin(timeout),
-        )
-        .await
-        .factor_first()
-        .0
+        client.wait_for_service(node).await;
+        for _ in 0..4 {
+            let attempt = futures::future::select(
+                Box::pin(client.async_call_service(req.clone())),
+                Box::pin(smol::Timer::after(Duration::from_secs(5))),
+            )
+            .await;
+            if let futures::future::Either::Left((resp, _)) = attempt {
+                return resp.expect("service call");
+            }
+        }
+        panic!("no answer from {service} in 4 tries of 5 s");
     })
 }
 
