@@ -20,7 +20,6 @@ Prints a JSON report and writes it to `--json` when given.
 import argparse
 import json
 import os
-import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -52,8 +51,6 @@ def main() -> int:
         if not (d / "val" / "frames.jsonl").exists():
             ap.error(f"{d}: no val/frames.jsonl (not a dataset of scripts/make_smoke_dataset.py)")
     (datasets[0] / "eval").mkdir(parents=True, exist_ok=True)
-    # A folder of this run's own (split lists, validator output), so that evaluations run side by side do not mix.
-    work = Path(tempfile.mkdtemp(prefix=f"{a.model.stem}-", dir=datasets[0] / "eval"))
     offline(datasets[0].parent / "runs")
     from ultralytics import YOLO
 
@@ -61,15 +58,18 @@ def main() -> int:
     frames = [(d / "val", json.loads(line)) for d in datasets for line in open(d / "val" / "frames.jsonl")]
     report = {"model": str(a.model), "data": [str(d) for d in datasets], "frames": len(frames), "imgsz": a.imgsz}
 
-    # mAP on all the frames and on the top-down ones (a list file is a valid ultralytics split).
-    for key, views in (("all", None), ("top_down", {"top_down"})):
-        split = work / f"val_{key}.txt"
-        split.write_text("".join(f"{(val / 'images' / (f['name'] + '.png')).resolve()}\n" for val, f in frames
-                                 if views is None or f["view"] in views))
-        yaml = write_dataset_yaml(work / f"{key}.yaml", datasets[0], "train/images", str(split.resolve()))
-        m = YOLO(str(a.model), task="segment").val(data=str(yaml), imgsz=a.imgsz, batch=1, device="cpu", plots=False,
-                                                  project=str(work), name=f"val_{key}", exist_ok=True, verbose=False)
-        report[f"map_{key}"] = {"box_map50": m.box.map50, "box_map50_95": m.box.map, "mask_map50": m.seg.map50, "mask_map50_95": m.seg.map}
+    # mAP on all the frames and on the top-down ones (a list file is a valid ultralytics split), in a
+    # folder of this run's own (split lists, validator output), so that evaluations side by side do not mix.
+    with tempfile.TemporaryDirectory(prefix=f"{a.model.stem}-", dir=datasets[0] / "eval") as tmp:
+        work = Path(tmp)
+        for key, views in (("all", None), ("top_down", {"top_down"})):
+            split = work / f"val_{key}.txt"
+            split.write_text("".join(f"{(val / 'images' / (f['name'] + '.png')).resolve()}\n" for val, f in frames
+                                     if views is None or f["view"] in views))
+            yaml = write_dataset_yaml(work / f"{key}.yaml", datasets[0], "train/images", str(split.resolve()))
+            m = YOLO(str(a.model), task="segment").val(data=str(yaml), imgsz=a.imgsz, batch=1, device="cpu", plots=False,
+                                                      project=str(work), name=f"val_{key}", exist_ok=True, verbose=False)
+            report[f"map_{key}"] = {"box_map50": m.box.map50, "box_map50_95": m.box.map, "mask_map50": m.seg.map50, "mask_map50_95": m.seg.map}
 
     model = YOLO(str(a.model), task="segment")
     inter: dict[str, float] = {}
@@ -90,7 +90,6 @@ def main() -> int:
             union[k] = union.get(k, 0.0) + u
             if gt.any():
                 ious.setdefault(k, []).append(i / u)
-    shutil.rmtree(work)
     report["mask_iou"] = {k: {"pooled": inter[k] / max(union[k], 1.0), "mean": float(np.mean(ious[k])) if ious.get(k) else None,
                               "frames_with_smoke": len(ious.get(k, []))} for k in sorted(inter)}
     text = json.dumps(report, indent=2)
