@@ -34,13 +34,21 @@
       lifetime_s: 50.0
       source_kgps: 0.05
       meander:
-        sigma_mps: [0.45, 0.10, 0.15]
-        tau_s: 10.0
+        sigma_mps: [0.35, 0.10, 0.22]
+        tau_s: 30.0
       relative:
         sigma_mps: [0.25, 0.25, 0.10]
         tau_s: 2.0
-    vehicle:
-      velocity_tau_s: 0.4
+    vehicle:                      # ArduCopter's velocity loop in a wind that pushes (docs/simulator.md)
+      velocity_tau_s: 0.5         # 1 / PSC_VELXY_P
+      velocity_i_ps2: 1.0         # PSC_VELXY_I
+      velocity_d: 0.5             # PSC_VELXY_D
+      velocity_d_filter_hz: 5.0   # PSC_VELXY_FLTD
+      velocity_imax_mps2: 10.0    # PSC_VELXY_IMAX
+      velocity_z_p_ps: 5.0        # PSC_VELZ_P
+      lean_max_deg: 30.0          # ANGLE_MAX
+      drag_xy_ps: 0.4             # linear drag on the air-relative velocity, 1/s
+      drag_z_ps: 0.0
       accel_xy_mps2: 2.5
       accel_z_mps2: 2.5
       speed_xy_max_mps: 10.0
@@ -67,6 +75,11 @@
       yaw_rad: -1.5707963267948966  # facing upwind (south)
       gimbal_pitch_deg: 0.0
       airborne: true              # hovering, armed, GUIDED (the paper's start)
+      random: false               # true: draw the start from the seed within the ranges below
+      downwind_m: [30.0, 70.0]    # on the plume's instantaneous centre line at this distance
+      crosswind_offset_m: 1.0     # +- offset from that centre line
+      height_m: [2.0, 6.0]
+      heading_error_deg: 15.0     # +- from upwind
     mavlink:
       bind: "127.0.0.1:14555"
       remote: ""                  # e.g. "127.0.0.1:14550" to talk first
@@ -100,6 +113,7 @@
       downwind_min_m: -10.0
       downwind_max_m: 150.0
       crosswind_half_m: 50.0
-      threshold_kgpm2: 0.0001
+      threshold_kgpm2: 0.00025     # smoke = optical depth >= 1 seen from above (docs/simulator.md)
       rate_hz: 5.0
       mean_line_smoothing_m: 4.0
+      compare_thresholds_kgpm2: [0.0001, 0.00025, 0.0005]  # also scored at optical depth 0.4, 1, 2 (report.json)

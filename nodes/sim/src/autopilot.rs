@@ -2391,7 +2391,8 @@ mod tests {
         let mut sim = Sim::new(Flavour::Ardupilot, [0.0; 3], 0.0);
         sim.guided_armed_flying(5.0);
         let sp = MavMessage::SET_POSITION_TARGET_LOCAL_NED(vel_sp(MavFrame::MAV_FRAME_LOCAL_NED, 0x5C7, [1.0, 0.0, 0.0], 0.0, 0.0));
-        sim.stream(&sp, 20.0, 4.0);
+        // 8 s: the I term takes a few seconds to learn the drag at 1 m/s (vehicle.rs)
+        sim.stream(&sp, 20.0, 8.0);
         let s = *sim.v.state();
         assert!((s.vel[1] - 1.0).abs() < 0.05 && s.vel[0].abs() < 0.05, "north at 1 m/s: {s:?}");
         let y_at_stop = s.pos[1];
@@ -2402,12 +2403,15 @@ mod tests {
         assert!(sim.texts().iter().any(|t| t.contains("guided velocity timeout")));
         assert_eq!(sim.ap.counters().guided_timeouts, 1);
         sim.run(3.0);
+        assert!(norm3(sim.v.state().vel) < 0.1, "{:?}", sim.v.state());
+        // the I term learned the drag of 1 m/s and unlearns it over a few seconds
+        sim.run(4.0);
         let s = *sim.v.state();
         assert!(norm3(s.vel) < 0.02, "{s:?}");
         let travelled = s.pos[1] - y_at_stop;
         assert!(travelled > 2.9 && travelled < 4.5, "{travelled}");
         assert!((s.pos[2] - 5.0).abs() < 0.2);
-        assert!(sim.ap.counters().setpoints_applied >= 79);
+        assert!(sim.ap.counters().setpoints_applied >= 159);
     }
 
     #[test]
@@ -2568,11 +2572,12 @@ mod tests {
         let last = |sim: &Sim, id: u32| sim.out.iter().rev().find(|o| o.message_id() == id).cloned();
         let Some(Outgoing::Message(MavMessage::LOCAL_POSITION_NED(l))) = last(&sim, 32) else { panic!() };
         assert!((l.x as f64 - s.pos[1]).abs() < 0.05 && (l.y as f64 - s.pos[0]).abs() < 0.05 && (l.z as f64 + s.pos[2]).abs() < 0.01);
-        assert!((l.vy - 1.0).abs() < 0.05 && l.vx.abs() < 0.05, "{l:?}");
+        // east in ENU is NED y; within 3 s (the GUIDED timeout) the velocity is near, not at, 1 m/s
+        assert!((l.vy as f64 - s.vel[0]).abs() < 0.01 && l.vy > 0.85 && l.vx.abs() < 0.05, "{l:?}");
         let Some(Outgoing::Message(MavMessage::GLOBAL_POSITION_INT(g))) = last(&sim, 33) else { panic!() };
         assert!((g.relative_alt - 10_000).abs() < 20);
         assert!((g.alt - 300_000).abs() < 20, "alt mm AMSL: {}", g.alt);
-        assert!((g.vy - 100).abs() <= 5 && g.vx.abs() <= 5 && g.vz.abs() <= 1, "{g:?}");
+        assert!((f64::from(g.vy) - 100.0 * s.vel[0]).abs() <= 2.0 && g.vy > 85 && g.vx.abs() <= 5 && g.vz.abs() <= 1, "{g:?}");
         assert!(g.hdg < 100 || g.hdg > 35_900, "north: {}", g.hdg);
         let home = Home::default();
         let p = home.to_enu(g.lat as f64 * 1e-7, g.lon as f64 * 1e-7, home.altitude_m);
@@ -2702,7 +2707,7 @@ mod tests {
         sim.stream(&sp, 10.0, 1.0);
         assert_eq!(acked(&sim.send(px4_mode("OFFBOARD")), 176), MavResult::MAV_RESULT_ACCEPTED);
         assert_eq!(sim.ap.custom_mode(), 0x0006_0000);
-        sim.stream(&sp, 10.0, 3.0);
+        sim.stream(&sp, 10.0, 8.0);
         assert!((sim.v.state().vel[0] - 1.5).abs() < 0.05, "east 1.5 m/s: {:?}", sim.v.state().vel);
         // stop: 1 s later AUTO.LOITER holds
         sim.run(0.8);
@@ -2710,8 +2715,8 @@ mod tests {
         sim.run(0.4);
         assert_eq!(sim.ap.mode_name(), "AUTO.LOITER");
         assert_eq!(sim.ap.counters().offboard_losses, 1);
-        sim.run(4.0);
-        assert!(norm3(sim.v.state().vel) < 0.05);
+        sim.run(8.0);
+        assert!(norm3(sim.v.state().vel) < 0.05, "{:?}", sim.v.state().vel);
     }
 
     #[test]

@@ -455,7 +455,7 @@ impl TrackingEnv {
             (40.0, 4.0, 0.0)
         };
         // Start on the plume's current centre line at that distance, plus the offset.
-        let centre = crosswind_centre(&world, src, dir, down);
+        let centre = crate::world::crosswind_centre(world.plume(), src, dir, down);
         let cross = [dir[1], -dir[0]];
         let pos = [src[0] + dir[0] * down + cross[0] * (centre + off), src[1] + dir[1] * down + cross[1] * (centre + off), height];
         let yaw = (-dir[1]).atan2(-dir[0]);
@@ -549,25 +549,6 @@ impl TrackingEnv {
             info,
         };
         Ok((self.observation(), result))
-    }
-}
-
-/// Crosswind offset of the plume's puffs (mass-weighted) within ±5 m of `down` metres downwind.
-fn crosswind_centre(world: &World, src: [f64; 3], dir: [f64; 2], down: f64) -> f64 {
-    let (mut s, mut n) = (0.0, 0.0);
-    for p in world.plume().puffs() {
-        let rx = p.pos[0] - src[0];
-        let ry = p.pos[1] - src[1];
-        let along = rx * dir[0] + ry * dir[1];
-        if (along - down).abs() < 5.0 {
-            s += rx * dir[1] - ry * dir[0];
-            n += 1.0;
-        }
-    }
-    if n > 0.0 {
-        s / n
-    } else {
-        0.0
     }
 }
 

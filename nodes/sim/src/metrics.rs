@@ -112,7 +112,11 @@ impl Summary {
     }
 }
 
-/// Accumulates observer samples over one tracking run.
+/// How the observer decides what is smoke, as `report.json` names it.
+pub const COLUMN_METHOD: &str = "column density: cells of the top-down column density at or above the threshold, largest 8-connected region with holes filled";
+
+/// Accumulates observer samples over one tracking run: the observer of `params` and, sampled at
+/// the same instants on the same observer image, one more per `params.compare_thresholds_kgpm2`.
 #[derive(Debug, Clone)]
 pub struct MetricsRun {
     scenario: String,
@@ -120,17 +124,29 @@ pub struct MetricsRun {
     params: ObserverParams,
     samples: Vec<Sample>,
     next_due_s: Option<f64>,
+    compare: Vec<MetricsRun>,
 }
 
 impl MetricsRun {
-    /// A run with the default observer.
+    /// A run with the default observer and no comparison observers.
     pub fn new(scenario: &str, controller: &str) -> MetricsRun {
-        MetricsRun { scenario: scenario.to_string(), controller: controller.to_string(), params: ObserverParams::default(), samples: Vec::new(), next_due_s: None }
+        let params = ObserverParams { compare_thresholds_kgpm2: Vec::new(), ..ObserverParams::default() };
+        MetricsRun { scenario: scenario.to_string(), controller: controller.to_string(), params, samples: Vec::new(), next_due_s: None, compare: Vec::new() }
     }
 
     pub fn with_params(scenario: &str, controller: &str, params: ObserverParams) -> Result<MetricsRun, ObserverError> {
         params.validate()?;
-        Ok(MetricsRun { params, ..MetricsRun::new(scenario, controller) })
+        let compare = params
+            .compare_thresholds_kgpm2
+            .iter()
+            .map(|&t| MetricsRun { params: ObserverParams { threshold_kgpm2: t, compare_thresholds_kgpm2: Vec::new(), ..params.clone() }, ..MetricsRun::new(scenario, controller) })
+            .collect();
+        Ok(MetricsRun { params, compare, ..MetricsRun::new(scenario, controller) })
+    }
+
+    /// The comparison observers' runs, in `compare_thresholds_kgpm2` order.
+    pub fn comparison(&self) -> &[MetricsRun] {
+        &self.compare
     }
 
     pub fn params(&self) -> &ObserverParams {
@@ -159,7 +175,16 @@ impl MetricsRun {
     /// and the drone at `drone_enu_m` measured against it.
     pub fn sample(&mut self, t_s: f64, drone_enu_m: [f64; 3], plume: &Plume, mean_wind_mps: [f64; 3]) -> Sample {
         let image = TopDown::from_plume(plume, mean_wind_mps, &self.params);
-        let shape = PlumeShape::from_image(&image, &self.params);
+        self.sample_image(t_s, drone_enu_m, &image)
+    }
+
+    /// Take a sample on an already computed observer image (this observer and the comparison ones).
+    pub fn sample_image(&mut self, t_s: f64, drone_enu_m: [f64; 3], image: &TopDown) -> Sample {
+        for c in &mut self.compare {
+            let shape = PlumeShape::from_image(image, &c.params);
+            c.sample_shape(t_s, drone_enu_m, shape.as_ref(), image.geom.frame);
+        }
+        let shape = PlumeShape::from_image(image, &self.params);
         self.sample_shape(t_s, drone_enu_m, shape.as_ref(), image.geom.frame)
     }
 
@@ -244,19 +269,41 @@ impl MetricsRun {
     /// The time series is in `write_csv`.
     pub fn report_json(&self) -> serde_json::Value {
         let summary = self.summary();
+        let metrics = |s: &Summary| {
+            serde_json::json!({
+                "mean_dm_pct": s.mean_dm_pct,
+                "max_dm_pct": s.max_dm_pct,
+                "mean_dc_pct": s.mean_dc_pct,
+                "max_dc_pct": s.max_dc_pct,
+                "t_r_pct": s.t_r_pct,
+            })
+        };
+        let comparison: Vec<serde_json::Value> = self
+            .compare
+            .iter()
+            .map(|c| {
+                serde_json::json!({
+                    "method": "column",
+                    "threshold_kgpm2": c.params.threshold_kgpm2,
+                    "optical_depth": c.params.optical_depth(),
+                    "metrics": metrics(&c.summary()),
+                })
+            })
+            .collect();
         serde_json::json!({
             "scenario": self.scenario,
             "controller": self.controller,
-            "metrics": {
-                "mean_dm_pct": summary.mean_dm_pct,
-                "max_dm_pct": summary.max_dm_pct,
-                "mean_dc_pct": summary.mean_dc_pct,
-                "max_dc_pct": summary.max_dc_pct,
-                "t_r_pct": summary.t_r_pct,
-            },
+            "metrics": metrics(&summary),
             "l_ref_m": summary.l_ref_m,
             "samples": summary.samples,
             "summary": summary,
+            "observer_method": {
+                "method": "column",
+                "description": COLUMN_METHOD,
+                "threshold_kgpm2": self.params.threshold_kgpm2,
+                "optical_depth": self.params.optical_depth(),
+            },
+            "observer_comparison": comparison,
             "observer": self.params,
             "paper": paper_row(&self.scenario, &self.controller),
             "definitions": {

@@ -67,15 +67,16 @@
 //!
 //! # Default threshold
 //!
-//! `DEFAULT_THRESHOLD_KGPM2` = 1e-4 kg/m². Expressed as an optical depth with the mass extinction
-//! coefficient of white obscurant smoke (`SMOKE_MASS_EXTINCTION_M2PKG`, 4 m²/g) it is τ = 0.4: the
-//! ground seen through it keeps 67 % of its brightness, a third darker or lighter than clear ground —
-//! the dense smoke a fixed grey-level threshold of a top-down photo outlines, without the faint
-//! fringe (τ < 0.1) that only shows against a uniform background. With the default plume (0.05 kg/s
-//! at 4.5 m/s: a line density of 11 g/m) the outline is 3–4 m wide at the source (puffs of σ0 = 0.5 m,
-//! cut ≈ 3σ out) and 15–25 m wide 100 m downwind (tested), the narrow instantaneous plume of the paper's Figure 6
-//! rather than the wide time-averaged one; centre-line column densities stay 10–100 times above it
-//! over the observer's 150 m, so the outline does not depend on how the threshold is rounded.
+//! `DEFAULT_THRESHOLD_KGPM2` = 2.5e-4 kg/m²: optical depth τ = 1 with the mass extinction
+//! coefficient of white obscurant smoke (`SMOKE_MASS_EXTINCTION_M2PKG`, 4 m²/g) — the ground seen
+//! through it keeps 37 % of its brightness. It is the definition of smoke the perception labels use
+//! from outside the plume, so the drone is scored against the smoke it is trained to see. The
+//! authors kept the bright smoke of a top-down photo (grey > 210 in their Unreal renders); a fixed
+//! grey level depends on their exposure and does not transfer to another renderer. With the default
+//! plume (0.05 kg/s at 4.5 m/s: a line density of 11 g/m) centre-line column densities stay 10–100
+//! times above it over the observer's 150 m, so the outline does not hang on how the threshold is
+//! rounded; its width does: `compare_thresholds_kgpm2` scores every run at τ = 0.4, 1 and 2 beside
+//! the default so a reader sees how much the metrics depend on the definition (`MetricsRun`).
 
 use crate::plume::Plume;
 use serde::{Deserialize, Serialize};
@@ -86,9 +87,13 @@ use std::path::Path;
 /// threshold's justification and for the plot's Beer–Lambert shading.
 pub const SMOKE_MASS_EXTINCTION_M2PKG: f64 = 4000.0;
 
-/// Default smoke threshold, kg/m²: optical depth 0.4 at `SMOKE_MASS_EXTINCTION_M2PKG` (see the
+/// Default smoke threshold, kg/m²: optical depth 1 at `SMOKE_MASS_EXTINCTION_M2PKG` (see the
 /// module docs for why).
-pub const DEFAULT_THRESHOLD_KGPM2: f64 = 1.0e-4;
+pub const DEFAULT_THRESHOLD_KGPM2: f64 = 2.5e-4;
+
+/// Thresholds every run is also scored at, kg/m²: optical depths 0.4 (the observer before τ = 1
+/// became the default), 1 and 2.
+pub const COMPARE_THRESHOLDS_KGPM2: [f64; 3] = [1.0e-4, 2.5e-4, 5.0e-4];
 
 /// Half-width of a puff's splat footprint, in standard deviations. Near the source the summed
 /// plume peaks ≈ 100× above the threshold, so the threshold is met ≈ 3σ from a puff's centre: the
@@ -126,6 +131,16 @@ pub struct ObserverParams {
     pub rate_hz: f64,
     /// Half-power wavelength of the mean-line smoother, m (0: no smoothing).
     pub mean_line_smoothing_m: f64,
+    /// Further thresholds each run is scored at beside `threshold_kgpm2`, kg/m² (report.json's
+    /// `observer_comparison`); empty: none.
+    pub compare_thresholds_kgpm2: Vec<f64>,
+}
+
+impl ObserverParams {
+    /// The observer's threshold as an optical depth.
+    pub fn optical_depth(&self) -> f64 {
+        self.threshold_kgpm2 * SMOKE_MASS_EXTINCTION_M2PKG
+    }
 }
 
 impl Default for ObserverParams {
@@ -138,6 +153,7 @@ impl Default for ObserverParams {
             threshold_kgpm2: DEFAULT_THRESHOLD_KGPM2,
             rate_hz: 5.0,
             mean_line_smoothing_m: 4.0,
+            compare_thresholds_kgpm2: COMPARE_THRESHOLDS_KGPM2.to_vec(),
         }
     }
 }
@@ -179,6 +195,9 @@ impl ObserverParams {
         check("threshold_kgpm2", "> 0", self.threshold_kgpm2 > 0.0, self.threshold_kgpm2)?;
         check("rate_hz", "in (0, 100]", self.rate_hz > 0.0 && self.rate_hz <= 100.0, self.rate_hz)?;
         check("mean_line_smoothing_m", ">= 0", self.mean_line_smoothing_m >= 0.0, self.mean_line_smoothing_m)?;
+        for &t in &self.compare_thresholds_kgpm2 {
+            check("compare_thresholds_kgpm2", "> 0 each", t > 0.0, t)?;
+        }
         Ok(())
     }
 }
@@ -924,7 +943,10 @@ mod tests {
         for (x, y) in [(0.25, 20.25), (1.75, 60.25), (-3.25, 100.75), (0.25, 5.25)] {
             let want = plume.column_density([x, y, 0.0], [0.0, 0.0, 1.0], 1000.0);
             let got = image.at([y, x]);
-            assert!((got - want).abs() <= 1e-3 * want + 1e-9, "({x}, {y}): {got} vs {want}");
+            // to 0.1 % of the column, or of the lowest threshold scored (optical depth 0.4) in the
+            // fringe, where the splat's 4σ cut-off (SPLAT_SIGMAS) leaves out the far puffs' tails
+            let scale = want.max(COMPARE_THRESHOLDS_KGPM2[0]);
+            assert!((got - want).abs() <= 1e-3 * scale, "({x}, {y}): {got} vs {want}");
         }
     }
 
@@ -1116,7 +1138,7 @@ mod tests {
         let s = PlumeShape::from_image(&image, &p).expect("a plume");
         let line_x: Vec<f64> = [5.0, 20.0, 50.0, 80.0, 110.0, 140.0].iter().map(|&y| s.mean_line_cross_at(y).expect("line covers the station")).collect();
         assert!(line_x.iter().all(|x| x.abs() < 1.5), "mean line x {line_x:?}");
-        // the outline: narrow at the source, 15-25 m wide 100 m downwind (the default threshold's claim)
+        // the outline at optical depth 1: narrow at the source, 10-20 m wide 100 m downwind
         let width = |st: f64| {
             let i = ((st - p.downwind_min_m) / p.cell_m) as usize;
             (0..s.geom.cols).filter(|&j| s.region[i * s.geom.cols + j]).count() as f64 * p.cell_m
@@ -1124,14 +1146,17 @@ mod tests {
         let (w2, w100) = (width(2.0), width(100.0));
         eprintln!("plume width at 2 m: {w2} m, at 100 m: {w100} m, area {} cells", s.area_cells);
         assert!((2.0..=6.0).contains(&w2), "width at 2 m {w2}");
-        assert!((15.0..=25.0).contains(&w100), "width at 100 m {w100}");
+        assert!((10.0..=20.0).contains(&w100), "width at 100 m {w100}");
         // a drone on the axis is inside; one 30 m to the side is outside by 30 m less the half-width
         let frame = s.geom.frame;
         let on = s.measure(frame.to_frame([0.0, 50.0, 3.0]));
         assert!(on.inside && on.d_m_m.unwrap() < 1.5);
         let off = s.measure(frame.to_frame([30.0, 50.0, 3.0]));
+        // the nearest contour cell may lie a few metres up or down the plume, where it is wider
         let half = width(50.0) / 2.0;
-        assert!(!off.inside && (off.d_c_m.unwrap() - (30.0 - half)).abs() <= 2.0 * CELL, "{off:?} half-width {half}");
+        let widest = [40.0, 45.0, 50.0, 55.0, 60.0].map(width).into_iter().fold(0.0, f64::max) / 2.0;
+        let d = off.d_c_m.unwrap();
+        assert!(!off.inside && d <= 30.0 - half + CELL && d >= 30.0 - widest - 2.0 * CELL, "{off:?} half-width {half}, widest {widest}");
     }
 
     #[test]

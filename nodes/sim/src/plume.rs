@@ -23,8 +23,8 @@
 //! | `growth_m2ps` (γ) | 0.28 | instantaneous puff radius ≈ 2.5 m at 100 m downwind (22 s at 4.5 m/s): a third of the Pasquill–Gifford class D time-averaged σ_y there, the instantaneous/averaged ratio of meandering-plume measurements (Gifford 1959) |
 //! | `lifetime_s` | 50 | a plume ≈ 225 m long at 4.5 m/s ("tens to a few hundred metres") |
 //! | `source_kgps` | 0.05 | a large smoke grenade (≈ 3 kg of smoke over a minute) |
-//! | `meander.sigma_mps` | [0.45, 0.10, 0.15] | turbulence intensity ≈ 10 % crosswind, 3 % vertical of 4.5 m/s; with the rest this puts the time-averaged σ_y, σ_z between PG classes E and C (tested) |
-//! | `meander.tau_s` | 10 | Lagrangian time scale of the large eddies near the surface, O(10 s) |
+//! | `meander.sigma_mps` | [0.35, 0.10, 0.22] | turbulence intensity ≈ 8 % crosswind, 5 % vertical of 4.5 m/s, in the neutral surface layer's ratio σ_w/σ_v ≈ 1.25 u*/1.9 u* ≈ 0.65 (Panofsky & Dutton 1984); with the rest this puts the time-averaged σ_y and σ_z about the centreline at 0.8–1.3 × Briggs rural class D at 25, 50, 100 and 200 m (tested) |
+//! | `meander.tau_s` | 30 | Lagrangian time scale of the large eddies near the surface, O(10–100 s); 30 s keeps the vertical spread growing nearly linearly with distance out to 200 m, as class D's σ_z does |
 //! | `relative.sigma_mps` | [0.25, 0.25, 0.10] | small-eddy velocity spread between puffs |
 //! | `relative.tau_s` | 2 | small-eddy time scale |
 
@@ -63,7 +63,7 @@ impl Default for PlumeParams {
             growth_m2ps: 0.28,
             lifetime_s: 50.0,
             source_kgps: 0.05,
-            meander: Turbulence { sigma_mps: vec![0.45, 0.10, 0.15], tau_s: 10.0 },
+            meander: Turbulence { sigma_mps: vec![0.35, 0.10, 0.22], tau_s: 30.0 },
             relative: Turbulence { sigma_mps: vec![0.25, 0.25, 0.10], tau_s: 2.0 },
         }
     }
@@ -338,40 +338,60 @@ mod tests {
         assert_ne!(a.puffs(), c.puffs());
     }
 
-    /// Puffs' crosswind offset from the source, binned by downwind distance, averaged over time.
-    fn averaged_spread(x_m: f64) -> (f64, f64) {
-        let mut p = steady(11, 60.0, 0.1);
-        let (mut sx, mut sxx, mut szz, mut n) = (0.0, 0.0, 0.0, 0.0);
-        for step in 0..12000 {
-            p.step(0.1, [0.0, 4.5, 0.0]);
-            if step % 10 != 0 {
+    /// Briggs (1973) rural class D, the neutral day (DESIGN §3): σ_y, σ_z in metres at `x` m downwind.
+    fn briggs_d(x: f64) -> (f64, f64) {
+        (0.08 * x / (1.0 + 0.0001 * x).sqrt(), 0.06 * x / (1.0 + 0.0015 * x).sqrt())
+    }
+
+    /// Time-averaged crosswind and vertical spread of the smoke mass `x_m` ± 5 m downwind, about the
+    /// plume's time-averaged centreline there (the mean position of that smoke), each puff counting
+    /// its centre's offset and its own variance. The source is raised 300 m so that the ground does
+    /// not fold the vertical spread: what is measured is the model's dispersion parameter, the σ_z
+    /// of the Gaussian-plume formula (whose ground image is added separately, as plume.rs does).
+    fn averaged_spread(p: &PlumeParams, x_m: &[f64], seed: u64) -> Vec<(f64, f64)> {
+        let p = PlumeParams { source_m: vec![0.0, 0.0, 300.0], ..p.clone() };
+        let mut plume = Plume::new(&p, seed).unwrap();
+        let mut acc = vec![[0.0f64; 6]; x_m.len()];
+        for step in 0..(p.lifetime_s / 0.1) as usize + 80_000 {
+            plume.step(0.1, [0.0, 4.5, 0.0]);
+            if step < (p.lifetime_s / 0.1) as usize || step % 10 != 0 {
                 continue;
             }
-            for q in p.puffs() {
-                if (q.pos[1] - x_m).abs() < 5.0 {
-                    // a puff contributes its own variance plus its centre's offset
-                    sx += q.pos[0];
-                    sxx += q.pos[0] * q.pos[0] + q.sigma2;
-                    szz += q.pos[2] * q.pos[2] + q.sigma2;
-                    n += 1.0;
+            for q in plume.puffs() {
+                for (k, &x) in x_m.iter().enumerate() {
+                    if (q.pos[1] - x).abs() < 5.0 {
+                        let a = &mut acc[k];
+                        a[0] += q.pos[0];
+                        a[1] += q.pos[0] * q.pos[0] + q.sigma2;
+                        a[2] += q.pos[2];
+                        a[3] += q.pos[2] * q.pos[2] + q.sigma2;
+                        a[4] += 1.0;
+                    }
                 }
             }
         }
-        let my = sx / n;
-        // vertical spread about the ground, where the reflected plume's mean sits for a ground source
-        ((sxx / n - my * my).sqrt(), (szz / n).sqrt())
+        acc.iter()
+            .map(|a| {
+                let (mx, mz) = (a[0] / a[4], a[2] / a[4]);
+                ((a[1] / a[4] - mx * mx).sqrt(), (a[3] / a[4] - mz * mz).sqrt())
+            })
+            .collect()
     }
 
     #[test]
-    fn time_averaged_spread_sits_in_pasquill_gifford_c_to_e() {
-        for x in [50.0, 100.0] {
-            let (sy, sz) = averaged_spread(x);
-            let sy_c = 0.11 * x / (1.0 + 0.0001 * x).sqrt();
-            let sy_e = 0.06 * x / (1.0 + 0.0001 * x).sqrt();
-            let sz_c = 0.08 * x / (1.0 + 0.0002 * x).sqrt();
-            let sz_e = 0.03 * x / (1.0 + 0.0003 * x);
-            assert!(sy > sy_e && sy < sy_c, "x {x}: sigma_y {sy:.2} not in ({sy_e:.2}, {sy_c:.2})");
-            assert!(sz > sz_e && sz < sz_c, "x {x}: sigma_z {sz:.2} not in ({sz_e:.2}, {sz_c:.2})");
+    fn time_averaged_spread_is_pasquill_gifford_class_d() {
+        // 8000 s of plume: the meander's 30 s time scale gives ~130 independent swings, a few per
+        // cent of sampling error on each spread
+        let xs = [25.0, 50.0, 100.0, 200.0];
+        let got = averaged_spread(&PlumeParams::default(), &xs, 11);
+        for (&x, &(sy, sz)) in xs.iter().zip(&got) {
+            let (by, bz) = briggs_d(x);
+            eprintln!("x {x:5.0} m: sigma_y {sy:6.2} m ({:.2} x class D {by:.2}), sigma_z {sz:6.2} m ({:.2} x class D {bz:.2})", sy / by, sz / bz);
+        }
+        for (&x, &(sy, sz)) in xs.iter().zip(&got) {
+            let (by, bz) = briggs_d(x);
+            assert!((0.7..=1.4).contains(&(sy / by)), "x {x}: sigma_y {sy:.2} is {:.2} x class D ({by:.2})", sy / by);
+            assert!((0.7..=1.4).contains(&(sz / bz)), "x {x}: sigma_z {sz:.2} is {:.2} x class D ({bz:.2})", sz / bz);
         }
     }
 }

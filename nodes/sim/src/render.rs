@@ -1880,9 +1880,10 @@ mod tests {
                         }
                     }
                 }
-                // within 2 % of the threshold, up to 12 % along the plume's contact line with the ground
-                // seen at a grazing angle (`MASK_GRAZING_FLOOR`)
-                assert!(worst_flip < 0.12, "a pixel {worst_flip:.3} off the threshold flipped");
+                // within 2 % of the threshold, up to 15 % along the plume's contact line with the ground
+                // seen at a grazing angle (`MASK_GRAZING_FLOOR`; the class-D vertical spread puts more
+                // smoke on the ground than the earlier plume, whose worst was 12 %)
+                assert!(worst_flip < 0.15, "a pixel {worst_flip:.3} off the threshold flipped");
                 assert!(on > 0);
                 // flips are boundary pixels near the threshold (above), and few
                 assert!(diff * 100 <= (5 * on).max(mask.len() / 2), "{diff} of {on} mask pixels differ from the exact mask");

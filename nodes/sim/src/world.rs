@@ -2,13 +2,19 @@
 //! and gimbal camera on one clock, with no DDS and no sockets.
 
 use crate::camera::{CameraParams, CameraPose, Intrinsics};
+use crate::observer::AxisFrame;
+use crate::rng::Rng;
 use crate::plume::{Plume, PlumeError, PlumeParams};
 use crate::vehicle::{Target, Vehicle, VehicleParams};
 use crate::wind::{WindError, WindModel, WindParams};
 use serde::{Deserialize, Serialize};
 
 /// Where the vehicle starts: the paper's tracking runs begin hovering in GUIDED tens of metres
-/// downwind of the source, a few metres up, facing upwind.
+/// downwind of the source, a few metres up, facing upwind. With `random` the start is drawn from
+/// the world's seed instead (DESIGN §3's evaluation procedure): a downwind distance uniform in
+/// `downwind_m`, placed on the plume's instantaneous centre line at that distance at t = 0 plus a
+/// crosswind offset uniform in ±`crosswind_offset_m`, a height uniform in `height_m`, and a heading
+/// uniform within ±`heading_error_deg` of upwind (the mean wind's horizontal direction).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StartParams {
@@ -20,11 +26,74 @@ pub struct StartParams {
     pub gimbal_pitch_deg: f64,
     /// Start airborne, armed and in GUIDED (the paper's procedure); false: disarmed on the ground at `position_m` x, y.
     pub airborne: bool,
+    /// Draw the start from the seed (the ranges below) instead of `position_m` / `yaw_rad`.
+    pub random: bool,
+    /// Range of the drawn distance downwind of the source, m.
+    pub downwind_m: Vec<f64>,
+    /// Largest drawn crosswind offset from the plume's instantaneous centre line, m.
+    pub crosswind_offset_m: f64,
+    /// Range of the drawn height above home, m.
+    pub height_m: Vec<f64>,
+    /// Largest drawn heading error from upwind, degrees.
+    pub heading_error_deg: f64,
 }
 
+/// DESIGN §3's evaluation starts: 30–70 m downwind, 2–6 m up, within ±15° of upwind; ±1 m about
+/// the centre line keeps the start inside the dense core (about 2.6 m to each side 40 m downwind).
 impl Default for StartParams {
     fn default() -> Self {
-        StartParams { position_m: vec![0.0, 40.0, 4.0], yaw_rad: -std::f64::consts::FRAC_PI_2, gimbal_pitch_deg: 0.0, airborne: true }
+        StartParams {
+            position_m: vec![0.0, 40.0, 4.0],
+            yaw_rad: -std::f64::consts::FRAC_PI_2,
+            gimbal_pitch_deg: 0.0,
+            airborne: true,
+            random: false,
+            downwind_m: vec![30.0, 70.0],
+            crosswind_offset_m: 1.0,
+            height_m: vec![2.0, 6.0],
+            heading_error_deg: 15.0,
+        }
+    }
+}
+
+/// Seed stream of the drawn start, apart from the plume's.
+const START_STREAM: u64 = 0x5354_4152;
+
+/// A drawn start: where, and which way the vehicle faces.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct DrawnStart {
+    pub position_m: [f64; 3],
+    pub yaw_rad: f64,
+    pub downwind_m: f64,
+    /// Offset from the plume's instantaneous centre line, m (right of downwind positive).
+    pub crosswind_offset_m: f64,
+    pub heading_error_deg: f64,
+}
+
+impl StartParams {
+    fn check_range(name: &str, r: &[f64], min: f64) -> Result<(), WorldError> {
+        if r.len() == 2 && r.iter().all(|v| v.is_finite()) && r[0] >= min && r[1] >= r[0] {
+            Ok(())
+        } else {
+            Err(WorldError::Invalid(format!("start.{name} must be [low, high] with {min} <= low <= high, got {r:?}")))
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), WorldError> {
+        if self.position_m.len() != 3 || !self.position_m.iter().all(|v| v.is_finite()) || !self.yaw_rad.is_finite() {
+            return Err(WorldError::Invalid(format!("start.position_m must be 3 finite values and start.yaw_rad finite, got {:?}, {}", self.position_m, self.yaw_rad)));
+        }
+        if !(-90.0..=0.0).contains(&self.gimbal_pitch_deg) {
+            return Err(WorldError::Invalid(format!("start.gimbal_pitch_deg must be within [-90, 0], got {}", self.gimbal_pitch_deg)));
+        }
+        Self::check_range("downwind_m", &self.downwind_m, 0.0)?;
+        Self::check_range("height_m", &self.height_m, 0.0)?;
+        for (name, v) in [("crosswind_offset_m", self.crosswind_offset_m), ("heading_error_deg", self.heading_error_deg)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(WorldError::Invalid(format!("start.{name} must be finite and >= 0, got {v}")));
+            }
+        }
+        Ok(())
     }
 }
 
@@ -62,6 +131,47 @@ pub struct World {
     vehicle: Vehicle,
     camera: CameraParams,
     intrinsics: Intrinsics,
+    drawn: Option<DrawnStart>,
+}
+
+/// Crosswind offset (right of downwind positive) of the plume's puff centres within ±5 m of `down`
+/// metres downwind of `src` along `dir`: the instantaneous centre line there (0 when no puff is).
+pub fn crosswind_centre(plume: &Plume, src: [f64; 3], dir: [f64; 2], down: f64) -> f64 {
+    let (mut s, mut n) = (0.0, 0.0);
+    for p in plume.puffs() {
+        let rx = p.pos[0] - src[0];
+        let ry = p.pos[1] - src[1];
+        let along = rx * dir[0] + ry * dir[1];
+        if (along - down).abs() < 5.0 {
+            s += rx * dir[1] - ry * dir[0];
+            n += 1.0;
+        }
+    }
+    if n > 0.0 {
+        s / n
+    } else {
+        0.0
+    }
+}
+
+/// The start `s` draws for `seed` on the spun-up `plume` under `mean_wind_mps` (`StartParams` docs).
+pub fn draw_start(s: &StartParams, plume: &Plume, mean_wind_mps: [f64; 3], seed: u64) -> DrawnStart {
+    let mut rng = Rng::derive(seed, START_STREAM);
+    let down = rng.range(s.downwind_m[0], s.downwind_m[1]);
+    let off = rng.range(-s.crosswind_offset_m, s.crosswind_offset_m);
+    let height = rng.range(s.height_m[0], s.height_m[1]);
+    let err_deg = rng.range(-s.heading_error_deg, s.heading_error_deg);
+    let frame = AxisFrame::from_wind(plume.source(), mean_wind_mps);
+    let centre = crosswind_centre(plume, plume.source(), frame.downwind, down);
+    let xy = frame.to_enu([down, centre + off]);
+    let upwind = (-frame.downwind[1]).atan2(-frame.downwind[0]);
+    DrawnStart {
+        position_m: [xy[0], xy[1], height],
+        yaw_rad: crate::vehicle::wrap_pi(upwind + err_deg.to_radians()),
+        downwind_m: down,
+        crosswind_offset_m: off,
+        heading_error_deg: err_deg,
+    }
 }
 
 impl World {
@@ -71,29 +181,39 @@ impl World {
         c.vehicle.validate().map_err(WorldError::Invalid)?;
         c.camera.validate().map_err(WorldError::Invalid)?;
         let s = &c.start;
-        if s.position_m.len() != 3 || !s.position_m.iter().all(|v| v.is_finite()) || !s.yaw_rad.is_finite() {
-            return Err(WorldError::Invalid(format!("start.position_m must be 3 finite values and start.yaw_rad finite, got {:?}, {}", s.position_m, s.yaw_rad)));
-        }
-        if !(-90.0..=0.0).contains(&s.gimbal_pitch_deg) {
-            return Err(WorldError::Invalid(format!("start.gimbal_pitch_deg must be within [-90, 0], got {}", s.gimbal_pitch_deg)));
-        }
+        s.validate()?;
         let spin_up = if c.spin_up_s < 0.0 { c.plume.lifetime_s } else { c.spin_up_s };
         let steps = (spin_up / SPIN_UP_DT_S).round() as usize;
         for i in 0..steps {
             let t = -spin_up + i as f64 * SPIN_UP_DT_S;
             plume.step(SPIN_UP_DT_S, wind.velocity(t));
         }
-        let z = if s.airborne { s.position_m[2].max(0.0) } else { 0.0 };
-        let mut vehicle = Vehicle::new(&c.vehicle, [s.position_m[0], s.position_m[1], z], s.yaw_rad);
+        let drawn = s.random.then(|| draw_start(s, &plume, wind.mean_velocity(), seed));
+        let (pos, yaw) = match drawn {
+            Some(d) => (d.position_m, d.yaw_rad),
+            None => ([s.position_m[0], s.position_m[1], s.position_m[2]], s.yaw_rad),
+        };
+        let z = if s.airborne { pos[2].max(0.0) } else { 0.0 };
+        let mut vehicle = Vehicle::new(&c.vehicle, [pos[0], pos[1], z], yaw);
         vehicle.set_gimbal_pitch(s.gimbal_pitch_deg);
-        vehicle.teleport([s.position_m[0], s.position_m[1], z], s.yaw_rad);
+        vehicle.teleport([pos[0], pos[1], z], yaw);
+        let w0 = wind.velocity(0.0);
+        let m0 = plume.meander();
+        vehicle.set_wind([w0[0] + m0[0], w0[1] + m0[1], w0[2] + m0[2]]);
+        vehicle.settle_in_wind();
         let intrinsics = c.camera.intrinsics();
-        Ok(World { t_s: 0.0, wind, plume, vehicle, camera: c.camera.clone(), intrinsics })
+        Ok(World { t_s: 0.0, wind, plume, vehicle, camera: c.camera.clone(), intrinsics, drawn })
+    }
+
+    /// The drawn start, when `start.random` asked for one.
+    pub fn drawn_start(&self) -> Option<DrawnStart> {
+        self.drawn
     }
 
     /// Advance everything by `dt_s`.
     pub fn step(&mut self, dt_s: f64) {
         let w = self.wind.velocity(self.t_s);
+        self.vehicle.set_wind(self.wind_now());
         self.plume.step(dt_s, w);
         self.vehicle.step(dt_s);
         self.t_s += dt_s;
@@ -103,6 +223,7 @@ impl World {
     /// (the vehicle's dynamics need a finer step than the plume's).
     pub fn step_substeps(&mut self, dt_s: f64, max_vehicle_dt_s: f64) {
         let w = self.wind.velocity(self.t_s);
+        self.vehicle.set_wind(self.wind_now());
         self.plume.step(dt_s, w);
         let n = (dt_s / max_vehicle_dt_s).ceil().max(1.0) as usize;
         for _ in 0..n {
@@ -171,7 +292,8 @@ mod tests {
             w.step(0.01);
         }
         let s = w.vehicle().state();
-        assert!((s.pos[2] - 4.0).abs() < 1e-6 && (s.pos[1] - 40.0).abs() < 1e-6);
+        // settled in the wind at the start; the meander's gusts move it by centimetres
+        assert!((s.pos[2] - 4.0).abs() < 1e-6 && (s.pos[1] - 40.0).abs() < 0.05 && s.pos[0].abs() < 0.05, "{:?}", s.pos);
     }
 
     #[test]
