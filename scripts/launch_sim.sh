@@ -5,6 +5,8 @@
 # for 2 s. Then everything is stopped cleanly and the run's metrics printed.
 #
 #   scripts/launch_sim.sh --scenario S --controller pid --duration 60 [--out runs/S-pid] [--seed 1] [--bag]
+#                         [--scenario-file my_wind.yaml]   (any wind in the params/scenarios format, instead of --scenario)
+#                         [--random-start]   (the start drawn from --seed as plume_eval draws it: start.* in params/sim.yaml)
 #                         [--model my_seg.onnx]   (a segmentation model in place of the shipped one)
 #                         [--sim-param NAME:=VALUE ...]   (plume_sim parameters, e.g. start.position_m:=[0.0,70.0,4.0])
 #
@@ -24,13 +26,15 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 
 usage() { sed -n '2,/^set -e/{/^#/p}' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
-scenario=S controller=pid duration=60 seed=1 out="" bag=0 model="" sim_params=()
+scenario=S scenario_file="" controller=pid duration=60 seed=1 out="" bag=0 model="" sim_params=()
 BAG_TOPICS=(/smoke/mask /smoke/segment /controller/cmd_vel /controller/action /supervisor/state /mavros/state
   /mavros/local_position/pose /mavros/setpoint_velocity/cmd_vel /sim/ground_truth /sim/metrics)
 args=("$@")
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --scenario) scenario=${2:?}; shift 2 ;;
+    --scenario-file) scenario_file=${2:?}; shift 2 ;;
+    --random-start) sim_params+=(-p start.random:=true); shift ;;
     --controller) controller=${2:?}; shift 2 ;;
     --duration) duration=${2:?}; shift 2 ;;
     --seed) seed=${2:?}; shift 2 ;;
@@ -42,7 +46,14 @@ while [[ $# -gt 0 ]]; do
     *) echo "launch_sim: unknown argument $1" >&2; usage ;;
   esac
 done
-[[ -f params/scenarios/$scenario.yaml ]] || { echo "launch_sim: no scenario $scenario (params/scenarios: $(cd params/scenarios && ls | sed 's/.yaml//' | tr '\n' ' '))" >&2; exit 2; }
+if [[ -n $scenario_file ]]; then
+  # checked as plume_sim reads it: one line naming the file and the key at fault
+  checked=$("${PLUME_BIN_DIR:-target/release}/plume_eval" --check-scenario "$scenario_file" 2>&1) || { echo "launch_sim: ${checked#plume_eval: }" >&2; exit 2; }
+  scenario=${checked##*: scenario }
+else
+  [[ -f params/scenarios/$scenario.yaml ]] || { echo "launch_sim: no scenario $scenario (params/scenarios: $(cd params/scenarios && ls | sed 's/.yaml//' | tr '\n' ' '); or --scenario-file PATH)" >&2; exit 2; }
+  scenario_file=params/scenarios/$scenario.yaml
+fi
 [[ $controller == pid ]] || { echo "launch_sim: controller $controller not available (pid only: the DRL controller is not in this build)" >&2; exit 2; }
 [[ $duration =~ ^[0-9]+([.][0-9]+)?$ ]] || { echo "launch_sim: --duration wants seconds, got $duration" >&2; exit 2; }
 [[ $seed =~ ^[0-9]+$ ]] || { echo "launch_sim: --seed wants a non-negative integer, got $seed" >&2; exit 2; }
@@ -61,7 +72,7 @@ launch_setup plume_sim mavlink_bridge smoke_perception plume_controller mission_
 export ROS_LOCALHOST_ONLY=1
 
 log "scenario $scenario, controller $controller, $duration s; writing to $out"
-start plume_sim "autopilot ready" --params-file params/sim.yaml --params-file "params/scenarios/$scenario.yaml" \
+start plume_sim "autopilot ready" --params-file params/sim.yaml --params-file "$scenario_file" -p scenario:="$scenario" \
   -p seed:="$seed" -p autopilot.airborne_mode:=LOITER -p run.controller:="$controller" -p run.report_dir:="$out" \
   -p run.stop_at_source_m:=5.0 "${sim_params[@]}"
 start mavlink_bridge "FCU link" --params-file params/mavlink_bridge.yaml

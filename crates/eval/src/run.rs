@@ -1,0 +1,352 @@
+//! One evaluation run in-process: the simulator (`SimCore`: world, autopilot, renderer, observer
+//! metrics) stepped at its physics rate; each camera frame through perception (the shipped ONNX
+//! model on the rendered RGB frame, or the ground-truth mask); the segment delivered to the
+//! controller and the supervisor after the graph's pipeline latency; the controller and the
+//! supervisor stepped on their own 20 Hz timers (each with its own phase, as two processes are);
+//! the supervisor's ENU setpoint turned into the MAVLink message the bridge sends and handed to the
+//! autopilot. No DDS, no sockets: what the graph moves between processes is moved here by value.
+//!
+//! What the graph has and this loop leaves out: DDS transport jitter (its mean is in the latency),
+//! frames perception drops when it falls behind (the node keeps up at ~29 of 30 Hz), the bridge's
+//! own clamps (the supervisor already limits to the same 2.5 / 4 m/s), and the gimbal command on
+//! entering tracking (the gimbal already faces forward at the start).
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, COMMAND_LONG_DATA};
+use mavlink::MavHeader;
+use mavlink_bridge::frames::velocity_setpoint_local_ned;
+use mission_supervisor::machine::State;
+use mission_supervisor::params::SupervisorParams;
+use mission_supervisor::supervisor::Supervisor;
+use plume_controller::params::ControllerParams;
+use plume_controller::tracker::Tracker;
+use plume_interfaces::builtin_interfaces::Time;
+use plume_interfaces::geometry_msgs::{Point, Pose, PoseStamped, Quaternion, Twist, TwistStamped, Vector3};
+use plume_interfaces::mavros_msgs::State as FcuState;
+use plume_interfaces::plume_msgs::SmokeSegment;
+use plume_interfaces::std_msgs::Header;
+use plume_sim::metrics::Summary;
+use plume_sim::params::SimParams;
+use plume_sim::render::Renderer;
+use plume_sim::sim::SimCore;
+use plume_sim::world::DrawnStart;
+use serde::Serialize;
+use smoke_perception::decode::{DecodeParams, Mask};
+use smoke_perception::pipeline::segment_frame;
+use smoke_perception::runtime::YoloModel;
+use smoke_perception::segment::{segment_msg, Chosen};
+
+/// MAVLink ids the harness's "bridge" uses: MAVROS's companion defaults (system 1, component 191).
+const BRIDGE_HEADER: MavHeader = MavHeader { system_id: 1, component_id: 191, sequence: 0 };
+
+/// ArduCopter's GUIDED custom mode number (DESIGN §4).
+const ARDUCOPTER_GUIDED: u32 = 4;
+
+/// Seconds past the supervisor's duration after which a run that has not ended is stopped (it
+/// should end in DONE at the duration; this only bounds a run that never starts tracking).
+const OVERRUN_S: f64 = 30.0;
+
+/// How camera frames become segments.
+pub enum Perception<'a> {
+    /// The rendered RGB frame through a YOLOv8 segmentation model, as `smoke_perception` does.
+    Model { model: &'a mut YoloModel, decode: DecodeParams, min_area_px: usize },
+    /// The simulator's ground-truth dense-smoke mask (`render.mask_threshold_kgpm2`) at the camera's
+    /// resolution, taken whole as one segment when it reaches `min_area_px`.
+    Ideal { min_area_px: usize },
+}
+
+impl Perception<'_> {
+    pub fn name(&self) -> &'static str {
+        match self {
+            Perception::Model { .. } => "model",
+            Perception::Ideal { .. } => "ideal",
+        }
+    }
+}
+
+/// What a run needs besides its perception.
+#[derive(Debug, Clone)]
+pub struct RunSetup {
+    pub sim: SimParams,
+    pub controller: ControllerParams,
+    pub supervisor: SupervisorParams,
+    /// Camera frame stamp → segment delivered to the controller and supervisor, s.
+    pub latency_s: f64,
+    /// The pilot's hand-over, s: 0 starts in GUIDED; later, the vehicle holds in LOITER until
+    /// then and is switched to GUIDED (COMMAND_LONG DO_SET_MODE, as the bridge sends it) — what
+    /// `launch_sim.sh` does once the graph is up (ArduPilot flavour only).
+    pub handover_s: f64,
+}
+
+/// Why a run ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum End {
+    /// The supervisor ended the run (DONE): its duration, or smoke lost too long.
+    Done(String),
+    Failsafe(String),
+    /// The simulator's stop at the source.
+    SourceReached,
+    /// Neither within the duration plus `OVERRUN_S`.
+    Timeout,
+}
+
+/// One observer's figures for the run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ObserverSummary {
+    pub method: &'static str,
+    pub threshold_kgpm2: f64,
+    pub optical_depth: f64,
+    pub summary: Summary,
+}
+
+/// Where one run's wall time went, s.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Timing {
+    pub wall_s: f64,
+    /// Physics, autopilot, observer and the camera's RGB rendering (`SimCore::step`).
+    pub sim_s: f64,
+    /// Ground-truth mask rendering (ideal perception).
+    pub mask_s: f64,
+    /// Model: letterbox + inference + decoding.
+    pub perception_s: f64,
+    pub inference_s: f64,
+    /// Controller, supervisor and the setpoint hand-over.
+    pub rest_s: f64,
+}
+
+/// One run's outcome.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunResult {
+    pub scenario: String,
+    pub controller: String,
+    pub perception: &'static str,
+    pub seed: u64,
+    pub start: Option<DrawnStart>,
+    pub end: End,
+    /// Simulated time at the end, s.
+    pub sim_time_s: f64,
+    pub frames: u64,
+    pub valid_segments: u64,
+    /// Camera frame stamp → the first setpoint made from it handed to the autopilot, ms (p50, p99).
+    pub frame_to_setpoint_ms: [f64; 2],
+    /// The default observer.
+    pub observer: ObserverSummary,
+    /// The comparison observers (`observer.compare_thresholds_kgpm2`).
+    pub comparison: Vec<ObserverSummary>,
+    /// The observer samples' drone positions and whether inside: `[t_s, x_m, y_m, inside 0/1]`.
+    pub trajectory: Vec<[f64; 4]>,
+    /// Supervisor transitions: `[t_s, from, to, reason]`.
+    pub transitions: Vec<(f64, String, String, String)>,
+    #[serde(skip)]
+    pub timing: Timing,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("simulator: {0}")]
+    Sim(#[from] plume_sim::sim::SimError),
+    #[error("perception: {0}")]
+    Perception(#[from] smoke_perception::pipeline::FrameError),
+}
+
+fn ns(t_s: f64) -> i64 {
+    (t_s * 1e9).round() as i64
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let i = ((sorted.len() - 1) as f64 * q).round() as usize;
+    sorted[i.min(sorted.len() - 1)]
+}
+
+/// A deterministic phase in [0, period) for a timer, from the seed and a salt: two processes
+/// started one after the other tick out of step by an arbitrary fraction of their period.
+fn phase_ns(seed: u64, salt: u64, period_ns: i64) -> i64 {
+    let mut x = seed ^ salt.wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    x ^= x >> 33;
+    x = x.wrapping_mul(0xff51_afd7_ed55_8ccd);
+    x ^= x >> 33;
+    (x % period_ns.max(1) as u64) as i64
+}
+
+fn observer_summary(m: &plume_sim::metrics::MetricsRun) -> ObserverSummary {
+    ObserverSummary { method: "column", threshold_kgpm2: m.params().threshold_kgpm2, optical_depth: m.params().optical_depth(), summary: m.summary() }
+}
+
+/// Runs one tracking run of `setup` with `perception`; `seed` is the simulator's seed (plume,
+/// drawn start, timer phases).
+pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Result<RunResult, RunError> {
+    let wall = Instant::now();
+    let mut timing = Timing::default();
+    let mut sim = setup.sim.clone();
+    sim.seed = seed as i64;
+    sim.render.enabled = matches!(perception, Perception::Model { .. });
+    let mut handed_over = setup.handover_s <= 0.0;
+    if !handed_over {
+        sim.autopilot.airborne_mode = "LOITER".into();
+    }
+    let mut core = SimCore::new(&sim)?;
+    let intrinsics = *core.world().intrinsics();
+    let mut renderer = Renderer::new(intrinsics);
+    let mut mask_buf = Vec::new();
+    let frame_period_s = 1.0 / sim.camera.rate_hz;
+    let mut next_frame_s = 0.0;
+    let mut tracker = Tracker::new(setup.controller.clone());
+    let mut sup_params = setup.supervisor.clone();
+    sup_params.autostart = true;
+    let mut sup = Supervisor::new(sup_params.clone(), 0);
+    let ctrl_period = ns(1.0 / setup.controller.rate_hz);
+    let sup_period = ns(1.0 / sup_params.rate_hz);
+    let mut next_ctrl = phase_ns(seed, 1, ctrl_period);
+    let mut next_sup = phase_ns(seed, 2, sup_period);
+    let latency_ns = ns(setup.latency_s);
+    let mut pending: VecDeque<(i64, SmokeSegment)> = VecDeque::new();
+    // the newest valid segment's frame stamp the controller and the supervisor's command rest on
+    let mut ctrl_basis: Option<i64> = None;
+    let mut cmd_basis: Option<i64> = None;
+    let mut sent_basis: Option<i64> = None;
+    let mut latencies = Vec::new();
+    let (mut frames, mut valid) = (0u64, 0u64);
+    let mut transitions = Vec::new();
+    let mut sequence = 0u8;
+    let limit_s = setup.handover_s.max(0.0) + if sup_params.duration_s > 0.0 { sup_params.duration_s + OVERRUN_S } else { OVERRUN_S };
+    let end = loop {
+        if !handed_over && core.time_s() + 1e-9 >= setup.handover_s {
+            handed_over = true;
+            let set_mode = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                command: MavCmd::MAV_CMD_DO_SET_MODE,
+                param1: 1.0,
+                param2: ARDUCOPTER_GUIDED as f32,
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            });
+            core.handle_mavlink(&BRIDGE_HEADER, &set_mode);
+        }
+        let t0 = Instant::now();
+        let out = core.step(Time::from_nanos(ns(core.time_s())));
+        timing.sim_s += t0.elapsed().as_secs_f64();
+        let t_s = core.time_s();
+        let now = ns(t_s);
+        let frame_due = match perception {
+            Perception::Model { .. } => out.frame,
+            Perception::Ideal { .. } => {
+                let due = t_s + 1e-9 >= next_frame_s;
+                if due {
+                    next_frame_s += frame_period_s;
+                    if next_frame_s < t_s {
+                        next_frame_s = t_s + frame_period_s;
+                    }
+                }
+                due
+            }
+        };
+        if frame_due {
+            frames += 1;
+            let stamp = Time::from_nanos(now);
+            let seg = match &mut perception {
+                Perception::Model { model, decode, min_area_px } => {
+                    let t1 = Instant::now();
+                    let (seg, _mask, t) = segment_frame(model, &core.image(stamp), *decode, *min_area_px, smoke_perception::segment::POLICY_MASK_SIDE)?;
+                    timing.perception_s += t1.elapsed().as_secs_f64();
+                    timing.inference_s += t.infer_ms * 1e-3;
+                    seg
+                }
+                Perception::Ideal { min_area_px } => {
+                    let t1 = Instant::now();
+                    let pose = core.world().camera_pose();
+                    renderer.render_mask(core.world().plume(), &pose, &intrinsics, sim.render.mask_threshold_kgpm2, &mut mask_buf);
+                    let mask = Mask { width: intrinsics.width as usize, height: intrinsics.height as usize, data: mask_buf.iter().map(|&v| v > 0).collect() };
+                    timing.mask_s += t1.elapsed().as_secs_f64();
+                    let chosen = (mask.count() >= *min_area_px).then_some(Chosen { mask: &mask, confidence: 1.0 });
+                    segment_msg(chosen.as_ref(), mask.width, mask.height, stamp, &sim.render.frame_id)
+                }
+            };
+            valid += u64::from(seg.valid);
+            pending.push_back((now + latency_ns, seg));
+        }
+        let t2 = Instant::now();
+        while pending.front().is_some_and(|(due, _)| *due <= now) {
+            let Some((_, seg)) = pending.pop_front() else { break };
+            // the library refuses what the node would refuse; nothing here is malformed
+            if tracker.on_segment(&seg).is_ok() && seg.valid {
+                ctrl_basis = Some(seg.header.stamp.as_nanos());
+            }
+            sup.on_segment(&seg);
+        }
+        if now >= next_ctrl {
+            next_ctrl += ctrl_period;
+            let step = tracker.step(now);
+            let c = step.command;
+            let twist = Twist { linear: Vector3 { x: c.forward_mps, y: c.left_mps, z: c.up_mps }, angular: Vector3::default() };
+            let cmd = TwistStamped { header: Header::new(Time::from_nanos(now), "base_link"), twist };
+            if sup.on_command(&cmd, now).is_ok() {
+                cmd_basis = ctrl_basis;
+            }
+            sup.on_controller(tracker.controller());
+        }
+        if now >= next_sup {
+            next_sup += sup_period;
+            let ap = core.autopilot();
+            sup.on_fcu_state(&FcuState { connected: true, armed: ap.armed(), guided: true, mode: ap.mode_name().to_owned(), ..FcuState::default() });
+            let v = *core.world().vehicle().state();
+            let pose = PoseStamped {
+                header: Header::new(Time::from_nanos(now), "map"),
+                pose: Pose { position: Point { x: v.pos[0], y: v.pos[1], z: v.pos[2] }, orientation: Quaternion::from_yaw(v.yaw) },
+            };
+            let _ = sup.on_pose(&pose, now);
+            let o = sup.tick(now);
+            if let Some(tr) = &o.transition {
+                transitions.push((t_s, tr.from.name().to_owned(), tr.to.name().to_owned(), tr.reason.clone()));
+            }
+            if let Some(tw) = o.setpoint {
+                let sp = velocity_setpoint_local_ned([tw.linear.x, tw.linear.y, tw.linear.z], tw.angular.z);
+                if let Some(m) = sp.to_mavlink(1, 1, (now / 1_000_000) as u32) {
+                    let header = MavHeader { sequence, ..BRIDGE_HEADER };
+                    sequence = sequence.wrapping_add(1);
+                    core.handle_mavlink(&header, &MavMessage::SET_POSITION_TARGET_LOCAL_NED(m));
+                }
+                if let Some(b) = cmd_basis.filter(|b| sent_basis != Some(*b)) {
+                    latencies.push((now - b) as f64 * 1e-6);
+                    sent_basis = Some(b);
+                }
+            }
+        }
+        timing.rest_s += t2.elapsed().as_secs_f64();
+        match sup.state() {
+            State::Done => break End::Done(sup.reason().to_owned()),
+            State::Failsafe => break End::Failsafe(sup.reason().to_owned()),
+            _ => {}
+        }
+        if out.finished.is_some() {
+            break End::SourceReached;
+        }
+        if t_s >= limit_s {
+            break End::Timeout;
+        }
+    };
+    latencies.sort_by(f64::total_cmp);
+    let metrics = core.metrics();
+    timing.wall_s = wall.elapsed().as_secs_f64();
+    Ok(RunResult {
+        scenario: sim.scenario.clone(),
+        controller: tracker.controller().to_owned(),
+        perception: perception.name(),
+        seed,
+        start: core.world().drawn_start(),
+        end,
+        sim_time_s: core.time_s(),
+        frames,
+        valid_segments: valid,
+        frame_to_setpoint_ms: [percentile(&latencies, 0.5), percentile(&latencies, 0.99)],
+        observer: observer_summary(metrics),
+        comparison: metrics.comparison().iter().map(observer_summary).collect(),
+        trajectory: metrics.samples().iter().map(|s| [s.t_s, s.drone_enu_m[0], s.drone_enu_m[1], f64::from(u8::from(s.inside))]).collect(),
+        transitions,
+        timing,
+    })
+}

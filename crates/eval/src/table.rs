@@ -1,0 +1,182 @@
+//! The matrix's figures: per (scenario, controller) mean ± std over seeds for the default observer
+//! and each comparison observer, printed in the paper's Table 1 layout beside the paper's rows,
+//! and written as JSON and CSV.
+use std::fmt::Write as _;
+
+use plume_sim::metrics::{aggregate, paper_row, Aggregate, MeanStd, Summary};
+use serde::Serialize;
+
+use crate::run::{ObserverSummary, RunResult};
+
+/// One (scenario, controller) cell for one observer.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Cell {
+    pub scenario: String,
+    pub controller: String,
+    pub optical_depth: f64,
+    pub threshold_kgpm2: f64,
+    pub seeds: Vec<u64>,
+    pub aggregate: Aggregate,
+}
+
+/// Scenario and controller pairs in first-seen order.
+fn groups(runs: &[RunResult]) -> Vec<(String, String)> {
+    let mut out: Vec<(String, String)> = Vec::new();
+    for r in runs {
+        let k = (r.scenario.clone(), r.controller.clone());
+        if !out.contains(&k) {
+            out.push(k);
+        }
+    }
+    out
+}
+
+/// Cells of the default observer (`observer = None`) or of comparison observer `Some(i)`.
+pub fn cells(runs: &[RunResult], observer: Option<usize>) -> Vec<Cell> {
+    groups(runs)
+        .into_iter()
+        .filter_map(|(scenario, controller)| {
+            let sel: Vec<&RunResult> = runs.iter().filter(|r| r.scenario == scenario && r.controller == controller).collect();
+            fn pick(r: &RunResult, observer: Option<usize>) -> Option<&ObserverSummary> {
+                match observer {
+                    None => Some(&r.observer),
+                    Some(i) => r.comparison.get(i),
+                }
+            }
+            let first = pick(sel.first()?, observer)?;
+            let summaries: Vec<Summary> = sel.iter().filter_map(|r| pick(r, observer).map(|o| o.summary.clone())).collect();
+            Some(Cell {
+                scenario,
+                controller,
+                optical_depth: first.optical_depth,
+                threshold_kgpm2: first.threshold_kgpm2,
+                seeds: sel.iter().map(|r| r.seed).collect(),
+                aggregate: aggregate(&summaries),
+            })
+        })
+        .collect()
+}
+
+fn ms(v: Option<MeanStd>) -> String {
+    v.map_or("—".to_owned(), |m| format!("{:.1} ± {:.1}", m.mean, m.std))
+}
+
+fn paper_ms(v: [f64; 2]) -> String {
+    format!("{:.1} ± {:.1}", v[0], v[1])
+}
+
+/// Table 1 in the paper's layout, each of our rows followed by the paper's (Markdown).
+pub fn table1(cells: &[Cell], title: &str) -> String {
+    let mut s = format!("{title}\n\n| scenario | controller | runs | μ̃_m % | d̃_m,max % | μ̃_c % | d̃_c,max % | t̃_R % |\n|---|---|---|---|---|---|---|---|\n");
+    for c in cells {
+        let a = &c.aggregate;
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            c.scenario,
+            c.controller.to_uppercase(),
+            a.runs,
+            ms(a.mean_dm_pct),
+            ms(a.max_dm_pct),
+            ms(a.mean_dc_pct),
+            ms(a.max_dc_pct),
+            ms(a.t_r_pct)
+        );
+        if let Some(p) = paper_row(&c.scenario, &c.controller) {
+            let _ = writeln!(
+                s,
+                "| {} | {} (paper) | 5 | {} | {} | {} | {} | {} |",
+                c.scenario,
+                p.controller,
+                paper_ms(p.mean_dm_pct),
+                paper_ms(p.max_dm_pct),
+                paper_ms(p.mean_dc_pct),
+                paper_ms(p.max_dc_pct),
+                paper_ms(p.t_r_pct)
+            );
+        }
+    }
+    s
+}
+
+/// t_R and μ̃_m of each comparison observer side by side, one row per (scenario, controller)
+/// (Markdown); the default observer's alone when there are none.
+pub fn observer_comparison(default: &[Cell], compare: &[Vec<Cell>]) -> String {
+    let observers: Vec<&[Cell]> = if compare.is_empty() { vec![default] } else { compare.iter().map(Vec::as_slice).collect() };
+    let mut s = String::from("| scenario | controller |");
+    let mut rule = String::from("|---|---|");
+    for obs in &observers {
+        if let Some(c) = obs.first() {
+            let _ = write!(s, " t̃_R % (τ {:.1}) | μ̃_m % (τ {:.1}) |", c.optical_depth, c.optical_depth);
+            rule.push_str("---|---|");
+        }
+    }
+    s.push('\n');
+    s.push_str(&rule);
+    s.push('\n');
+    for (i, c) in default.iter().enumerate() {
+        let _ = write!(s, "| {} | {} |", c.scenario, c.controller.to_uppercase());
+        for obs in &observers {
+            if let Some(o) = obs.get(i) {
+                let _ = write!(s, " {} | {} |", ms(o.aggregate.t_r_pct), ms(o.aggregate.mean_dm_pct));
+            }
+        }
+        s.push('\n');
+    }
+    s
+}
+
+fn opt(v: Option<f64>) -> String {
+    v.map_or(String::new(), |v| format!("{v:.4}"))
+}
+
+/// Header of [`runs_csv`].
+pub const CSV_HEADER: &str = "scenario,controller,perception,seed,start_downwind_m,start_offset_m,start_height_m,start_heading_error_deg,end,sim_time_s,samples,l_ref_m,mean_dm_pct,max_dm_pct,mean_dc_pct,max_dc_pct,t_r_pct,frame_to_setpoint_p50_ms";
+
+/// One row per run, the default observer's metrics, then `t_r_pct_tau<τ>` per comparison observer.
+pub fn runs_csv(runs: &[RunResult]) -> String {
+    let mut s = String::from(CSV_HEADER);
+    if let Some(r) = runs.first() {
+        for c in &r.comparison {
+            let _ = write!(s, ",t_r_pct_tau{:.1},mean_dm_pct_tau{:.1}", c.optical_depth, c.optical_depth);
+        }
+    }
+    s.push('\n');
+    for r in runs {
+        let o = &r.observer.summary;
+        let st = r.start;
+        let end = match &r.end {
+            crate::run::End::Done(_) => "done",
+            crate::run::End::Failsafe(_) => "failsafe",
+            crate::run::End::SourceReached => "source_reached",
+            crate::run::End::Timeout => "timeout",
+        };
+        let _ = write!(
+            s,
+            "{},{},{},{},{},{},{},{},{},{:.2},{},{:.3},{},{},{},{},{},{:.1}",
+            r.scenario,
+            r.controller,
+            r.perception,
+            r.seed,
+            opt(st.map(|s| s.downwind_m)),
+            opt(st.map(|s| s.crosswind_offset_m)),
+            opt(st.map(|s| s.position_m[2])),
+            opt(st.map(|s| s.heading_error_deg)),
+            end,
+            r.sim_time_s,
+            o.samples,
+            o.l_ref_m,
+            opt(o.mean_dm_pct),
+            opt(o.max_dm_pct),
+            opt(o.mean_dc_pct),
+            opt(o.max_dc_pct),
+            opt(o.t_r_pct),
+            r.frame_to_setpoint_ms[0],
+        );
+        for c in &r.comparison {
+            let _ = write!(s, ",{},{}", opt(c.summary.t_r_pct), opt(c.summary.mean_dm_pct));
+        }
+        s.push('\n');
+    }
+    s
+}
