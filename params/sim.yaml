@@ -117,3 +117,12 @@
       rate_hz: 5.0
       mean_line_smoothing_m: 4.0
       compare_thresholds_kgpm2: [0.0001, 0.00025, 0.0005]  # also scored at optical depth 0.4, 1, 2 (report.json)
+      photo:                      # the authors' method: a nadir photo, Otsu, largest contour (docs/simulator.md)
+        enabled: true
+        altitude_m: 80.0          # observer drone height; footprint 123 m along x 92 m across the wind
+        width: 640                # the authors' camera (long side along the wind)
+        height: 480
+        fx_px: 417.0
+        fy_px: 417.0
+        centre_downwind_m: 55.0   # station the observer hovers over
+        rate_hz: 1.0              # photos per second (25-40 ms each to render)

@@ -5,6 +5,7 @@ import json
 import os
 import socket
 import subprocess
+import sys
 import time
 
 import pytest
@@ -116,6 +117,17 @@ def test_run_ends_and_writes_the_report(isolated_net, tmp_path):
     assert report["metrics"]["t_r_pct"] > 50
     lines = (out / "timeseries.csv").read_text().splitlines()
     assert lines[0].startswith("t_s,x_m,y_m,z_m") and len(lines) == report["samples"] + 1
+    assert (out / "observer.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    view = json.loads((out / "observer.json").read_text())
+    assert view["method"] == "column" and abs(view["optical_depth"] - 1.0) < 1e-9 and view["contour_m"] and view["mean_line_m"]
+    comparison = report["observer_comparison"]
+    assert [c["method"] for c in comparison] == ["column", "column", "column", "photo"]
+    assert [c["optical_depth"] for c in comparison[:3]] == pytest.approx([0.4, 1.0, 2.0])
+    assert comparison[3]["samples"] >= 5 and 60 < comparison[3]["otsu_threshold_grey_mean"] < 200, comparison[3]
+    assert (out / "photo.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and view["photo"]["contour_m"]
+    # the figure: scripts/plot_eval.py draws the trajectory over that view, with axes and a legend
+    p = subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_eval.py"), "run", str(out)], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
     assert (out / "topdown.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

@@ -3,7 +3,7 @@
 //!
 //! The library has no DDS in it: plume physics (`wind`, `plume`), the multirotor (`vehicle`,
 //! `geo`), the gimbal camera and renderer (`camera`, `look`, `render`), the autopilot (`autopilot`,
-//! and `mavlink_link`, its UDP endpoint), the observer and Table 1 metrics (`observer`,
+//! and `mavlink_link`, its UDP endpoint), the observers and Table 1 metrics (`observer`, `photo`,
 //! `metrics`), all on one clock in `world`; `env` is the in-plume tracking task as a gymnasium-style
 //! environment and `sim` the node's loop body. The binary (`main.rs`) wires `sim` to ROS 2.
 //!
@@ -29,6 +29,7 @@ pub mod mavlink_link;
 pub mod metrics;
 pub mod observer;
 pub mod params;
+pub mod photo;
 pub mod plume;
 pub mod render;
 pub mod rng;

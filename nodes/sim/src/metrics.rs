@@ -26,6 +26,7 @@
 //! All distances are horizontal: the observer looks straight down.
 
 use crate::observer::{measure, AxisFrame, ObserverError, ObserverParams, PlumeShape, TopDown};
+use crate::photo::{Photo, PhotoObserver, PhotoParams};
 use crate::plume::Plume;
 use plume_interfaces::plume_msgs::TrackingMetrics;
 use plume_interfaces::std_msgs::Header;
@@ -112,6 +113,34 @@ impl Summary {
     }
 }
 
+impl PhotoRun {
+    fn sample(&mut self, t_s: f64, drone_enu_m: [f64; 3], plume: &Plume, frame: AxisFrame) {
+        if self.observer.is_none() {
+            match PhotoObserver::new(&self.run.params.photo, frame) {
+                Ok(o) => self.observer = Some(o),
+                // validated with the observer's parameters; nothing to photograph with otherwise
+                Err(_) => return,
+            }
+        }
+        let Some(obs) = self.observer.as_mut() else { return };
+        let photo = obs.photograph(plume);
+        let shape = photo.shape(self.run.params.mean_line_smoothing_m);
+        // a drone outside the photo is seen nowhere: its ground point, which is off the photo's grid
+        let sc = obs.project_drone(drone_enu_m).unwrap_or_else(|| frame.to_frame(drone_enu_m));
+        self.run.sample_at(t_s, drone_enu_m, sc, shape.as_ref(), frame);
+        self.thresholds.push(photo.threshold);
+        self.last = Some(photo);
+    }
+
+    /// Mean of the photos' Otsu thresholds (grey levels), if any photo was taken.
+    pub fn mean_threshold(&self) -> Option<f64> {
+        (!self.thresholds.is_empty()).then(|| self.thresholds.iter().map(|&t| f64::from(t)).sum::<f64>() / self.thresholds.len() as f64)
+    }
+}
+
+/// How the photo observer decides what is smoke, as `report.json` names it.
+pub const PHOTO_METHOD: &str = "photo: the authors' method — a nadir photo from the observer drone (photo.rs), grey > Otsu's threshold, largest external contour filled, per-row mean line, the drone projected through the same camera";
+
 /// How the observer decides what is smoke, as `report.json` names it.
 pub const COLUMN_METHOD: &str = "column density: cells of the top-down column density at or above the threshold, largest 8-connected region with holes filled";
 
@@ -125,13 +154,25 @@ pub struct MetricsRun {
     samples: Vec<Sample>,
     next_due_s: Option<f64>,
     compare: Vec<MetricsRun>,
+    /// The photo observer (made at the first sample, when the plume's frame is known) and its run.
+    photo: Option<Box<PhotoRun>>,
+}
+
+/// The photo observer's camera, its samples and the Otsu thresholds its photos got.
+#[derive(Debug, Clone)]
+pub struct PhotoRun {
+    observer: Option<PhotoObserver>,
+    pub run: MetricsRun,
+    pub thresholds: Vec<u8>,
+    /// The last photo (the run's figure draws it).
+    pub last: Option<Photo>,
 }
 
 impl MetricsRun {
     /// A run with the default observer and no comparison observers.
     pub fn new(scenario: &str, controller: &str) -> MetricsRun {
-        let params = ObserverParams { compare_thresholds_kgpm2: Vec::new(), ..ObserverParams::default() };
-        MetricsRun { scenario: scenario.to_string(), controller: controller.to_string(), params, samples: Vec::new(), next_due_s: None, compare: Vec::new() }
+        let params = ObserverParams { compare_thresholds_kgpm2: Vec::new(), photo: PhotoParams { enabled: false, ..PhotoParams::default() }, ..ObserverParams::default() };
+        MetricsRun { scenario: scenario.to_string(), controller: controller.to_string(), params, samples: Vec::new(), next_due_s: None, compare: Vec::new(), photo: None }
     }
 
     pub fn with_params(scenario: &str, controller: &str, params: ObserverParams) -> Result<MetricsRun, ObserverError> {
@@ -139,9 +180,21 @@ impl MetricsRun {
         let compare = params
             .compare_thresholds_kgpm2
             .iter()
-            .map(|&t| MetricsRun { params: ObserverParams { threshold_kgpm2: t, compare_thresholds_kgpm2: Vec::new(), ..params.clone() }, ..MetricsRun::new(scenario, controller) })
+            .map(|&t| MetricsRun { params: ObserverParams { threshold_kgpm2: t, compare_thresholds_kgpm2: Vec::new(), photo: PhotoParams { enabled: false, ..params.photo.clone() }, ..params.clone() }, ..MetricsRun::new(scenario, controller) })
             .collect();
-        Ok(MetricsRun { params, compare, ..MetricsRun::new(scenario, controller) })
+        let photo = params.photo.enabled.then(|| {
+            let run = MetricsRun {
+                params: ObserverParams { rate_hz: params.photo.rate_hz, compare_thresholds_kgpm2: Vec::new(), photo: PhotoParams { enabled: false, ..params.photo.clone() }, ..params.clone() },
+                ..MetricsRun::new(scenario, controller)
+            };
+            Box::new(PhotoRun { observer: None, run, thresholds: Vec::new(), last: None })
+        });
+        Ok(MetricsRun { params, compare, photo, ..MetricsRun::new(scenario, controller) })
+    }
+
+    /// The photo observer's run, when `observer.photo.enabled`.
+    pub fn photo(&self) -> Option<&PhotoRun> {
+        self.photo.as_deref()
     }
 
     /// The comparison observers' runs, in `compare_thresholds_kgpm2` order.
@@ -175,6 +228,11 @@ impl MetricsRun {
     /// and the drone at `drone_enu_m` measured against it.
     pub fn sample(&mut self, t_s: f64, drone_enu_m: [f64; 3], plume: &Plume, mean_wind_mps: [f64; 3]) -> Sample {
         let image = TopDown::from_plume(plume, mean_wind_mps, &self.params);
+        if let Some(ph) = self.photo.as_deref_mut() {
+            if ph.run.is_due(t_s) {
+                ph.sample(t_s, drone_enu_m, plume, image.geom.frame);
+            }
+        }
         self.sample_image(t_s, drone_enu_m, &image)
     }
 
@@ -192,6 +250,12 @@ impl MetricsRun {
     pub fn sample_shape(&mut self, t_s: f64, drone_enu_m: [f64; 3], shape: Option<&PlumeShape>, frame: AxisFrame) -> Sample {
         let frame = shape.map_or(frame, |s| s.geom.frame);
         let sc = frame.to_frame(drone_enu_m);
+        self.sample_at(t_s, drone_enu_m, sc, shape, frame)
+    }
+
+    /// Take a sample of the drone at `drone_enu_m`, seen at the frame point `sc` (the photo
+    /// observer sees it displaced by parallax).
+    fn sample_at(&mut self, t_s: f64, drone_enu_m: [f64; 3], sc: [f64; 2], shape: Option<&PlumeShape>, frame: AxisFrame) -> Sample {
         let m = measure(shape, sc);
         let sample = Sample {
             t_s,
@@ -278,7 +342,7 @@ impl MetricsRun {
                 "t_r_pct": s.t_r_pct,
             })
         };
-        let comparison: Vec<serde_json::Value> = self
+        let mut comparison: Vec<serde_json::Value> = self
             .compare
             .iter()
             .map(|c| {
@@ -290,6 +354,16 @@ impl MetricsRun {
                 })
             })
             .collect();
+        if let Some(ph) = self.photo() {
+            comparison.push(serde_json::json!({
+                "method": "photo",
+                "description": PHOTO_METHOD,
+                "otsu_threshold_grey_mean": ph.mean_threshold(),
+                "rate_hz": ph.run.params.rate_hz,
+                "samples": ph.run.samples.len(),
+                "metrics": metrics(&ph.run.summary()),
+            }));
+        }
         serde_json::json!({
             "scenario": self.scenario,
             "controller": self.controller,

@@ -134,6 +134,8 @@ pub struct ObserverParams {
     /// Further thresholds each run is scored at beside `threshold_kgpm2`, kg/m² (report.json's
     /// `observer_comparison`); empty: none.
     pub compare_thresholds_kgpm2: Vec<f64>,
+    /// The authors' method, scored beside the column observers (`photo`).
+    pub photo: crate::photo::PhotoParams,
 }
 
 impl ObserverParams {
@@ -154,6 +156,7 @@ impl Default for ObserverParams {
             rate_hz: 5.0,
             mean_line_smoothing_m: 4.0,
             compare_thresholds_kgpm2: COMPARE_THRESHOLDS_KGPM2.to_vec(),
+            photo: crate::photo::PhotoParams::default(),
         }
     }
 }
@@ -162,6 +165,8 @@ impl Default for ObserverParams {
 pub enum ObserverError {
     #[error("observer.{name} must be {expect}, got {value}")]
     Invalid { name: &'static str, expect: &'static str, value: f64 },
+    #[error("{0}")]
+    Photo(String),
     #[error("{path}: {source}")]
     Io {
         path: String,
@@ -198,6 +203,7 @@ impl ObserverParams {
         for &t in &self.compare_thresholds_kgpm2 {
             check("compare_thresholds_kgpm2", "> 0 each", t > 0.0, t)?;
         }
+        self.photo.validate().map_err(ObserverError::Photo)?;
         Ok(())
     }
 }
@@ -848,6 +854,52 @@ pub fn plot_png(path: &Path, plume: &Plume, mean_wind_mps: [f64; 3], trajectory:
     let image = TopDown::from_plume(plume, mean_wind_mps, p);
     let shape = PlumeShape::from_image(&image, p);
     render_topdown(&image, shape.as_ref(), trajectory).write_png(path)
+}
+
+/// Write the observer's view for plotting (`scripts/plot_eval.py`): `observer.png`, the column
+/// density shaded by Beer–Lambert (grey 255·(1 − e^(−τ)), τ = k_ext·N; row 0 = the upwind end, the
+/// first station; column 0 = the leftmost crosswind position), and `observer.json`: the method and
+/// threshold, the frame (`origin_enu_m`, unit `downwind`; crosswind is downwind turned 90°
+/// clockwise), the grid (`station0_m`, `cross0_m`, `cell_m`, `rows`, `cols`), the contour and the
+/// mean line as `[station_m, cross_m]` points (empty when no smoke is in view). With a `photo`
+/// (the photo observer's last), also `photo.png` (RGB, row 0 the most downwind station) and its
+/// grid, Otsu threshold, contour and mean line under `photo` in the JSON.
+pub fn write_snapshot(dir: &Path, image: &TopDown, photo: Option<&crate::photo::Photo>, p: &ObserverParams) -> Result<(), ObserverError> {
+    let g = image.geom;
+    let shape = PlumeShape::from_image(image, p);
+    let grey: Vec<u8> = image.column_kgpm2.iter().map(|&n| (255.0 * (1.0 - (-SMOKE_MASS_EXTINCTION_M2PKG * n).exp())).round().clamp(0.0, 255.0) as u8).collect();
+    let png = dir.join("observer.png");
+    crate::render::write_png(&png, g.cols as u32, g.rows as u32, &grey, 1).map_err(|e| ObserverError::Io { path: png.display().to_string(), source: std::io::Error::other(e.to_string()) })?;
+    let io = |path: &Path, e: String| ObserverError::Io { path: path.display().to_string(), source: std::io::Error::other(e) };
+    let photo_json = match photo {
+        Some(ph) => {
+            let path = dir.join("photo.png");
+            crate::render::write_png(&path, ph.geom.cols as u32, ph.geom.rows as u32, &ph.rgb, 3).map_err(|e| io(&path, e.to_string()))?;
+            let shape = ph.shape(p.mean_line_smoothing_m);
+            let pg = ph.geom;
+            serde_json::json!({
+                "image": "photo.png",
+                "otsu_threshold_grey": ph.threshold,
+                "grid": { "station0_m": pg.station0_m, "cross0_m": pg.cross0_m, "cell_m": pg.cell_m, "rows": pg.rows, "cols": pg.cols },
+                "contour_m": shape.as_ref().map_or(Vec::new(), |s| s.contour_m.clone()),
+                "mean_line_m": shape.as_ref().map_or(Vec::new(), |s| s.mean_line_m.clone()),
+            })
+        }
+        None => serde_json::Value::Null,
+    };
+    let json = serde_json::json!({
+        "method": "column",
+        "photo": photo_json,
+        "threshold_kgpm2": p.threshold_kgpm2,
+        "optical_depth": p.optical_depth(),
+        "image": "observer.png",
+        "frame": { "origin_enu_m": g.frame.origin_m, "downwind": g.frame.downwind },
+        "grid": { "station0_m": g.station0_m, "cross0_m": g.cross0_m, "cell_m": g.cell_m, "rows": g.rows, "cols": g.cols },
+        "contour_m": shape.as_ref().map_or(Vec::new(), |s| s.contour_m.clone()),
+        "mean_line_m": shape.as_ref().map_or(Vec::new(), |s| s.mean_line_m.clone()),
+    });
+    let path = dir.join("observer.json");
+    std::fs::write(&path, serde_json::to_string(&json).unwrap_or_default() + "\n").map_err(|source| ObserverError::Io { path: path.display().to_string(), source })
 }
 
 #[cfg(test)]

@@ -72,7 +72,7 @@ pub struct RunParams {
     /// Stop when the vehicle is within this horizontal distance of the source, m (0: never) — the
     /// paper's "reached the source region".
     pub stop_at_source_m: f64,
-    /// Directory for the run report (`report.json`, `timeseries.csv`, `topdown.png`); "" = none.
+    /// Directory for the run report (`report.json`, `timeseries.csv`, `observer.png`, `observer.json`); "" = none.
     pub report_dir: String,
     /// Controller label written into the report and `sim/metrics` (the sim cannot know it).
     pub controller: String,
@@ -216,7 +216,7 @@ impl SimParams {
             ParamSpec::new("clock.publish", "publish /clock and stamp with simulated time").read_only(),
             ParamSpec::new("run.duration_s", "stop after this much simulated time (0: until stopped)").double_range(0.0, 1e6).read_only(),
             ParamSpec::new("run.stop_at_source_m", "stop when this close (horizontally) to the source (0: never)").double_range(0.0, 1000.0).read_only(),
-            ParamSpec::new("run.report_dir", "directory for report.json, timeseries.csv, topdown.png (empty: none)").read_only(),
+            ParamSpec::new("run.report_dir", "directory for report.json, timeseries.csv, observer.png and observer.json (empty: none)").read_only(),
             ParamSpec::new("run.controller", "controller label for the report").read_only(),
             ParamSpec::new("wind.base_mps", "constant wind [x, y, z], m/s (ENU)").read_only(),
             ParamSpec::new("wind.sine_x", "crosswind sinusoids [amplitude_mps, frequency_hz, phase_rad, ...]").double_array().read_only(),

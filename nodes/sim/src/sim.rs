@@ -260,13 +260,17 @@ impl SimCore {
         }
     }
 
-    /// Writes `report.json`, `timeseries.csv` and `topdown.png` into `dir` (created if missing).
+    /// Writes `report.json`, `timeseries.csv` and the observer's view at the end of the run
+    /// (`observer.png`, `observer.json`: `observer::write_snapshot`) into `dir` (created if
+    /// missing); `scripts/plot_eval.py run DIR` draws them as `topdown.png`.
     pub fn write_report(&self, dir: &Path) -> Result<(), SimError> {
         std::fs::create_dir_all(dir).map_err(|source| SimError::Io { path: dir.display().to_string(), source })?;
         self.metrics.write_report(&dir.join("report.json"))?;
         self.metrics.write_csv(&dir.join("timeseries.csv"))?;
         let w = self.world.wind().mean_velocity();
-        crate::observer::plot_png(&dir.join("topdown.png"), self.world.plume(), w, &self.metrics.trajectory(), &self.p.observer)?;
+        let image = crate::observer::TopDown::from_plume(self.world.plume(), w, &self.p.observer);
+        let photo = self.metrics.photo().and_then(|p| p.last.as_ref());
+        crate::observer::write_snapshot(dir, &image, photo, &self.p.observer)?;
         Ok(())
     }
 }

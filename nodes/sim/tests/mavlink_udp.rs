@@ -270,7 +270,8 @@ fn guided_takeoff_velocity_timeout_over_udp_with_garbage() {
     assert!(c.seen.local.as_ref().unwrap().vx > 0.8, "still going before the timeout: {:?}", c.seen.local);
     c.until(3.0, "guided timeout", |s| s.texts.iter().any(|t| t.contains("guided velocity timeout")));
     assert!(stopped_at.elapsed() > Duration::from_millis(2900));
-    c.until(3.0, "stopped", |s| s.local.as_ref().is_some_and(|l| l.vx.abs() < 0.05));
+    // the velocity loop's I term learned the drag of 1 m/s and unlearns it over a few seconds
+    c.until(6.0, "stopped", |s| s.local.as_ref().is_some_and(|l| l.vx.abs() < 0.05));
     assert_eq!(c.seen.bad_bytes, 0);
 
     sim.stop.store(true, Ordering::Relaxed);
