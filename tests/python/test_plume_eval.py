@@ -9,6 +9,7 @@
   (scripts/eval_agreement.py --check), in the private network namespace."""
 import json
 import subprocess
+import sys
 
 from conftest import ROOT, binary
 
@@ -31,6 +32,12 @@ def test_same_arguments_give_byte_identical_results(tmp_path):
     assert starts[0] != starts[1], "each seed draws its own start"
     for s in starts:
         assert 30.0 <= s["downwind_m"] <= 70.0 and 2.0 <= s["position_m"][2] <= 6.0 and abs(s["heading_error_deg"]) <= 15.0, s
+    # the figures: one per scenario, a panel per seed, from the runs' observer views
+    r = subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_eval.py"), "matrix", str(tmp_path / "run0")], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    for name in ("S-pid.png", "UH-pid.png"):
+        assert (tmp_path / "run0" / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "run0" / "runs" / "UH-pid-2" / "photo.png").exists()
 
 
 def test_one_seed_of_s_with_the_model_in_the_loop(tmp_path):
@@ -45,11 +52,14 @@ def test_one_seed_of_s_with_the_model_in_the_loop(tmp_path):
     assert run["frames"] >= 590 and run["valid_segments"] >= 0.9 * run["frames"], (run["frames"], run["valid_segments"])
     s = run["observer"]["summary"]
     assert s["samples"] >= 95 and s["t_r_pct"] is not None and s["mean_dm_pct"] is not None, s
-    assert [round(c["optical_depth"], 3) for c in run["comparison"]] == [0.4, 1.0, 2.0]
+    assert [(c["method"], c["optical_depth"] and round(c["optical_depth"], 3)) for c in run["comparison"]] == [
+        ("column", 0.4), ("column", 1.0), ("column", 2.0), ("photo", None)]
+    photo = run["comparison"][3]
+    assert 60 < photo["otsu_threshold_grey"] < 200 and photo["summary"]["samples"] >= 19, photo
     assert 30.0 < run["frame_to_setpoint_ms"][0] < 200.0, run["frame_to_setpoint_ms"]
     csv = (tmp_path / "runs.csv").read_text().splitlines()
     assert csv[0].startswith("scenario,controller,perception,seed,") and csv[1].startswith("S,pid,model,1,")
-    assert "t_r_pct_tau0.4" in csv[0] and "t_r_pct_tau2.0" in csv[0]
+    assert "t_r_pct_tau0.4" in csv[0] and "t_r_pct_tau2.0" in csv[0] and "t_r_pct_photo" in csv[0]
     timing = json.loads((tmp_path / "timing.json").read_text())
     assert timing["runs"] == 1 and timing["cpu_s"]["inference_s"] > 0.0
 

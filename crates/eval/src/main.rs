@@ -237,7 +237,7 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
     let default_cells = cells(&runs, None);
     let n_compare = runs.first().map_or(0, |r| r.comparison.len());
     let compare_cells: Vec<_> = (0..n_compare).map(|i| cells(&runs, Some(i))).collect();
-    let od = runs.first().map_or(f64::NAN, |r| r.observer.optical_depth);
+    let od = runs.first().and_then(|r| r.observer.optical_depth).unwrap_or(f64::NAN);
     let start = if a.fixed_start { "the fixed start of params/sim.yaml".to_owned() } else { "starts drawn per seed (start.* in params/sim.yaml)".to_owned() };
     let title = format!(
         "Table 1: {} seeds ({}), perception {}, observer column density at optical depth {od:.1}, {start}, {} s, latency {} ms",
@@ -274,6 +274,13 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
     write(&out.join("results.json"), &(serde_json::to_string_pretty(&results)? + "\n"))?;
     write(&out.join("runs.csv"), &runs_csv(&runs))?;
     write(&out.join("table.md"), &md)?;
+    for (r, job) in runs.iter().zip(&jobs) {
+        if let Some(image) = &r.final_image {
+            let dir = out.join("runs").join(format!("{}-{}-{}", r.scenario, r.controller, r.seed));
+            std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+            plume_sim::observer::write_snapshot(&dir, image, r.final_photo.as_ref(), &job.setup.sim.observer)?;
+        }
+    }
 
     let mut total = Timing::default();
     for r in &runs {
@@ -300,6 +307,6 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
         pct(total.inference_s),
         pct(total.rest_s)
     );
-    println!("wrote {}/results.json, runs.csv, table.md, timing.json", out.display());
+    println!("wrote {}/results.json, runs.csv, table.md, timing.json, runs/*/observer.{{png,json}} (scripts/plot_eval.py matrix {} draws the figures)", out.display(), out.display());
     Ok(())
 }

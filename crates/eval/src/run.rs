@@ -40,6 +40,9 @@ use smoke_perception::segment::{segment_msg, Chosen};
 /// MAVLink ids the harness's "bridge" uses: MAVROS's companion defaults (system 1, component 191).
 const BRIDGE_HEADER: MavHeader = MavHeader { system_id: 1, component_id: 191, sequence: 0 };
 
+/// Ground-truth masks are rendered at the camera's resolution divided by this.
+const IDEAL_MASK_SCALE: u32 = 2;
+
 /// ArduCopter's GUIDED custom mode number (DESIGN §4).
 const ARDUCOPTER_GUIDED: u32 = 4;
 
@@ -51,8 +54,10 @@ const OVERRUN_S: f64 = 30.0;
 pub enum Perception<'a> {
     /// The rendered RGB frame through a YOLOv8 segmentation model, as `smoke_perception` does.
     Model { model: &'a mut YoloModel, decode: DecodeParams, min_area_px: usize },
-    /// The simulator's ground-truth dense-smoke mask (`render.mask_threshold_kgpm2`) at the camera's
-    /// resolution, taken whole as one segment when it reaches `min_area_px`.
+    /// The simulator's ground-truth dense-smoke mask (`render.mask_threshold_kgpm2`), taken whole
+    /// as one segment when it reaches `min_area_px` (of the camera's resolution). Rendered at half
+    /// the camera's resolution (`IDEAL_MASK_SCALE`): a quarter of the cost, and the centroid of a
+    /// segment of ≥ 200 px moves by well under a pixel of the camera image.
     Ideal { min_area_px: usize },
 }
 
@@ -96,8 +101,13 @@ pub enum End {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ObserverSummary {
     pub method: &'static str,
-    pub threshold_kgpm2: f64,
-    pub optical_depth: f64,
+    /// "τ 1.0" for a column observer, "photo" for the authors' method.
+    pub label: String,
+    /// Column observers: the threshold and its optical depth; the photo: none (Otsu per photo).
+    pub threshold_kgpm2: Option<f64>,
+    pub optical_depth: Option<f64>,
+    /// The photo observer: the mean of its photos' Otsu thresholds, grey levels.
+    pub otsu_threshold_grey: Option<f64>,
     pub summary: Summary,
 }
 
@@ -133,7 +143,7 @@ pub struct RunResult {
     pub frame_to_setpoint_ms: [f64; 2],
     /// The default observer.
     pub observer: ObserverSummary,
-    /// The comparison observers (`observer.compare_thresholds_kgpm2`).
+    /// The comparison observers (`observer.compare_thresholds_kgpm2`), then the photo observer.
     pub comparison: Vec<ObserverSummary>,
     /// The observer samples' drone positions and whether inside: `[t_s, x_m, y_m, inside 0/1]`.
     pub trajectory: Vec<[f64; 4]>,
@@ -141,6 +151,12 @@ pub struct RunResult {
     pub transitions: Vec<(f64, String, String, String)>,
     #[serde(skip)]
     pub timing: Timing,
+    /// The observer image at the end of the run (for the figures: `observer::write_snapshot`).
+    #[serde(skip)]
+    pub final_image: Option<plume_sim::observer::TopDown>,
+    /// The photo observer's last photo.
+    #[serde(skip)]
+    pub final_photo: Option<plume_sim::photo::Photo>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -174,7 +190,19 @@ fn phase_ns(seed: u64, salt: u64, period_ns: i64) -> i64 {
 }
 
 fn observer_summary(m: &plume_sim::metrics::MetricsRun) -> ObserverSummary {
-    ObserverSummary { method: "column", threshold_kgpm2: m.params().threshold_kgpm2, optical_depth: m.params().optical_depth(), summary: m.summary() }
+    let od = m.params().optical_depth();
+    ObserverSummary {
+        method: "column",
+        label: format!("τ {od:.1}"),
+        threshold_kgpm2: Some(m.params().threshold_kgpm2),
+        optical_depth: Some(od),
+        otsu_threshold_grey: None,
+        summary: m.summary(),
+    }
+}
+
+fn photo_summary(p: &plume_sim::metrics::PhotoRun) -> ObserverSummary {
+    ObserverSummary { method: "photo", label: "photo".into(), threshold_kgpm2: None, optical_depth: None, otsu_threshold_grey: p.mean_threshold(), summary: p.run.summary() }
 }
 
 /// Runs one tracking run of `setup` with `perception`; `seed` is the simulator's seed (plume,
@@ -191,7 +219,8 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
     }
     let mut core = SimCore::new(&sim)?;
     let intrinsics = *core.world().intrinsics();
-    let mut renderer = Renderer::new(intrinsics);
+    let mask_k = intrinsics.scaled(intrinsics.width / IDEAL_MASK_SCALE, intrinsics.height / IDEAL_MASK_SCALE);
+    let mut renderer = Renderer::new(mask_k);
     let mut mask_buf = Vec::new();
     let frame_period_s = 1.0 / sim.camera.rate_hz;
     let mut next_frame_s = 0.0;
@@ -259,10 +288,11 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
                 Perception::Ideal { min_area_px } => {
                     let t1 = Instant::now();
                     let pose = core.world().camera_pose();
-                    renderer.render_mask(core.world().plume(), &pose, &intrinsics, sim.render.mask_threshold_kgpm2, &mut mask_buf);
-                    let mask = Mask { width: intrinsics.width as usize, height: intrinsics.height as usize, data: mask_buf.iter().map(|&v| v > 0).collect() };
+                    renderer.render_mask(core.world().plume(), &pose, &mask_k, sim.render.mask_threshold_kgpm2, &mut mask_buf);
+                    let mask = Mask { width: mask_k.width as usize, height: mask_k.height as usize, data: mask_buf.iter().map(|&v| v > 0).collect() };
                     timing.mask_s += t1.elapsed().as_secs_f64();
-                    let chosen = (mask.count() >= *min_area_px).then_some(Chosen { mask: &mask, confidence: 1.0 });
+                    let min_area = min_area_px.div_ceil((IDEAL_MASK_SCALE * IDEAL_MASK_SCALE) as usize);
+                    let chosen = (mask.count() >= min_area).then_some(Chosen { mask: &mask, confidence: 1.0 });
                     segment_msg(chosen.as_ref(), mask.width, mask.height, stamp, &sim.render.frame_id)
                 }
             };
@@ -331,6 +361,7 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
     };
     latencies.sort_by(f64::total_cmp);
     let metrics = core.metrics();
+    let final_image = plume_sim::observer::TopDown::from_plume(core.world().plume(), core.world().wind().mean_velocity(), metrics.params());
     timing.wall_s = wall.elapsed().as_secs_f64();
     Ok(RunResult {
         scenario: sim.scenario.clone(),
@@ -344,9 +375,11 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
         valid_segments: valid,
         frame_to_setpoint_ms: [percentile(&latencies, 0.5), percentile(&latencies, 0.99)],
         observer: observer_summary(metrics),
-        comparison: metrics.comparison().iter().map(observer_summary).collect(),
+        comparison: metrics.comparison().iter().map(observer_summary).chain(metrics.photo().map(photo_summary)).collect(),
         trajectory: metrics.samples().iter().map(|s| [s.t_s, s.drone_enu_m[0], s.drone_enu_m[1], f64::from(u8::from(s.inside))]).collect(),
         transitions,
         timing,
+        final_image: Some(final_image),
+        final_photo: metrics.photo().and_then(|p| p.last.clone()),
     })
 }

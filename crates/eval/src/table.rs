@@ -13,8 +13,10 @@ use crate::run::{ObserverSummary, RunResult};
 pub struct Cell {
     pub scenario: String,
     pub controller: String,
-    pub optical_depth: f64,
-    pub threshold_kgpm2: f64,
+    /// The observer: "τ 1.0", "photo".
+    pub observer: String,
+    pub optical_depth: Option<f64>,
+    pub threshold_kgpm2: Option<f64>,
     pub seeds: Vec<u64>,
     pub aggregate: Aggregate,
 }
@@ -48,6 +50,7 @@ pub fn cells(runs: &[RunResult], observer: Option<usize>) -> Vec<Cell> {
             Some(Cell {
                 scenario,
                 controller,
+                observer: first.label.clone(),
                 optical_depth: first.optical_depth,
                 threshold_kgpm2: first.threshold_kgpm2,
                 seeds: sel.iter().map(|r| r.seed).collect(),
@@ -107,7 +110,7 @@ pub fn observer_comparison(default: &[Cell], compare: &[Vec<Cell>]) -> String {
     let mut rule = String::from("|---|---|");
     for obs in &observers {
         if let Some(c) = obs.first() {
-            let _ = write!(s, " t̃_R % (τ {:.1}) | μ̃_m % (τ {:.1}) |", c.optical_depth, c.optical_depth);
+            let _ = write!(s, " t̃_R % ({}) | μ̃_m % ({}) |", c.observer, c.observer);
             rule.push_str("---|---|");
         }
     }
@@ -133,12 +136,14 @@ fn opt(v: Option<f64>) -> String {
 /// Header of [`runs_csv`].
 pub const CSV_HEADER: &str = "scenario,controller,perception,seed,start_downwind_m,start_offset_m,start_height_m,start_heading_error_deg,end,sim_time_s,samples,l_ref_m,mean_dm_pct,max_dm_pct,mean_dc_pct,max_dc_pct,t_r_pct,frame_to_setpoint_p50_ms";
 
-/// One row per run, the default observer's metrics, then `t_r_pct_tau<τ>` per comparison observer.
+/// One row per run, the default observer's metrics, then `t_r_pct_tau<τ>` / `mean_dm_pct_tau<τ>`
+/// per comparison observer and `t_r_pct_photo` / `mean_dm_pct_photo` for the photo observer.
 pub fn runs_csv(runs: &[RunResult]) -> String {
     let mut s = String::from(CSV_HEADER);
     if let Some(r) = runs.first() {
         for c in &r.comparison {
-            let _ = write!(s, ",t_r_pct_tau{:.1},mean_dm_pct_tau{:.1}", c.optical_depth, c.optical_depth);
+            let name = c.optical_depth.map_or(c.method.to_owned(), |od| format!("tau{od:.1}"));
+            let _ = write!(s, ",t_r_pct_{name},mean_dm_pct_{name}");
         }
     }
     s.push('\n');
