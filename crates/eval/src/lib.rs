@@ -72,7 +72,9 @@ pub fn run_all(jobs: &[Job], perception: &PerceptionChoice, workers: usize, prog
                     let Some(job) = jobs.get(i) else { return };
                     let p = match (perception, model.as_mut()) {
                         (PerceptionChoice::Model { decode, min_area_px, .. }, Some(m)) => Perception::Model { model: m, decode: *decode, min_area_px: *min_area_px },
-                        (PerceptionChoice::Ideal { min_area_px }, _) | (PerceptionChoice::Model { min_area_px, .. }, None) => Perception::Ideal { min_area_px: *min_area_px },
+                        (&PerceptionChoice::Ideal { min_area_px }, _) => Perception::Ideal { min_area_px },
+                        // the model was loaded above or the worker returned
+                        (PerceptionChoice::Model { .. }, None) => return,
                     };
                     match run::run(&job.setup, p, job.seed) {
                         Ok(r) => {

@@ -138,15 +138,6 @@ fn write(path: &Path, text: &str) -> anyhow::Result<()> {
     std::fs::write(path, text).with_context(|| format!("cannot write {}", path.display()))
 }
 
-fn add(t: &mut Timing, r: &Timing) {
-    t.wall_s += r.wall_s;
-    t.sim_s += r.sim_s;
-    t.mask_s += r.mask_s;
-    t.perception_s += r.perception_s;
-    t.inference_s += r.inference_s;
-    t.rest_s += r.rest_s;
-}
-
 fn main() -> ExitCode {
     let argv: Vec<String> = std::env::args().skip(1).collect();
     match real_main(&argv) {
@@ -284,7 +275,7 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
 
     let mut total = Timing::default();
     for r in &runs {
-        add(&mut total, &r.timing);
+        total += r.timing;
     }
     let sim_s: f64 = runs.iter().map(|r| r.sim_time_s).sum();
     let per_run: Vec<serde_json::Value> = runs

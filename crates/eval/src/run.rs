@@ -29,7 +29,7 @@ use plume_interfaces::std_msgs::Header;
 use plume_sim::metrics::Summary;
 use plume_sim::params::SimParams;
 use plume_sim::render::Renderer;
-use plume_sim::sim::SimCore;
+use plume_sim::sim::{FrameSchedule, SimCore};
 use plume_sim::world::DrawnStart;
 use serde::Serialize;
 use smoke_perception::decode::{DecodeParams, Mask};
@@ -97,6 +97,18 @@ pub enum End {
     Timeout,
 }
 
+impl End {
+    /// The end's name, as results.json's key spells it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            End::Done(_) => "done",
+            End::Failsafe(_) => "failsafe",
+            End::SourceReached => "source_reached",
+            End::Timeout => "timeout",
+        }
+    }
+}
+
 /// One observer's figures for the run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct ObserverSummary {
@@ -124,6 +136,17 @@ pub struct Timing {
     pub inference_s: f64,
     /// Controller, supervisor and the setpoint hand-over.
     pub rest_s: f64,
+}
+
+impl std::ops::AddAssign for Timing {
+    fn add_assign(&mut self, r: Timing) {
+        self.wall_s += r.wall_s;
+        self.sim_s += r.sim_s;
+        self.mask_s += r.mask_s;
+        self.perception_s += r.perception_s;
+        self.inference_s += r.inference_s;
+        self.rest_s += r.rest_s;
+    }
 }
 
 /// One run's outcome.
@@ -222,8 +245,8 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
     let mask_k = intrinsics.scaled(intrinsics.width / IDEAL_MASK_SCALE, intrinsics.height / IDEAL_MASK_SCALE);
     let mut renderer = Renderer::new(mask_k);
     let mut mask_buf = Vec::new();
-    let frame_period_s = 1.0 / sim.camera.rate_hz;
-    let mut next_frame_s = 0.0;
+    // the ground-truth masks' frames, on the schedule SimCore renders the camera's on
+    let mut ideal_frames = FrameSchedule::new(sim.camera.rate_hz);
     let mut tracker = Tracker::new(setup.controller.clone());
     let mut sup_params = setup.supervisor.clone();
     sup_params.autostart = true;
@@ -263,16 +286,7 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
         let now = ns(t_s);
         let frame_due = match perception {
             Perception::Model { .. } => out.frame,
-            Perception::Ideal { .. } => {
-                let due = t_s + 1e-9 >= next_frame_s;
-                if due {
-                    next_frame_s += frame_period_s;
-                    if next_frame_s < t_s {
-                        next_frame_s = t_s + frame_period_s;
-                    }
-                }
-                due
-            }
+            Perception::Ideal { .. } => ideal_frames.due(t_s),
         };
         if frame_due {
             frames += 1;

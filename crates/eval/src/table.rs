@@ -150,12 +150,6 @@ pub fn runs_csv(runs: &[RunResult]) -> String {
     for r in runs {
         let o = &r.observer.summary;
         let st = r.start;
-        let end = match &r.end {
-            crate::run::End::Done(_) => "done",
-            crate::run::End::Failsafe(_) => "failsafe",
-            crate::run::End::SourceReached => "source_reached",
-            crate::run::End::Timeout => "timeout",
-        };
         let _ = write!(
             s,
             "{},{},{},{},{},{},{},{},{},{:.2},{},{:.3},{},{},{},{},{},{:.1}",
@@ -167,7 +161,7 @@ pub fn runs_csv(runs: &[RunResult]) -> String {
             opt(st.map(|s| s.crosswind_offset_m)),
             opt(st.map(|s| s.position_m[2])),
             opt(st.map(|s| s.heading_error_deg)),
-            end,
+            r.end.name(),
             r.sim_time_s,
             o.samples,
             o.l_ref_m,

@@ -167,6 +167,8 @@ pub enum ObserverError {
     Invalid { name: &'static str, expect: &'static str, value: f64 },
     #[error("{0}")]
     Photo(String),
+    #[error(transparent)]
+    Render(#[from] crate::render::RenderError),
     #[error("{path}: {source}")]
     Io {
         path: String,
@@ -868,13 +870,10 @@ pub fn write_snapshot(dir: &Path, image: &TopDown, photo: Option<&crate::photo::
     let g = image.geom;
     let shape = PlumeShape::from_image(image, p);
     let grey: Vec<u8> = image.column_kgpm2.iter().map(|&n| (255.0 * (1.0 - (-SMOKE_MASS_EXTINCTION_M2PKG * n).exp())).round().clamp(0.0, 255.0) as u8).collect();
-    let png = dir.join("observer.png");
-    crate::render::write_png(&png, g.cols as u32, g.rows as u32, &grey, 1).map_err(|e| ObserverError::Io { path: png.display().to_string(), source: std::io::Error::other(e.to_string()) })?;
-    let io = |path: &Path, e: String| ObserverError::Io { path: path.display().to_string(), source: std::io::Error::other(e) };
+    crate::render::write_png(&dir.join("observer.png"), g.cols as u32, g.rows as u32, &grey, 1)?;
     let photo_json = match photo {
         Some(ph) => {
-            let path = dir.join("photo.png");
-            crate::render::write_png(&path, ph.geom.cols as u32, ph.geom.rows as u32, &ph.rgb, 3).map_err(|e| io(&path, e.to_string()))?;
+            crate::render::write_png(&dir.join("photo.png"), ph.geom.cols as u32, ph.geom.rows as u32, &ph.rgb, 3)?;
             let shape = ph.shape(p.mean_line_smoothing_m);
             let pg = ph.geom;
             serde_json::json!({

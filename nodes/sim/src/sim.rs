@@ -75,9 +75,35 @@ pub struct SimCore {
     dt_s: f64,
     steps: u64,
     frames: u64,
-    next_frame_s: f64,
+    camera: FrameSchedule,
     next_truth_s: f64,
     rgb: Vec<u8>,
+}
+
+/// The camera's frame times: due at t = 0, then every period on a fixed grid; after a gap (a step
+/// longer than the period) the grid restarts from the late frame instead of bursting.
+#[derive(Debug, Clone)]
+pub struct FrameSchedule {
+    period_s: f64,
+    next_s: f64,
+}
+
+impl FrameSchedule {
+    pub fn new(rate_hz: f64) -> FrameSchedule {
+        FrameSchedule { period_s: 1.0 / rate_hz, next_s: 0.0 }
+    }
+
+    /// Whether a frame is due at `t_s` (and if so, the next one is scheduled).
+    pub fn due(&mut self, t_s: f64) -> bool {
+        if t_s + 1e-9 < self.next_s {
+            return false;
+        }
+        self.next_s += self.period_s;
+        if self.next_s < t_s {
+            self.next_s = t_s + self.period_s;
+        }
+        true
+    }
 }
 
 /// Seed stream of the look, apart from the plume's.
@@ -106,7 +132,7 @@ impl SimCore {
             dt_s: 1.0 / p.physics_rate_hz,
             steps: 0,
             frames: 0,
-            next_frame_s: 0.0,
+            camera: FrameSchedule::new(p.camera.rate_hz),
             next_truth_s: 0.0,
             rgb: Vec::new(),
         })
@@ -170,14 +196,10 @@ impl SimCore {
         self.world.step(self.dt_s);
         self.steps += 1;
         let t = self.world.time_s();
-        if self.p.render.enabled && t + 1e-9 >= self.next_frame_s {
+        if self.p.render.enabled && self.camera.due(t) {
             let pose = self.world.camera_pose();
             self.renderer.render_rgb(self.world.plume(), &pose, &self.look, self.frames, &mut self.rgb);
             self.frames += 1;
-            self.next_frame_s += 1.0 / self.p.camera.rate_hz;
-            if self.next_frame_s < t {
-                self.next_frame_s = t + 1.0 / self.p.camera.rate_hz;
-            }
             out.frame = true;
         }
         if self.tracking() && self.metrics.is_due(t) {

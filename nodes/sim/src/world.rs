@@ -197,12 +197,12 @@ impl World {
         let mut vehicle = Vehicle::new(&c.vehicle, [pos[0], pos[1], z], yaw);
         vehicle.set_gimbal_pitch(s.gimbal_pitch_deg);
         vehicle.teleport([pos[0], pos[1], z], yaw);
-        let w0 = wind.velocity(0.0);
-        let m0 = plume.meander();
-        vehicle.set_wind([w0[0] + m0[0], w0[1] + m0[1], w0[2] + m0[2]]);
-        vehicle.settle_in_wind();
         let intrinsics = c.camera.intrinsics();
-        Ok(World { t_s: 0.0, wind, plume, vehicle, camera: c.camera.clone(), intrinsics, drawn })
+        let mut world = World { t_s: 0.0, wind, plume, vehicle, camera: c.camera.clone(), intrinsics, drawn };
+        // a vehicle that has been hovering: its velocity loop holds it against the wind already
+        world.vehicle.set_wind(world.wind_now());
+        world.vehicle.settle_in_wind();
+        Ok(world)
     }
 
     /// The drawn start, when `start.random` asked for one.
