@@ -16,7 +16,6 @@ falls outside it.
 import argparse
 import csv
 import json
-import os
 import subprocess
 import sys
 from pathlib import Path
@@ -40,14 +39,11 @@ def graph_run(scenario, seed, duration, out):
 
 
 def harness_run(scenario, seed, duration, handover_s, out):
-    binary = os.environ.get("PLUME_BIN_DIR", str(ROOT / "target/release")) + "/plume_eval"
-    cmd = [binary, "--scenario", scenario, "--seed-list", str(seed), "--duration", str(duration),
-           "--handover-s", f"{handover_s:.3f}", "--jobs", "1", "--out", str(out)]
-    env = dict(os.environ)
-    lib = ROOT / ".local/lib/libonnxruntime.so.1.31.1"  # scripts/setup.sh puts it there (.local/env.sh)
-    if not env.get("ORT_DYLIB_PATH") and lib.exists():
-        env["ORT_DYLIB_PATH"] = str(lib)
-    r = subprocess.run(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    args = ["--scenario", scenario, "--seed-list", str(seed), "--duration", str(duration),
+            "--handover-s", f"{handover_s:.3f}", "--jobs", "1", "--out", str(out)]
+    # in the environment the launch scripts use (.local/env.sh: ORT_DYLIB_PATH, PLUME_BIN_DIR)
+    cmd = ["bash", "-c", 'source .local/env.sh && exec "$PLUME_BIN_DIR/plume_eval" "$@"', "plume_eval", *args]
+    r = subprocess.run(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     (out / "agreement_harness.txt").write_text(r.stdout)
     if r.returncode != 0:
         raise SystemExit(f"eval_agreement: plume_eval {scenario} seed {seed} failed ({r.returncode}):\n{r.stdout[-3000:]}")

@@ -14,9 +14,9 @@
 # params/scenarios/<scenario>.yaml, airborne in LOITER), mavlink_bridge, smoke_perception (segment
 # mode, the shipped model), plume_controller, mission_supervisor (autostart, duration). Hands over
 # with /mavros/set_mode GUIDED, follows supervisor/state, stops the nodes (SIGINT) and prints the
-# metrics of plume_sim's report. Writes to --out: report.json, timeseries.csv, observer.png and
-# observer.json (the simulator's run report), topdown.png (scripts/plot_eval.py: the trajectory over
-# the observer's view, axes in metres), logs/<node>.log, launch.log (every supervisor transition), and with
+# metrics of plume_sim's report. Writes to --out: report.json, timeseries.csv, observer.png,
+# photo.png and observer.json (the simulator's run report), topdown.png (scripts/plot_eval.py: the
+# trajectory over both observers' views, axes in metres), logs/<node>.log, launch.log (every supervisor transition), and with
 # --bag a rosbag2 MCAP bag of the run (bag/: masks, segments, commands, states, pose, ground truth;
 # python -m plumetrack_ros.bag info/play reads it, as do rosbags and Foxglove).
 # DDS stays on loopback: outside a private network namespace the script re-runs itself inside one
