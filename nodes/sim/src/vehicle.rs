@@ -383,9 +383,9 @@ mod tests {
         }
     }
 
-    /// A 2 m/s crosswind gust on a vehicle holding zero velocity: the error is the linear system of
-    /// the module docs, `(1 + Kd)·ë + (Kp + k)·ė + Ki·e = 0` after the step, started by the drag's
-    /// push `ė(0+) = −k·Δw / (1 + Kd)`... integrated here in closed form and compared.
+    /// A 2 m/s crosswind gust on a vehicle holding zero velocity: the error follows the linear
+    /// system of the module docs, `(1 + Kd)·ë + (Kp + k)·ė + Ki·e = 0` after the step, started by
+    /// the drag's push `ė(0+) = −k·Δw / (1 + Kd)`; its closed-form solution is compared below.
     #[test]
     fn a_gust_is_a_transient_the_velocity_loop_rejects() {
         let p = VehicleParams::default();
