@@ -85,19 +85,30 @@ impl Letterbox {
             (i0, i1, (s - i0 as f64).clamp(0.0, 1.0) as f32)
         };
         let xs: Vec<_> = (0..self.resized_w).map(|x| taps(x, sx, img.width)).collect();
+        let level: [f32; 256] = std::array::from_fn(|v| v as f32 / 255.0);
+        let row_len = img.width * 3;
+        // one source row resampled along x, channels interleaved
+        let resample = |y: usize, dst: &mut [f32]| {
+            let src = &img.data[y * row_len..(y + 1) * row_len];
+            for (d, &(x0, x1, fx)) in dst.chunks_exact_mut(3).zip(&xs) {
+                let (a, b) = (&src[x0 * 3..x0 * 3 + 3], &src[x1 * 3..x1 * 3 + 3]);
+                for c in 0..3 {
+                    d[c] = a[c] as f32 * (1.0 - fx) + b[c] as f32 * fx;
+                }
+            }
+        };
+        let (mut top, mut bot) = (vec![0.0f32; 3 * self.resized_w], vec![0.0f32; 3 * self.resized_w]);
         for y in 0..self.resized_h {
             let (y0, y1, fy) = taps(y, sy, img.height);
-            let oy = y + self.pad_top;
-            for (x, &(x0, x1, fx)) in xs.iter().enumerate() {
-                let p00 = img.pixel(x0, y0);
-                let p01 = img.pixel(x1, y0);
-                let p10 = img.pixel(x0, y1);
-                let p11 = img.pixel(x1, y1);
-                let o = oy * self.input_w + x + self.pad_left;
-                for c in 0..3 {
-                    let top = p00[c] as f32 * (1.0 - fx) + p01[c] as f32 * fx;
-                    let bot = p10[c] as f32 * (1.0 - fx) + p11[c] as f32 * fx;
-                    out[c * plane + o] = (top * (1.0 - fy) + bot * fy).round() / 255.0;
+            resample(y0, &mut top);
+            resample(y1, &mut bot);
+            let o = (y + self.pad_top) * self.input_w + self.pad_left;
+            for c in 0..3 {
+                let dst = &mut out[c * plane + o..c * plane + o + self.resized_w];
+                for (x, d) in dst.iter_mut().enumerate() {
+                    let v = top[3 * x + c] * (1.0 - fy) + bot[3 * x + c] * fy;
+                    // round half up (v >= 0), without a libm call
+                    *d = level[((v + 0.5) as i32).clamp(0, 255) as usize];
                 }
             }
         }
