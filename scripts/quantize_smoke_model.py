@@ -5,11 +5,13 @@
         models/smoke_seg_320x256_int8.onnx --data data/smoke
 
 onnxruntime.quantization.quantize_static in QDQ format: weights int8 per channel, activations
-uint8 calibrated (MinMax) on `--calibration` training frames letterboxed exactly as the node does
-(ultralytics' LetterBox to the model's input size). Every node of the detection/segmentation
-head (`/model.22/`: box and class branches, mask coefficients, prototypes, DFL, the output
-concatenation) stays in float, so boxes, scores and mask logits are computed at full precision.
-Evaluate the result with scripts/eval_smoke_model.py before shipping it.
+uint8 calibrated (`--method`: MinMax or Percentile) on `--calibration` training frames
+letterboxed exactly as the node does (ultralytics' LetterBox to the model's input size). Every node
+of the detection/segmentation head (`/model.22/`: box and class branches, mask coefficients,
+prototypes, DFL, the output concatenation) stays in float, so boxes, scores and mask logits are
+computed at full precision; `--keep-float /model.N/` keeps more layers in float. Evaluate the
+result with scripts/eval_smoke_model.py before shipping it, choosing among variants on a selection
+split (another seed), not on the held-out set that is reported.
 """
 import argparse
 import sys
@@ -18,7 +20,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import onnx
-from onnxruntime.quantization import CalibrationDataReader, QuantFormat, QuantType, quantize_static
+from onnxruntime.quantization import CalibrationDataReader, CalibrationMethod, QuantFormat, QuantType, quantize_static
 from onnxruntime.quantization.shape_inference import quant_pre_process
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -46,13 +48,22 @@ def main() -> int:
     ap.add_argument("out", type=Path)
     ap.add_argument("--data", type=Path, default=ROOT / "data" / "smoke")
     ap.add_argument("--calibration", type=int, default=200, help="training frames to calibrate on")
+    ap.add_argument("--method", choices=["minmax", "percentile"], default="minmax",
+                    help="activation range calibration")
+    ap.add_argument("--keep-float", action="append", default=[], metavar="PREFIX",
+                    help="node-name prefix kept in float besides the head (repeatable), e.g. /model.0/")
     a = ap.parse_args()
     m = onnx.load(str(a.model))
     inp = m.graph.input[0]
     _, _, h, w = (d.dim_value for d in inp.type.tensor_type.shape.dim)
-    head = [n.name for n in m.graph.node if n.name.startswith(HEAD)]
-    if not head:
+    float_nodes = [n.name for n in m.graph.node if n.name.startswith(HEAD)]
+    if not float_nodes:
         sys.exit(f"{a.model}: no {HEAD} nodes — not an ultralytics YOLOv8 export?")
+    for prefix in a.keep_float:
+        kept = [n.name for n in m.graph.node if n.name.startswith(prefix)]
+        if not kept:
+            sys.exit(f"--keep-float {prefix}: no node of {a.model} has that prefix")
+        float_nodes += kept
     files = sorted((a.data / "train" / "images").glob("*.png"))
     if not files:
         sys.exit(f"{a.data}/train/images: no frames (scripts/make_smoke_dataset.py)")
@@ -61,9 +72,10 @@ def main() -> int:
     quant_pre_process(str(a.model), str(pre))
     quantize_static(str(pre), str(a.out), Frames(files[::step][: a.calibration], inp.name, w, h),
                     quant_format=QuantFormat.QDQ, per_channel=True, weight_type=QuantType.QInt8,
-                    activation_type=QuantType.QUInt8, nodes_to_exclude=head)
+                    activation_type=QuantType.QUInt8, nodes_to_exclude=float_nodes,
+                    calibrate_method={"minmax": CalibrationMethod.MinMax, "percentile": CalibrationMethod.Percentile}[a.method])
     pre.unlink()
-    print(f"{a.out}: {a.out.stat().st_size / 1e6:.1f} MB, {len(head)} head nodes kept in float")
+    print(f"{a.out}: {a.out.stat().st_size / 1e6:.1f} MB, {len(float_nodes)} nodes kept in float")
     return 0
 
 
