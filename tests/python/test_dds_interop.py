@@ -116,3 +116,29 @@ def test_sim_time_follows_standard_clock_topic(isolated_net, tmp_path):
         clock.kill()
         clock.wait()
         assert t.stop() in (0, -2), t.text()
+
+
+def topic_info(topic: str) -> str:
+    r = py("plumetrack_ros.topic", "info", topic, "--verbose", "--wait", "3")
+    assert r.returncode == 0, r.stderr
+    return r.stdout
+
+
+def test_one_parameter_events_writer_per_node_and_clock_read_only_with_sim_time(isolated_net, tmp_path):
+    """As a Cyclone peer sees the graph (`ros2 topic info -v`): each node has exactly one
+    /parameter_events writer, with rclcpp's QoS (reliable, volatile), and a /clock reader of type
+    rosgraph_msgs/msg/Clock only when it uses sim time (ros2-client's own writer and its /clock
+    reader typed builtin_interfaces/msg/Time are switched off: vendor/README.md)."""
+    wall = Proc([binary("talker"), "--ros-args", "-p", "rate_hz:=2.0"], tmp_path=tmp_path, name="wall")
+    sim = Proc([binary("talker"), "--ros-args", "-r", "__node:=sim_talker", "-p", "use_sim_time:=true"], tmp_path=tmp_path, name="sim")
+    try:
+        assert wall.wait_for("started", 10) and sim.wait_for("started", 10), wall.text() + sim.text()
+        events = topic_info("/parameter_events")
+        assert events.startswith("Type: rcl_interfaces/msg/ParameterEvent\nPublisher count: 2\n"), events
+        assert events.count("Reliability: RELIABLE") == 2 and events.count("Durability: VOLATILE") == 2, events
+        clock = topic_info("/clock")
+        assert clock.startswith("Type: rosgraph_msgs/msg/Clock\nPublisher count: 0\n"), clock
+        assert "Subscription count: 1\n" in clock and "Reliability: BEST_EFFORT" in clock, clock
+    finally:
+        for p in (wall, sim):
+            assert p.stop() in (0, -2), p.text()

@@ -133,7 +133,7 @@ impl<P: NodeParams> RosNode<P> {
         }
         let participant = builder.build().map_err(|e| anyhow!("cannot create the DDS participant on domain {domain}: {e:?}"))?;
         let context = Context::from_domain_participant(participant).map_err(|e| anyhow!("cannot create the ROS context: {e:?}"))?;
-        let options = NodeOptions::new().enable_rosout(false).start_parameter_services(false);
+        let options = NodeOptions::new().enable_rosout(false).start_parameter_services(false).publish_parameter_events(false).subscribe_clock(false);
         let mut node = context.new_node(node_name, options).map_err(|e| anyhow!("cannot create node {fqn}: {e:?}"))?;
 
         let spinner = node.spinner().map_err(|e| anyhow!("cannot start the spinner: {e:?}"))?;
