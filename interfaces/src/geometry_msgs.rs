@@ -1,4 +1,5 @@
 //! geometry_msgs: Vector3, Point, Quaternion, QuaternionStamped, Pose, PoseStamped, PoseWithCovariance, Twist, TwistStamped.
+use plume_frames::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
 
 use crate::std_msgs::Header;
@@ -35,15 +36,51 @@ impl Default for Quaternion {
 impl Quaternion {
     /// Rotation about z by `yaw_rad` (ENU yaw).
     pub fn from_yaw(yaw_rad: f64) -> Quaternion {
-        let h = yaw_rad * 0.5;
-        Quaternion { x: 0.0, y: 0.0, z: h.sin(), w: h.cos() }
+        Quat::from_yaw(yaw_rad).into()
     }
 
     /// The yaw (rotation about z, radians in (−π, π]) of this orientation, by the ZYX Euler
     /// convention; for an ENU orientation that is the ENU heading, 0 = facing east.
     pub fn yaw(&self) -> f64 {
-        let Quaternion { x, y, z, w } = *self;
-        (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
+        Quat::from(*self).yaw()
+    }
+}
+
+// Conversions to and from the plain types of plume_frames, where the frame math lives.
+
+impl From<Quaternion> for Quat {
+    fn from(q: Quaternion) -> Quat {
+        Quat::new(q.x, q.y, q.z, q.w)
+    }
+}
+
+impl From<Quat> for Quaternion {
+    fn from(q: Quat) -> Quaternion {
+        Quaternion { x: q.x, y: q.y, z: q.z, w: q.w }
+    }
+}
+
+impl From<Vector3> for Vec3 {
+    fn from(v: Vector3) -> Vec3 {
+        [v.x, v.y, v.z]
+    }
+}
+
+impl From<Vec3> for Vector3 {
+    fn from(v: Vec3) -> Vector3 {
+        Vector3 { x: v[0], y: v[1], z: v[2] }
+    }
+}
+
+impl From<Point> for Vec3 {
+    fn from(p: Point) -> Vec3 {
+        [p.x, p.y, p.z]
+    }
+}
+
+impl From<Vec3> for Point {
+    fn from(v: Vec3) -> Point {
+        Point { x: v[0], y: v[1], z: v[2] }
     }
 }
 
@@ -102,3 +139,22 @@ crate::ros_message!(
     TwistStamped => "geometry_msgs/msg/TwistStamped",
     QuaternionStamped => "geometry_msgs/msg/QuaternionStamped",
 );
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn conversions_to_and_from_plume_frames() {
+        let v: Vector3 = [1.0, 2.0, 3.0].into();
+        assert_eq!(Vec3::from(v), [1.0, 2.0, 3.0]);
+        let p: Point = [4.0, 5.0, 6.0].into();
+        assert_eq!(Vec3::from(p), [4.0, 5.0, 6.0]);
+        let q: Quaternion = Quat::new(0.1, 0.2, 0.3, 0.9).into();
+        assert_eq!((q.x, q.y, q.z, q.w), (0.1, 0.2, 0.3, 0.9));
+        assert_eq!(Quat::from(q), Quat::new(0.1, 0.2, 0.3, 0.9));
+        assert_eq!(Quat::from(Quaternion::default()), Quat::IDENTITY);
+        let y = Quaternion::from_yaw(-2.5);
+        assert!((y.yaw() + 2.5).abs() < 1e-12 && y.x == 0.0 && y.y == 0.0);
+    }
+}

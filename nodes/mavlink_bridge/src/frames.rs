@@ -1,60 +1,27 @@
-//! Frame conversions of the bridge, in one place (STYLE: "frame conversions in one small module with
-//! its own tests, never inline").
-//!
-//! Frames, as MAVROS names them:
-//!
-//! | name | axes | used by |
-//! |---|---|---|
-//! | ENU (`map`) | x East, y North, z Up | ROS world frame (REP 103) |
-//! | NED | x North, y East, z Down | MAVLink `LOCAL_NED`, `ATTITUDE*` |
-//! | FLU (`base_link`) | x Forward, y Left, z Up | ROS body frame |
-//! | FRD (`aircraft`) | x Forward, y Right, z Down | MAVLink body frame (`BODY_NED`, body rates) |
+//! The bridge's MAVLink side of the frame conventions: the velocity setpoint MAVROS's
+//! setpoint_velocity sends and the telemetry conversions of its imu, local_position and
+//! global_position plugins. The frames themselves (ENU/NED, FLU/FRD, quaternions, yaw) are in
+//! `plume_frames`, shared with the other nodes.
 //!
 //! What this follows, from MAVROS 2.x (`mavlink/mavros`, tag 2.12.0):
 //!
-//! - `mavros/src/lib/ftf_frame_conversions.cpp`: vectors ENU↔NED by reflection (swap x/y, negate
-//!   z, "to avoid NaN/Inf floating point pollution across different axes"), vectors FLU↔FRD by the
-//!   `AIRCRAFT_BASELINK_Q` rotation (π about x), orientations by `NED_ENU_Q * q` (world side) and
-//!   `q * AIRCRAFT_BASELINK_Q` (body side), with `NED_ENU_Q = quaternion_from_rpy(π, 0, π/2)`.
-//! - `mavros/src/lib/ftf_quaternion_utils.cpp`: `quaternion_from_rpy` is YPR = ZYX
-//!   (`Rz(yaw) * Ry(pitch) * Rx(roll)`), and `quaternion_get_yaw` the Wikipedia atan2 formula.
 //! - `mavros/src/plugins/setpoint_velocity.cpp`: the velocity setpoint (type mask, frame,
 //!   `mav_frame` parameter, yaw rate transform).
 //! - `mavros/src/plugins/imu.cpp` (ATTITUDE_QUATERNION → `imu/data`, the orientation also used by
 //!   `local_position/pose`), `mavros/src/plugins/local_position.cpp` (LOCAL_POSITION_NED) and
 //!   `mavros/src/plugins/global_position.cpp` (`compass_hdg`, `rel_alt`).
 //!
-//! Vectors are plain `[f64; 3]`; quaternions are `[f64; 4]` in ROS order **(x, y, z, w)**, Hamilton
-//! convention, active rotation from body to world (as `geometry_msgs/Quaternion` in a pose).
-//! MAVLink's ATTITUDE_QUATERNION orders them (w, x, y, z): only [`attitude_quaternion_to_enu`]
-//! reads that order.
-
-use std::f64::consts::{FRAC_1_SQRT_2, FRAC_PI_2, PI};
+//! MAVLink's ATTITUDE_QUATERNION orders quaternions (w, x, y, z): only
+//! [`attitude_quaternion_to_enu`] reads that order.
 
 use mavlink::dialects::ardupilotmega::{
     MavFrame, PositionTargetTypemask, ATTITUDE_DATA, ATTITUDE_QUATERNION_DATA,
     GLOBAL_POSITION_INT_DATA, LOCAL_POSITION_NED_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
-use plume_interfaces::geometry_msgs::{Point, Quaternion, Vector3};
-
-/// A 3-vector in the frame its name says (m, m/s or rad/s as documented where used).
-pub type Vec3 = [f64; 3];
-
-/// A unit quaternion in ROS order (x, y, z, w).
-pub type Quat = [f64; 4];
-
-/// The identity rotation (x, y, z, w).
-pub const QUAT_IDENTITY: Quat = [0.0, 0.0, 0.0, 1.0];
-
-/// MAVROS `NED_ENU_Q = quaternion_from_rpy(π, 0, π/2)`: the rotation that maps NED axes onto ENU
-/// axes (and back: it is a half turn about (1, 1, 0)/√2, its own inverse as a rotation). Written
-/// out exactly here — `Rz(π/2) * Rx(π)` = (x √½, y √½, z 0, w 0) — where MAVROS computes it in
-/// floating point and carries ~1e-17 residues in w and z.
-pub const NED_ENU_Q: Quat = [FRAC_1_SQRT_2, FRAC_1_SQRT_2, 0.0, 0.0];
-
-/// MAVROS `AIRCRAFT_BASELINK_Q = quaternion_from_rpy(π, 0, 0)`: a half turn about the forward
-/// axis, mapping FRD (aircraft) onto FLU (base_link) and back. Exact here: (1, 0, 0, 0).
-pub const AIRCRAFT_BASELINK_Q: Quat = [1.0, 0.0, 0.0, 0.0];
+use plume_frames::{
+    attitude_ned_frd_to_enu_flu, finite3, vector_enu_to_ned, vector_flu_to_frd, vector_frd_to_flu,
+    vector_ned_to_enu, yaw_rate_enu_to_ned, Quat, Vec3,
+};
 
 /// Type mask MAVROS's setpoint_velocity sends: `(1 << 10) | (7 << 6) | (7 << 0)` — ignore
 /// position x/y/z (bits 0–2), acceleration x/y/z (bits 6–8) and yaw (bit 10); use velocity
@@ -72,226 +39,6 @@ pub enum FrameError {
         "mav_frame {0:?} not supported for velocity setpoints (LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED)"
     )]
     UnsupportedMavFrame(String),
-}
-
-// ---------------------------------------------------------------------------------------------
-// Vectors
-// ---------------------------------------------------------------------------------------------
-
-/// World vector ENU → NED: `(y, x, −z)` (MAVROS `transform_frame_enu_ned`, by reflection).
-pub fn enu_to_ned_vec(v: Vec3) -> Vec3 {
-    [v[1], v[0], -v[2]]
-}
-
-/// World vector NED → ENU: `(y, x, −z)` (MAVROS `transform_frame_ned_enu`; the same map).
-pub fn ned_to_enu_vec(v: Vec3) -> Vec3 {
-    [v[1], v[0], -v[2]]
-}
-
-/// Body vector FLU (base_link) → FRD (aircraft): `(x, −y, −z)` (MAVROS
-/// `transform_frame_baselink_aircraft`, the `AIRCRAFT_BASELINK_Q` half turn written out).
-pub fn flu_to_frd(v: Vec3) -> Vec3 {
-    [v[0], -v[1], -v[2]]
-}
-
-/// Body vector FRD (aircraft) → FLU (base_link): `(x, −y, −z)` (MAVROS
-/// `transform_frame_aircraft_baselink`).
-pub fn frd_to_flu(v: Vec3) -> Vec3 {
-    [v[0], -v[1], -v[2]]
-}
-
-/// True when all three components are finite (no NaN, no ±inf). Callers drop setpoints that fail.
-pub fn finite3(v: Vec3) -> bool {
-    v.iter().all(|c| c.is_finite())
-}
-
-// ---------------------------------------------------------------------------------------------
-// Quaternions
-// ---------------------------------------------------------------------------------------------
-
-/// Hamilton product `a * b` (apply `b` first, then `a`), both (x, y, z, w).
-pub fn quat_mul(a: Quat, b: Quat) -> Quat {
-    let [ax, ay, az, aw] = a;
-    let [bx, by, bz, bw] = b;
-    [
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    ]
-}
-
-/// Conjugate (the inverse of a unit quaternion).
-pub fn quat_conj(q: Quat) -> Quat {
-    [-q[0], -q[1], -q[2], q[3]]
-}
-
-/// Euclidean norm.
-pub fn quat_norm(q: Quat) -> f64 {
-    (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt()
-}
-
-/// Rotate vector `v` by unit quaternion `q` (`q v q*`), e.g. body → world.
-pub fn quat_rotate(q: Quat, v: Vec3) -> Vec3 {
-    let u = [q[0], q[1], q[2]];
-    let w = q[3];
-    let t = cross(u, v).map(|c| 2.0 * c);
-    let ut = cross(u, t);
-    [
-        v[0] + w * t[0] + ut[0],
-        v[1] + w * t[1] + ut[1],
-        v[2] + w * t[2] + ut[2],
-    ]
-}
-
-fn cross(a: Vec3, b: Vec3) -> Vec3 {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-/// Quaternion from roll, pitch, yaw (rad), ZYX / YPR as MAVROS `quaternion_from_rpy` (and tf2
-/// `setRPY`): `Rz(yaw) * Ry(pitch) * Rx(roll)`.
-pub fn quat_from_rpy(roll_rad: f64, pitch_rad: f64, yaw_rad: f64) -> Quat {
-    let (sr, cr) = (roll_rad * 0.5).sin_cos();
-    let (sp, cp) = (pitch_rad * 0.5).sin_cos();
-    let (sy, cy) = (yaw_rad * 0.5).sin_cos();
-    [
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    ]
-}
-
-/// Roll, pitch, yaw (rad) of a unit quaternion, ZYX: roll, yaw in (−π, π], pitch in [−π/2, π/2]
-/// (the tf2 `getRPY` ranges). MAVROS's `quaternion_to_rpy` uses Eigen `eulerAngles(2, 1, 0)`,
-/// which returns the same rotation with other ranges (yaw in [0, π]); compare rotations, not
-/// angles, across the two.
-pub fn quat_to_rpy(q: Quat) -> Vec3 {
-    let [x, y, z, w] = q;
-    let roll = (2.0 * (w * x + y * z)).atan2(1.0 - 2.0 * (x * x + y * y));
-    let pitch = (2.0 * (w * y - z * x)).clamp(-1.0, 1.0).asin();
-    let yaw = quat_yaw(q);
-    [roll, pitch, yaw]
-}
-
-/// Yaw (rad) of a quaternion, MAVROS `quaternion_get_yaw`: `atan2(2(wz + xy), 1 − 2(y² + z²))`.
-pub fn quat_yaw(q: Quat) -> f64 {
-    let [x, y, z, w] = q;
-    (2.0 * (w * z + x * y)).atan2(1.0 - 2.0 * (y * y + z * z))
-}
-
-/// MAVROS `transform_orientation_ned_enu` / `_enu_ned`: `NED_ENU_Q * q` (changes the world frame
-/// the orientation is expressed in; the body frame is untouched).
-pub fn orientation_ned_enu(q: Quat) -> Quat {
-    quat_mul(NED_ENU_Q, q)
-}
-
-/// MAVROS `transform_orientation_aircraft_baselink` / `_baselink_aircraft`:
-/// `q * AIRCRAFT_BASELINK_Q` (changes the body frame FRD ↔ FLU; the world frame is untouched).
-pub fn orientation_aircraft_baselink(q: Quat) -> Quat {
-    quat_mul(q, AIRCRAFT_BASELINK_Q)
-}
-
-/// Attitude of the aircraft (FRD body in NED) → attitude of base_link (FLU body in ENU), as
-/// MAVROS `imu.cpp` does it: `transform_orientation_aircraft_baselink(
-/// transform_orientation_ned_enu(q))` = `NED_ENU_Q * q * AIRCRAFT_BASELINK_Q`.
-///
-/// The sign is MAVROS's: level and facing north (NED identity) gives (0, 0, −√½, −√½), which is
-/// the ENU yaw = π/2 rotation with both signs flipped (the same rotation). Nothing is normalised.
-pub fn ned_to_enu(q_ned_aircraft: Quat) -> Quat {
-    orientation_aircraft_baselink(orientation_ned_enu(q_ned_aircraft))
-}
-
-/// Inverse of [`ned_to_enu`]: base_link (FLU in ENU) → aircraft (FRD in NED), as MAVROS does for
-/// outgoing attitudes: `transform_orientation_enu_ned(transform_orientation_baselink_aircraft(q))`.
-/// Exact inverse, sign included (both static quaternions square to −1).
-pub fn enu_to_ned(q_enu_baselink: Quat) -> Quat {
-    orientation_ned_enu(orientation_aircraft_baselink(q_enu_baselink))
-}
-
-/// Wrap an angle (rad) into (−π, π].
-pub fn wrap_pi(a_rad: f64) -> f64 {
-    let mut a = a_rad % (2.0 * PI);
-    if a <= -PI {
-        a += 2.0 * PI;
-    } else if a > PI {
-        a -= 2.0 * PI;
-    }
-    a
-}
-
-/// Yaw ENU (rad, 0 = facing East, counter-clockwise positive) → yaw NED (rad, 0 = facing North,
-/// clockwise positive): `π/2 − yaw`, wrapped to (−π, π].
-pub fn yaw_enu_to_ned(yaw_enu_rad: f64) -> f64 {
-    wrap_pi(FRAC_PI_2 - yaw_enu_rad)
-}
-
-/// Yaw NED → yaw ENU (rad): `π/2 − yaw`, wrapped to (−π, π] (the map is its own inverse).
-pub fn yaw_ned_to_enu(yaw_ned_rad: f64) -> f64 {
-    wrap_pi(FRAC_PI_2 - yaw_ned_rad)
-}
-
-/// Yaw rate ENU/FLU (rad/s, about Up) → NED/FRD (rad/s, about Down): negated. MAVROS gets the same
-/// from `transform_frame_ned_enu((0, 0, r)).z` (LOCAL_NED) or
-/// `transform_frame_baselink_aircraft((0, 0, r)).z` (BODY_NED).
-pub fn yaw_rate_enu_to_ned(rate_radps: f64) -> f64 {
-    -rate_radps
-}
-
-/// Yaw rate NED/FRD → ENU/FLU (rad/s): negated.
-pub fn yaw_rate_ned_to_enu(rate_radps: f64) -> f64 {
-    -rate_radps
-}
-
-// ---------------------------------------------------------------------------------------------
-// geometry_msgs helpers
-// ---------------------------------------------------------------------------------------------
-
-/// `geometry_msgs/Vector3` → `[x, y, z]`.
-pub fn vec3_from_msg(m: &Vector3) -> Vec3 {
-    [m.x, m.y, m.z]
-}
-
-/// `[x, y, z]` → `geometry_msgs/Vector3`.
-pub fn vec3_to_msg(v: Vec3) -> Vector3 {
-    Vector3 {
-        x: v[0],
-        y: v[1],
-        z: v[2],
-    }
-}
-
-/// `geometry_msgs/Point` → `[x, y, z]`.
-pub fn point_from_msg(m: &Point) -> Vec3 {
-    [m.x, m.y, m.z]
-}
-
-/// `[x, y, z]` → `geometry_msgs/Point`.
-pub fn point_to_msg(v: Vec3) -> Point {
-    Point {
-        x: v[0],
-        y: v[1],
-        z: v[2],
-    }
-}
-
-/// `geometry_msgs/Quaternion` → `[x, y, z, w]`.
-pub fn quat_from_msg(m: &Quaternion) -> Quat {
-    [m.x, m.y, m.z, m.w]
-}
-
-/// `[x, y, z, w]` → `geometry_msgs/Quaternion`.
-pub fn quat_to_msg(q: Quat) -> Quaternion {
-    Quaternion {
-        x: q[0],
-        y: q[1],
-        z: q[2],
-        w: q[3],
-    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -382,14 +129,14 @@ pub fn velocity_setpoint_local_ned(linear_enu: Vec3, angular_z_enu: f64) -> Setp
 }
 
 /// MAVROS `setpoint_velocity` for any `mav_frame`: body frames take `linear` as FLU and send
-/// `flu_to_frd(linear)` (the baselink↔aircraft static transform only, no attitude involved);
-/// the others take ENU and send `enu_to_ned_vec(linear)`. Yaw rate is negated in every case.
+/// `vector_flu_to_frd(linear)` (the baselink↔aircraft static transform only, no attitude
+/// involved); the others take ENU and send `vector_enu_to_ned(linear)`. Yaw rate is negated in every case.
 /// Callers check [`finite3`] first: non-finite input passes through unchanged.
 pub fn velocity_setpoint(frame: SetpointFrame, linear: Vec3, angular_z: f64) -> SetpointLocalNed {
     let v = if frame.is_body() {
-        flu_to_frd(linear)
+        vector_flu_to_frd(linear)
     } else {
-        enu_to_ned_vec(linear)
+        vector_enu_to_ned(linear)
     };
     SetpointLocalNed {
         vx: v[0],
@@ -463,8 +210,8 @@ pub fn local_position_ned_to_enu(m: &LOCAL_POSITION_NED_DATA) -> Option<LocalPos
         return None;
     }
     Some(LocalPositionEnu {
-        position_m: ned_to_enu_vec(p),
-        velocity_mps: ned_to_enu_vec(v),
+        position_m: vector_ned_to_enu(p),
+        velocity_mps: vector_ned_to_enu(v),
     })
 }
 
@@ -483,15 +230,15 @@ pub struct AttitudeEnu {
 /// ATTITUDE_QUATERNION (q1..q4 = **w, x, y, z**, aircraft FRD in NED; body rates FRD, rad/s) →
 /// base_link orientation in ENU and FLU body rates (MAVROS `imu.cpp`, `handle_attitude_quaternion`:
 /// `Eigen::Quaterniond(q1, q2, q3, q4)` — Eigen's constructor is (w, x, y, z) — then
-/// [`ned_to_enu`]; rates `transform_frame_aircraft_baselink`). Not normalised, as in MAVROS.
+/// `attitude_ned_frd_to_enu_flu`; rates `transform_frame_aircraft_baselink`). Not normalised, as in MAVROS.
 /// Returns `None` for a non-finite or (near) zero quaternion, or non-finite rates.
 pub fn attitude_quaternion_to_enu(m: &ATTITUDE_QUATERNION_DATA) -> Option<AttitudeEnu> {
-    let q_ned = [
+    let q_ned = Quat::from_wxyz([
+        f64::from(m.q1),
         f64::from(m.q2),
         f64::from(m.q3),
         f64::from(m.q4),
-        f64::from(m.q1),
-    ];
+    ]);
     let rates_frd = [
         f64::from(m.rollspeed),
         f64::from(m.pitchspeed),
@@ -502,13 +249,13 @@ pub fn attitude_quaternion_to_enu(m: &ATTITUDE_QUATERNION_DATA) -> Option<Attitu
 
 /// ATTITUDE (roll, pitch, yaw in rad, aircraft FRD in NED; body rates FRD) → as
 /// [`attitude_quaternion_to_enu`] (MAVROS `imu.cpp`, `handle_attitude`:
-/// `quaternion_from_rpy(roll, pitch, yaw)`, then [`ned_to_enu`]).
+/// `quaternion_from_rpy(roll, pitch, yaw)`, then `attitude_ned_frd_to_enu_flu`).
 pub fn attitude_euler_to_enu(m: &ATTITUDE_DATA) -> Option<AttitudeEnu> {
     let rpy = [f64::from(m.roll), f64::from(m.pitch), f64::from(m.yaw)];
     if !finite3(rpy) {
         return None;
     }
-    let q_ned = quat_from_rpy(rpy[0], rpy[1], rpy[2]);
+    let q_ned = Quat::from_rpy(rpy[0], rpy[1], rpy[2]);
     let rates_frd = [
         f64::from(m.rollspeed),
         f64::from(m.pitchspeed),
@@ -518,13 +265,13 @@ pub fn attitude_euler_to_enu(m: &ATTITUDE_DATA) -> Option<AttitudeEnu> {
 }
 
 fn attitude_to_enu(q_ned: Quat, rates_frd: Vec3) -> Option<AttitudeEnu> {
-    if !q_ned.iter().all(|c| c.is_finite()) || quat_norm(q_ned) < 1e-6 || !finite3(rates_frd) {
+    if !q_ned.is_finite() || q_ned.norm() < 1e-6 || !finite3(rates_frd) {
         return None;
     }
     Some(AttitudeEnu {
-        orientation: ned_to_enu(q_ned),
+        orientation: attitude_ned_frd_to_enu_flu(q_ned),
         orientation_ned: q_ned,
-        angular_velocity_flu: frd_to_flu(rates_frd),
+        angular_velocity_flu: vector_frd_to_flu(rates_frd),
     })
 }
 
@@ -549,7 +296,7 @@ pub fn rel_alt_m(relative_alt_mm: i32) -> f64 {
 /// GLOBAL_POSITION_INT ground velocity (vx, vy, vz in cm/s, NED) → ENU (m/s), MAVROS
 /// `global_position.cpp` (`gp_vel`: `transform_frame_ned_enu(v * 1e-2)`).
 pub fn global_velocity_enu_mps(m: &GLOBAL_POSITION_INT_DATA) -> Vec3 {
-    ned_to_enu_vec([
+    vector_ned_to_enu([
         f64::from(m.vx) / 100.0,
         f64::from(m.vy) / 100.0,
         f64::from(m.vz) / 100.0,
@@ -559,192 +306,19 @@ pub fn global_velocity_enu_mps(m: &GLOBAL_POSITION_INT_DATA) -> Vec3 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    const EPS: f64 = 1e-12;
+    use std::f64::consts::FRAC_1_SQRT_2;
 
     fn close3(a: Vec3, b: Vec3, eps: f64) -> bool {
         a.iter().zip(b.iter()).all(|(x, y)| (x - y).abs() <= eps)
     }
 
     fn close4(a: Quat, b: Quat, eps: f64) -> bool {
-        a.iter().zip(b.iter()).all(|(x, y)| (x - y).abs() <= eps)
+        a.to_wxyz().iter().zip(b.to_wxyz().iter()).all(|(x, y)| (x - y).abs() <= eps)
     }
 
     /// Same rotation: q or −q.
     fn same_rotation(a: Quat, b: Quat, eps: f64) -> bool {
-        close4(a, b, eps) || close4(a, b.map(|c| -c), eps)
-    }
-
-    /// Deterministic xorshift64* in [-1, 1): no rand dependency, same cases every run.
-    struct Rng(u64);
-    impl Rng {
-        fn next(&mut self) -> f64 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            let r = self.0.wrapping_mul(0x2545_F491_4F6C_DD1D);
-            (r >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-        }
-        fn unit_quat(&mut self) -> Quat {
-            loop {
-                let q = [self.next(), self.next(), self.next(), self.next()];
-                let n = quat_norm(q);
-                if n > 0.1 {
-                    return q.map(|c| c / n);
-                }
-            }
-        }
-        fn vec3(&mut self) -> Vec3 {
-            [self.next() * 10.0, self.next() * 10.0, self.next() * 10.0]
-        }
-    }
-
-    #[test]
-    fn frames_enu_ned_vector_hand_case() {
-        assert_eq!(enu_to_ned_vec([1.0, 2.0, 3.0]), [2.0, 1.0, -3.0]);
-        assert_eq!(ned_to_enu_vec([2.0, 1.0, -3.0]), [1.0, 2.0, 3.0]);
-    }
-
-    #[test]
-    fn frames_flu_frd_vector_hand_case() {
-        assert_eq!(flu_to_frd([1.0, 0.5, 0.2]), [1.0, -0.5, -0.2]);
-        assert_eq!(frd_to_flu([1.0, -0.5, -0.2]), [1.0, 0.5, 0.2]);
-    }
-
-    #[test]
-    fn frames_static_quaternions_match_mavros_rpy_definitions() {
-        // NED_ENU_Q = quaternion_from_rpy(π, 0, π/2), AIRCRAFT_BASELINK_Q = from_rpy(π, 0, 0).
-        assert!(close4(quat_from_rpy(PI, 0.0, FRAC_PI_2), NED_ENU_Q, 1e-15));
-        assert!(close4(
-            quat_from_rpy(PI, 0.0, 0.0),
-            AIRCRAFT_BASELINK_Q,
-            1e-15
-        ));
-        // Both are half turns: q * q = −1.
-        assert!(close4(
-            quat_mul(NED_ENU_Q, NED_ENU_Q),
-            [0.0, 0.0, 0.0, -1.0],
-            1e-15
-        ));
-        assert!(close4(
-            quat_mul(AIRCRAFT_BASELINK_Q, AIRCRAFT_BASELINK_Q),
-            [0.0, 0.0, 0.0, -1.0],
-            0.0
-        ));
-    }
-
-    #[test]
-    fn frames_reflections_equal_the_static_rotations() {
-        // MAVROS uses reflections for ENU↔NED vectors and the affine rotation for FLU↔FRD; both
-        // must agree with rotating by the static quaternions.
-        let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
-        for _ in 0..100 {
-            let v = rng.vec3();
-            assert!(close3(quat_rotate(NED_ENU_Q, v), ned_to_enu_vec(v), 1e-12));
-            assert!(close3(
-                quat_rotate(AIRCRAFT_BASELINK_Q, v),
-                frd_to_flu(v),
-                1e-12
-            ));
-        }
-    }
-
-    #[test]
-    fn frames_yaw_enu_ned() {
-        assert!((yaw_enu_to_ned(0.0) - FRAC_PI_2).abs() < EPS); // facing east
-        assert!((yaw_ned_to_enu(FRAC_PI_2)).abs() < EPS);
-        assert!((yaw_ned_to_enu(0.0) - FRAC_PI_2).abs() < EPS); // facing north
-        assert!((yaw_enu_to_ned(PI) - -FRAC_PI_2).abs() < EPS); // facing west
-        assert!((yaw_enu_to_ned(-FRAC_PI_2) - PI).abs() < EPS); // facing south: wrapped to +π
-        for k in -20..=20 {
-            let y = f64::from(k) * 0.3;
-            let back = yaw_ned_to_enu(yaw_enu_to_ned(y));
-            assert!((back - wrap_pi(y)).abs() < 1e-12, "{y}");
-            let w = yaw_enu_to_ned(y);
-            assert!(w > -PI && w <= PI);
-        }
-        assert_eq!(yaw_rate_enu_to_ned(0.2), -0.2);
-        assert_eq!(yaw_rate_ned_to_enu(-0.2), 0.2);
-    }
-
-    #[test]
-    fn frames_north_level_is_enu_yaw_half_pi() {
-        let s = FRAC_1_SQRT_2; // cos(π/4) = sin(π/4)
-        let q_enu = ned_to_enu(QUAT_IDENTITY);
-        // MAVROS's sign: NED_ENU_Q * AIRCRAFT_BASELINK_Q = (0, 0, −√½, −√½).
-        assert!(close4(q_enu, [0.0, 0.0, -s, -s], EPS), "{q_enu:?}");
-        // The same rotation as ENU yaw π/2 (w = cos π/4, z = sin π/4).
-        assert!(same_rotation(q_enu, [0.0, 0.0, s, s], EPS));
-        assert!(same_rotation(
-            q_enu,
-            quat_from_rpy(0.0, 0.0, FRAC_PI_2),
-            EPS
-        ));
-        assert!((quat_yaw(q_enu) - FRAC_PI_2).abs() < EPS);
-        // And back, sign included.
-        assert!(close4(enu_to_ned(q_enu), QUAT_IDENTITY, EPS));
-        assert!(same_rotation(
-            enu_to_ned([0.0, 0.0, s, s]),
-            QUAT_IDENTITY,
-            EPS
-        ));
-    }
-
-    #[test]
-    fn frames_nose_up_pitch_flips_sign_in_enu() {
-        // NED/FRD pitch +10° is nose up (rotation about Right); in ENU/FLU the pitch axis is
-        // Left, so nose up is −10°. Facing north → ENU yaw π/2.
-        let p = 10f64.to_radians();
-        let q_enu = ned_to_enu(quat_from_rpy(0.0, p, 0.0));
-        let rpy = quat_to_rpy(q_enu);
-        assert!(close3(rpy, [0.0, -p, FRAC_PI_2], 1e-12), "{rpy:?}");
-        // Physically: the nose (body x) points up in both frames.
-        let nose_enu = quat_rotate(q_enu, [1.0, 0.0, 0.0]);
-        assert!(nose_enu[2] > 0.0 && (nose_enu[2] - p.sin()).abs() < EPS);
-        assert!((nose_enu[1] - p.cos()).abs() < EPS); // north = ENU y
-    }
-
-    #[test]
-    fn frames_right_roll_90() {
-        // NED roll +90°: right wing down. FLU roll +90° about Forward moves Left wing up: same.
-        let q_enu = ned_to_enu(quat_from_rpy(FRAC_PI_2, 0.0, 0.0));
-        let rpy = quat_to_rpy(q_enu);
-        assert!(close3(rpy, [FRAC_PI_2, 0.0, FRAC_PI_2], 1e-9), "{rpy:?}");
-        // The left wing (FLU +y) points up in ENU.
-        let left = quat_rotate(q_enu, [0.0, 1.0, 0.0]);
-        assert!(close3(left, [0.0, 0.0, 1.0], EPS), "{left:?}");
-    }
-
-    #[test]
-    fn frames_euler_general_rule() {
-        // For moderate angles: ENU rpy = (roll, −pitch, π/2 − yaw).
-        for &(r, p, y) in &[(0.1, 0.2, 0.3), (-0.4, 0.5, -2.0), (0.7, -0.3, 3.0)] {
-            let rpy = quat_to_rpy(ned_to_enu(quat_from_rpy(r, p, y)));
-            assert!(close3(rpy, [r, -p, yaw_ned_to_enu(y)], 1e-12), "{rpy:?}");
-            let back = quat_to_rpy(quat_from_rpy(r, p, y));
-            assert!(close3(back, [r, p, y], 1e-12));
-        }
-    }
-
-    #[test]
-    fn frames_random_quaternion_round_trips() {
-        let mut rng = Rng(12345);
-        for _ in 0..1000 {
-            let q = rng.unit_quat();
-            let e = ned_to_enu(q);
-            assert!((quat_norm(e) - 1.0).abs() < 1e-12);
-            assert!(close4(enu_to_ned(e), q, 1e-12));
-            assert!(close4(ned_to_enu(enu_to_ned(q)), q, 1e-12));
-            // Physical consistency: a body vector seen in the world is the same arrow.
-            let v_frd = rng.vec3();
-            let world_ned = quat_rotate(q, v_frd);
-            let world_enu = quat_rotate(e, frd_to_flu(v_frd));
-            assert!(close3(world_enu, ned_to_enu_vec(world_ned), 1e-11));
-            // The ZYX yaw follows the yaw rule whatever roll and pitch are.
-            let yaw_ned = quat_yaw(q);
-            let yaw_enu = quat_yaw(e);
-            assert!((wrap_pi(yaw_enu - yaw_ned_to_enu(yaw_ned))).abs() < 1e-9);
-        }
+        close4(a, b, eps) || close4(a, -b, eps)
     }
 
     #[test]
@@ -850,14 +424,6 @@ mod tests {
     }
 
     #[test]
-    fn frames_finite3() {
-        assert!(finite3([1.0, -2.0, 0.0]));
-        assert!(!finite3([f64::NAN, 0.0, 0.0]));
-        assert!(!finite3([0.0, f64::INFINITY, 0.0]));
-        assert!(!finite3([0.0, 0.0, f64::NEG_INFINITY]));
-    }
-
-    #[test]
     fn frames_local_position_ned_to_enu() {
         let m = LOCAL_POSITION_NED_DATA {
             time_boot_ms: 0,
@@ -892,14 +458,14 @@ mod tests {
         let a = attitude_quaternion_to_enu(&m).expect("valid");
         // ENU yaw 0 (east) → identity rotation, up to sign.
         assert!(
-            same_rotation(a.orientation, QUAT_IDENTITY, 1e-6),
+            same_rotation(a.orientation, Quat::IDENTITY, 1e-6),
             "{:?}",
             a.orientation
         );
         assert!(close3(a.angular_velocity_flu, [0.1, -0.2, -0.3], 1e-7));
         assert!(close4(
             a.orientation_ned,
-            [0.0, 0.0, f64::from(s), f64::from(s)],
+            Quat::new(0.0, 0.0, f64::from(s), f64::from(s)),
             0.0
         ));
         let zero = ATTITUDE_QUATERNION_DATA {
@@ -920,12 +486,12 @@ mod tests {
     #[test]
     fn frames_attitude_euler_matches_quaternion() {
         let (r, p, y) = (0.1f32, -0.2f32, 1.0f32);
-        let q = quat_from_rpy(f64::from(r), f64::from(p), f64::from(y));
+        let q = Quat::from_rpy(f64::from(r), f64::from(p), f64::from(y));
         let mq = ATTITUDE_QUATERNION_DATA {
-            q1: q[3] as f32,
-            q2: q[0] as f32,
-            q3: q[1] as f32,
-            q4: q[2] as f32,
+            q1: q.w as f32,
+            q2: q.x as f32,
+            q3: q.y as f32,
+            q4: q.z as f32,
             ..Default::default()
         };
         let me = ATTITUDE_DATA {
@@ -956,25 +522,5 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(global_velocity_enu_mps(&g), [-0.5, 1.0, -0.2]);
-    }
-
-    #[test]
-    fn frames_geometry_msgs_helpers() {
-        let v = vec3_to_msg([1.0, 2.0, 3.0]);
-        assert_eq!(vec3_from_msg(&v), [1.0, 2.0, 3.0]);
-        let p = point_to_msg([4.0, 5.0, 6.0]);
-        assert_eq!(point_from_msg(&p), [4.0, 5.0, 6.0]);
-        let q = quat_to_msg([0.1, 0.2, 0.3, 0.9]);
-        assert_eq!((q.x, q.y, q.z, q.w), (0.1, 0.2, 0.3, 0.9));
-        assert_eq!(quat_from_msg(&q), [0.1, 0.2, 0.3, 0.9]);
-        assert_eq!(quat_from_msg(&Quaternion::default()), QUAT_IDENTITY);
-    }
-
-    #[test]
-    fn frames_wrap_pi() {
-        assert!((wrap_pi(3.0 * PI) - PI).abs() < 1e-12);
-        assert!((wrap_pi(-PI) - PI).abs() < 1e-12);
-        assert!((wrap_pi(0.5) - 0.5).abs() < EPS);
-        assert!((wrap_pi(-7.0) - (-7.0 + 2.0 * PI)).abs() < 1e-12);
     }
 }

@@ -25,7 +25,7 @@
 //! The library holds each concern with no DDS in it, tested on its own:
 //!
 //! - `commands`: the MAVROS `command` plugin and set_mode as a pending-COMMAND_LONG tracker.
-//! - `frames`: ENU↔NED, FLU↔FRD and quaternion conversions, and the MAVROS velocity setpoint.
+//! - `frames`: the MAVROS velocity setpoint and the telemetry conversions (the frames themselves: `plume_frames`).
 //! - `link`: the FCU / GCS link from a URL (UDP, TCP client and server, serial), signing,
 //!   version policy, counters — the only module with sockets.
 //! - `modes`: flight-mode names as MAVROS spells them, for ArduCopter and PX4.

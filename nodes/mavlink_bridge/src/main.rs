@@ -12,7 +12,6 @@ use anyhow::{anyhow, Context};
 use log::{debug, info, warn};
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink_bridge::commands::{CommandError, CommandTracker, Completed, FcuLink, Submitted};
-use mavlink_bridge::frames::vec3_from_msg;
 use mavlink_bridge::link::Link;
 use mavlink_bridge::mount::mount_message;
 use mavlink_bridge::params::{BridgeConfig, BridgeParams};
@@ -354,7 +353,7 @@ fn run(mut node: RosNode<BridgeParams>) -> anyhow::Result<()> {
         loop {
             match cmd_vel.take() {
                 Ok(Some((m, _))) => {
-                    let _ = b.guard.on_setpoint(now_s, vec3_from_msg(&m.twist.linear), m.twist.angular.z);
+                    let _ = b.guard.on_setpoint(now_s, m.twist.linear.into(), m.twist.angular.z);
                 }
                 Ok(None) => break,
                 Err(e) => {
@@ -366,7 +365,7 @@ fn run(mut node: RosNode<BridgeParams>) -> anyhow::Result<()> {
         loop {
             match cmd_vel_unstamped.take() {
                 Ok(Some((m, _))) => {
-                    let _ = b.guard.on_setpoint(now_s, vec3_from_msg(&m.linear), m.angular.z);
+                    let _ = b.guard.on_setpoint(now_s, m.linear.into(), m.angular.z);
                 }
                 Ok(None) => break,
                 Err(e) => {

@@ -14,9 +14,10 @@ use plume_interfaces::geometry_msgs::{Pose, PoseStamped, QuaternionStamped, Twis
 use plume_interfaces::sensor_msgs::{Imu, NavSatFix, NavSatStatus};
 use plume_interfaces::std_msgs::{Float64, Header};
 
+use plume_frames::{vector_frd_to_flu, Quat, Vec3};
+
 use crate::frames::{
-    attitude_euler_to_enu, attitude_quaternion_to_enu, compass_hdg_deg, frd_to_flu, local_position_ned_to_enu, point_to_msg,
-    quat_from_rpy, quat_rotate, quat_to_msg, rel_alt_m, vec3_to_msg, AttitudeEnu, Vec3, QUAT_IDENTITY,
+    attitude_euler_to_enu, attitude_quaternion_to_enu, compass_hdg_deg, local_position_ned_to_enu, rel_alt_m, AttitudeEnu,
 };
 
 /// Standard gravity (m/s²): RAW_IMU from ArduPilot is in milli-g.
@@ -85,16 +86,16 @@ impl Telemetry {
         match msg {
             MavMessage::LOCAL_POSITION_NED(m) => match local_position_ned_to_enu(m) {
                 Some(lp) => {
-                    let q = self.attitude.map_or(QUAT_IDENTITY, |a| a.orientation);
-                    let rates_enu = self.attitude.map_or([0.0; 3], |a| quat_rotate(a.orientation, a.angular_velocity_flu));
+                    let q = self.attitude.map_or(Quat::IDENTITY, |a| a.orientation);
+                    let rates_enu = self.attitude.map_or([0.0; 3], |a| a.orientation.rotate(a.angular_velocity_flu));
                     vec![
                         TelemetryOutput::Pose(PoseStamped {
                             header: self.header(&self.frames.local, stamp),
-                            pose: Pose { position: point_to_msg(lp.position_m), orientation: quat_to_msg(q) },
+                            pose: Pose { position: lp.position_m.into(), orientation: q.into() },
                         }),
                         TelemetryOutput::VelocityLocal(TwistStamped {
                             header: self.header(&self.frames.local, stamp),
-                            twist: Twist { linear: vec3_to_msg(lp.velocity_mps), angular: vec3_to_msg(rates_enu) },
+                            twist: Twist { linear: lp.velocity_mps.into(), angular: rates_enu.into() },
                         }),
                     ]
                 }
@@ -151,15 +152,15 @@ impl Telemetry {
                 }
                 vec![TelemetryOutput::MountOrientation(QuaternionStamped {
                     header: self.header(&self.frames.mount, stamp),
-                    quaternion: quat_to_msg(quat_from_rpy(rpy[0], rpy[1], rpy[2])),
+                    quaternion: Quat::from_rpy(rpy[0], rpy[1], rpy[2]).into(),
                 })]
             }
             MavMessage::GIMBAL_DEVICE_ATTITUDE_STATUS(m) => {
-                let q = [f64::from(m.q[1]), f64::from(m.q[2]), f64::from(m.q[3]), f64::from(m.q[0])];
-                if !q.iter().all(|v| v.is_finite()) {
+                let q = Quat::from_wxyz(m.q.map(f64::from));
+                if !q.is_finite() {
                     return self.invalid();
                 }
-                vec![TelemetryOutput::MountOrientation(QuaternionStamped { header: self.header(&self.frames.mount, stamp), quaternion: quat_to_msg(q) })]
+                vec![TelemetryOutput::MountOrientation(QuaternionStamped { header: self.header(&self.frames.mount, stamp), quaternion: q.into() })]
             }
             _ => Vec::new(),
         }
@@ -172,7 +173,7 @@ impl Telemetry {
 
     fn set_accel_frd(&mut self, a: Vec3) {
         if a.iter().all(|v| v.is_finite()) {
-            self.accel_flu = Some(frd_to_flu(a));
+            self.accel_flu = Some(vector_frd_to_flu(a));
         } else {
             self.counters.invalid += 1;
         }
@@ -185,11 +186,11 @@ impl Telemetry {
         }
         Imu {
             header: self.header(&self.frames.imu, stamp),
-            orientation: quat_to_msg(a.orientation),
+            orientation: a.orientation.into(),
             orientation_covariance: [0.0; 9],
-            angular_velocity: vec3_to_msg(a.angular_velocity_flu),
+            angular_velocity: a.angular_velocity_flu.into(),
             angular_velocity_covariance: [0.0; 9],
-            linear_acceleration: vec3_to_msg(self.accel_flu.unwrap_or([0.0; 3])),
+            linear_acceleration: self.accel_flu.unwrap_or([0.0; 3]).into(),
             linear_acceleration_covariance: accel_cov,
         }
     }
@@ -209,8 +210,8 @@ mod tests {
     fn local_position_with_attitude() {
         let mut tm = Telemetry::new(TelemetryFrames::default());
         // yaw 90° NED (facing east), yawing at 0.1 rad/s (FRD z down = clockwise)
-        let q = quat_from_rpy(0.0, 0.0, FRAC_PI_2);
-        let att = MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA { q1: q[3] as f32, q2: q[0] as f32, q3: q[1] as f32, q4: q[2] as f32, yawspeed: 0.1, ..Default::default() });
+        let q = Quat::from_rpy(0.0, 0.0, FRAC_PI_2);
+        let att = MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA { q1: q.w as f32, q2: q.x as f32, q3: q.y as f32, q4: q.z as f32, yawspeed: 0.1, ..Default::default() });
         let out = tm.handle(&att, true, t());
         let TelemetryOutput::Imu(imu) = &out[0] else { panic!("{out:?}") };
         assert_eq!(imu.header.frame_id, "base_link");

@@ -42,9 +42,10 @@
 use std::collections::VecDeque;
 use std::fmt;
 
+use plume_frames::Vec3;
 use serde::{Deserialize, Serialize};
 
-use crate::frames::{velocity_setpoint, SetpointFrame, SetpointLocalNed, Vec3};
+use crate::frames::{velocity_setpoint, SetpointFrame, SetpointLocalNed};
 
 /// Speeds beyond this (m/s, any component) are not a command but a bug or garbage: rejected, not
 /// clamped. Far above anything a multirotor flies (the authors' limits are 2.5 / 4 m/s).

@@ -489,6 +489,10 @@ fn mode_named(flavour: Flavour, name: &str) -> ModeDef {
 // ---------------------------------------------------------------------------------------------
 // Frames
 // ---------------------------------------------------------------------------------------------
+// These NED helpers are the autopilot's own, on purpose, not plume_frames': the simulated
+// autopilot stands in for the flight controller on the far side of the MAVLink link, so the
+// bridge's conversions (plume_frames) are checked against an independent implementation when the
+// two talk, as they would be against ArduPilot or PX4.
 
 /// ENU vector → NED vector.
 pub fn enu_to_ned(v: [f64; 3]) -> [f64; 3] {

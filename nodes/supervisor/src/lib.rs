@@ -27,9 +27,7 @@
 //! |---|---|
 //! | [`machine`] | states, events in priority order, the transition table |
 //! | [`supervisor`] | inputs, the events that hold, the step, the setpoint, `supervisor/state` |
-//! | [`frames`] | body FLU → ENU by yaw |
 //! | [`params`] | the node's parameters |
-pub mod frames;
 pub mod machine;
 pub mod params;
 pub mod supervisor;

@@ -8,7 +8,7 @@ use plume_interfaces::mavros_msgs::{MountControl, State as FcuState};
 use plume_interfaces::plume_msgs::{MissionState, SmokeSegment};
 use plume_interfaces::std_srvs::TriggerResponse;
 
-use crate::frames::body_to_enu;
+use plume_frames::vector_level_flu_to_enu;
 use crate::machine::{fire, next, Event, State};
 use crate::params::SupervisorParams;
 
@@ -288,7 +288,7 @@ impl Supervisor {
         let pose = self.pose?;
         let forward = matches!(self.state, State::Tracking | State::SmokeLost) && !self.stale(now_ns);
         let mut v = match (forward, self.command) {
-            (true, Some((_, c))) => body_to_enu(c.linear, pose.yaw),
+            (true, Some((_, c))) => vector_level_flu_to_enu(c.linear.into(), pose.yaw).into(),
             _ => Vector3::default(),
         };
         let h = v.x.hypot(v.y);
