@@ -16,6 +16,7 @@ use std::time::Instant;
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, COMMAND_LONG_DATA};
 use mavlink::MavHeader;
 use mavlink_bridge::frames::velocity_setpoint_local_ned;
+use mavlink_wire::modes::arducopter;
 use mission_supervisor::machine::State;
 use mission_supervisor::params::SupervisorParams;
 use mission_supervisor::supervisor::Supervisor;
@@ -42,9 +43,6 @@ const BRIDGE_HEADER: MavHeader = MavHeader { system_id: 1, component_id: 191, se
 
 /// Ground-truth masks are rendered at the camera's resolution divided by this.
 const IDEAL_MASK_SCALE: u32 = 2;
-
-/// ArduCopter's GUIDED custom mode number (DESIGN §4).
-const ARDUCOPTER_GUIDED: u32 = 4;
 
 /// Seconds past the supervisor's duration after which a run that has not ended is stopped (it
 /// should end in DONE at the duration; this only bounds a run that never starts tracking).
@@ -272,7 +270,7 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
             let set_mode = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
                 command: MavCmd::MAV_CMD_DO_SET_MODE,
                 param1: 1.0,
-                param2: ARDUCOPTER_GUIDED as f32,
+                param2: arducopter::GUIDED as f32,
                 target_system: 1,
                 target_component: 1,
                 ..Default::default()

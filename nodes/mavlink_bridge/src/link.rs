@@ -19,6 +19,7 @@ use std::time::{Duration, Instant};
 
 use mavlink::dialects::ardupilotmega::{MavMessage, MavResult};
 use mavlink::{MavHeader, MavlinkVersion};
+use mavlink_wire::modes::VersionPolicy;
 use mavlink_wire::frame::{decode_datagram, encode_command_ack, encode_message, frame_payload, Decoded, EncodeError, RawFrame, StreamScanner};
 use mavlink_wire::ratelimit::Limited;
 use mavlink_wire::signing::{timestamp_now, Reject, Signer};
@@ -46,27 +47,6 @@ pub enum LinkError {
     Serial(String, String),
     #[error("{0}")]
     Io(#[from] std::io::Error),
-}
-
-/// Which MAVLink version goes out.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum VersionPolicy {
-    V1,
-    V2,
-    /// MAVLink 1 until a valid MAVLink 2 frame is heard (how PX4 and MAVROS start a link).
-    Auto,
-}
-
-impl VersionPolicy {
-    /// The `mavlink_version` parameter: 0 (auto), 1 or 2.
-    pub fn from_param(v: i64) -> Result<Self, String> {
-        match v {
-            0 => Ok(VersionPolicy::Auto),
-            1 => Ok(VersionPolicy::V1),
-            2 => Ok(VersionPolicy::V2),
-            other => Err(format!("expected 0 (auto), 1 or 2, got {other}")),
-        }
-    }
 }
 
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
@@ -215,12 +195,10 @@ impl Link {
 
     /// The version the next frame goes out in (signing needs MAVLink 2).
     pub fn tx_version(&self) -> MavlinkVersion {
-        match self.policy {
-            _ if self.signer.is_some() => MavlinkVersion::V2,
-            VersionPolicy::V2 => MavlinkVersion::V2,
-            VersionPolicy::V1 => MavlinkVersion::V1,
-            VersionPolicy::Auto if self.heard_v2 => MavlinkVersion::V2,
-            VersionPolicy::Auto => MavlinkVersion::V1,
+        if self.signer.is_some() || self.policy.sends_v2(self.heard_v2) {
+            MavlinkVersion::V2
+        } else {
+            MavlinkVersion::V1
         }
     }
 

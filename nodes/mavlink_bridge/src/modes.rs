@@ -26,25 +26,17 @@
 //!   POSCTL sub modes (ORBIT, SLOW — cleared as MAVROS does, so they print `POSCTL`) and the
 //!   EXTERNAL sub modes have no MAVROS name and print as `CMODE(n)`.
 //!
+//! The numbers and names themselves are `mavlink_wire::modes`' (shared with the simulator).
+//!
 //! MAVROS picks the ArduPilot table from HEARTBEAT.type (copter types only); this bridge flies
 //! copters, so [`Autopilot::ArduPilot`] always means the ArduCopter table.
 
 use std::fmt;
 
+use mavlink_wire::modes::{
+    mode_flag, px4_main, ARDUCOPTER_MODES, MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4, PX4_MODES,
+};
 use thiserror::Error;
-
-/// MAV_MODE_FLAG_CUSTOM_MODE_ENABLED (common.xml): custom_mode carries the autopilot's mode.
-pub const MODE_FLAG_CUSTOM_MODE_ENABLED: u8 = 1;
-/// MAV_MODE_FLAG_HIL_ENABLED (common.xml), carried over from the FCU's heartbeat as MAVROS does.
-pub const MODE_FLAG_HIL_ENABLED: u8 = 32;
-/// MAV_MODE_FLAG_SAFETY_ARMED (common.xml), carried over from the FCU's heartbeat so a mode
-/// change does not ask for a disarm (or an arm).
-pub const MODE_FLAG_SAFETY_ARMED: u8 = 128;
-
-/// MAV_AUTOPILOT_ARDUPILOTMEGA, HEARTBEAT.autopilot of every ArduPilot vehicle.
-pub const MAV_AUTOPILOT_ARDUPILOTMEGA: u8 = 3;
-/// MAV_AUTOPILOT_PX4.
-pub const MAV_AUTOPILOT_PX4: u8 = 12;
 
 /// Which mode table applies, from the FCU's HEARTBEAT.autopilot.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -87,136 +79,11 @@ impl fmt::Display for Autopilot {
     }
 }
 
-/// ArduCopter custom_mode numbers and names (MAVROS `arducopter_cmode_map` 0..=20, then
-/// ArduPilot `Mode::Number` 21..=28).
-pub const ARDUCOPTER_MODES: &[(u32, &str)] = &[
-    (0, "STABILIZE"),
-    (1, "ACRO"),
-    (2, "ALT_HOLD"),
-    (3, "AUTO"),
-    (4, "GUIDED"),
-    (5, "LOITER"),
-    (6, "RTL"),
-    (7, "CIRCLE"),
-    (8, "POSITION"),
-    (9, "LAND"),
-    (10, "OF_LOITER"),
-    (11, "DRIFT"),
-    (13, "SPORT"),
-    (14, "FLIP"),
-    (15, "AUTOTUNE"),
-    (16, "POSHOLD"),
-    (17, "BRAKE"),
-    (18, "THROW"),
-    (19, "AVOID_ADSB"),
-    (20, "GUIDED_NOGPS"),
-    (21, "SMART_RTL"),
-    (22, "FLOWHOLD"),
-    (23, "FOLLOW"),
-    (24, "ZIGZAG"),
-    (25, "SYSTEMID"),
-    (26, "AUTOROTATE"),
-    (27, "AUTO_RTL"),
-    (28, "TURTLE"),
-];
-
-/// PX4 main modes (`px4_custom_mode.hpp` MAIN_MODE).
-pub mod px4_main {
-    /// MANUAL.
-    pub const MANUAL: u8 = 1;
-    /// ALTCTL.
-    pub const ALTCTL: u8 = 2;
-    /// POSCTL.
-    pub const POSCTL: u8 = 3;
-    /// AUTO (the sub mode says which).
-    pub const AUTO: u8 = 4;
-    /// ACRO.
-    pub const ACRO: u8 = 5;
-    /// OFFBOARD.
-    pub const OFFBOARD: u8 = 6;
-    /// STABILIZED.
-    pub const STABILIZED: u8 = 7;
-    /// RATTITUDE (PX4 now: RATTITUDE_LEGACY).
-    pub const RATTITUDE: u8 = 8;
-}
-
-/// PX4 AUTO sub modes (`px4_custom_mode.hpp` SUB_MODE_AUTO; VTOL_TAKEOFF from PX4's header).
-pub mod px4_auto {
-    /// AUTO.READY.
-    pub const READY: u8 = 1;
-    /// AUTO.TAKEOFF.
-    pub const TAKEOFF: u8 = 2;
-    /// AUTO.LOITER.
-    pub const LOITER: u8 = 3;
-    /// AUTO.MISSION.
-    pub const MISSION: u8 = 4;
-    /// AUTO.RTL.
-    pub const RTL: u8 = 5;
-    /// AUTO.LAND.
-    pub const LAND: u8 = 6;
-    /// AUTO.RTGS (retired in PX4, kept by MAVROS).
-    pub const RTGS: u8 = 7;
-    /// AUTO.FOLLOW_TARGET.
-    pub const FOLLOW_TARGET: u8 = 8;
-    /// AUTO.PRECLAND.
-    pub const PRECLAND: u8 = 9;
-    /// AUTO.VTOL_TAKEOFF (not in MAVROS).
-    pub const VTOL_TAKEOFF: u8 = 10;
-}
-
-/// PX4 custom_mode from a main and a sub mode (`px4::define_mode`): main in bits 16..23, sub in
-/// bits 24..31, the low 16 bits reserved (zero).
-pub const fn px4_custom_mode(main: u8, sub: u8) -> u32 {
-    ((main as u32) << 16) | ((sub as u32) << 24)
-}
-
-/// PX4 custom_mode values and names (MAVROS `px4_cmode_map`, plus AUTO.VTOL_TAKEOFF).
-pub const PX4_MODES: &[(u32, &str)] = &[
-    (px4_custom_mode(px4_main::MANUAL, 0), "MANUAL"),
-    (px4_custom_mode(px4_main::ACRO, 0), "ACRO"),
-    (px4_custom_mode(px4_main::ALTCTL, 0), "ALTCTL"),
-    (px4_custom_mode(px4_main::POSCTL, 0), "POSCTL"),
-    (px4_custom_mode(px4_main::OFFBOARD, 0), "OFFBOARD"),
-    (px4_custom_mode(px4_main::STABILIZED, 0), "STABILIZED"),
-    (px4_custom_mode(px4_main::RATTITUDE, 0), "RATTITUDE"),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::MISSION),
-        "AUTO.MISSION",
-    ),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::LOITER),
-        "AUTO.LOITER",
-    ),
-    (px4_custom_mode(px4_main::AUTO, px4_auto::RTL), "AUTO.RTL"),
-    (px4_custom_mode(px4_main::AUTO, px4_auto::LAND), "AUTO.LAND"),
-    (px4_custom_mode(px4_main::AUTO, px4_auto::RTGS), "AUTO.RTGS"),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::READY),
-        "AUTO.READY",
-    ),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::TAKEOFF),
-        "AUTO.TAKEOFF",
-    ),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::FOLLOW_TARGET),
-        "AUTO.FOLLOW_TARGET",
-    ),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::PRECLAND),
-        "AUTO.PRECLAND",
-    ),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::VTOL_TAKEOFF),
-        "AUTO.VTOL_TAKEOFF",
-    ),
-];
-
 /// The mode string `/mavros/state` carries for a HEARTBEAT (MAVROS `str_mode_v10`):
 /// `MODE(0x%2X)` of the base mode when CUSTOM_MODE_ENABLED is not set (C's `%2X`: upper-case hex,
 /// space-padded to two characters), else the table name, else `CMODE(<decimal>)`.
 pub fn mode_name(autopilot: Autopilot, base_mode: u8, custom_mode: u32) -> String {
-    if base_mode & MODE_FLAG_CUSTOM_MODE_ENABLED == 0 {
+    if base_mode & mode_flag::CUSTOM_MODE_ENABLED == 0 {
         return format!("MODE(0x{base_mode:2X})");
     }
     let custom_mode = match autopilot {
@@ -326,8 +193,8 @@ pub fn parse_mode_request(
         })?;
     Ok(SetModeFields {
         base_mode: base_mode
-            | MODE_FLAG_CUSTOM_MODE_ENABLED
-            | (fcu_base_mode & (MODE_FLAG_SAFETY_ARMED | MODE_FLAG_HIL_ENABLED)),
+            | mode_flag::CUSTOM_MODE_ENABLED
+            | (fcu_base_mode & (mode_flag::SAFETY_ARMED | mode_flag::HIL_ENABLED)),
         custom_mode: number,
     })
 }
@@ -352,7 +219,7 @@ fn parse_c_integer(s: &str) -> Option<u32> {
 mod tests {
     use super::*;
 
-    const CUSTOM: u8 = MODE_FLAG_CUSTOM_MODE_ENABLED;
+    const CUSTOM: u8 = mode_flag::CUSTOM_MODE_ENABLED;
 
     #[test]
     fn every_table_entry_round_trips() {
@@ -391,7 +258,7 @@ mod tests {
         assert_eq!(custom_mode_of(ap, "SMART_RTL"), Some(21));
         assert_eq!(custom_mode_of(ap, "TURTLE"), Some(28));
         assert_eq!(custom_mode_of(ap, "OFFBOARD"), None);
-        assert_eq!(mode_name(ap, CUSTOM | MODE_FLAG_SAFETY_ARMED, 4), "GUIDED");
+        assert_eq!(mode_name(ap, CUSTOM | mode_flag::SAFETY_ARMED, 4), "GUIDED");
     }
 
     #[test]
@@ -442,7 +309,7 @@ mod tests {
     fn set_mode_base_mode_rule() {
         let ap = Autopilot::ArduPilot;
         // Armed FCU stays armed; HIL carried; other FCU flags (e.g. GUIDED 0x08) not copied.
-        let armed_hb = MODE_FLAG_SAFETY_ARMED | 0x08 | CUSTOM;
+        let armed_hb = mode_flag::SAFETY_ARMED | 0x08 | CUSTOM;
         assert_eq!(
             parse_mode_request(ap, "GUIDED", 0, armed_hb),
             Ok(SetModeFields {
@@ -451,7 +318,7 @@ mod tests {
             })
         );
         assert_eq!(
-            parse_mode_request(ap, "LAND", 0, MODE_FLAG_HIL_ENABLED),
+            parse_mode_request(ap, "LAND", 0, mode_flag::HIL_ENABLED),
             Ok(SetModeFields {
                 base_mode: 0x21,
                 custom_mode: 9
@@ -464,7 +331,7 @@ mod tests {
         );
         // Empty custom mode: base mode as is, even for an unknown autopilot.
         assert_eq!(
-            parse_mode_request(Autopilot::Other(0), "", 216, MODE_FLAG_SAFETY_ARMED),
+            parse_mode_request(Autopilot::Other(0), "", 216, mode_flag::SAFETY_ARMED),
             Ok(SetModeFields {
                 base_mode: 216,
                 custom_mode: 0
@@ -520,28 +387,7 @@ mod tests {
     }
 
     #[test]
-    fn constants_match_the_mavlink_crate() {
-        use mavlink::dialects::ardupilotmega::{MavAutopilot, MavModeFlag};
-        assert_eq!(
-            MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED.bits(),
-            MODE_FLAG_CUSTOM_MODE_ENABLED
-        );
-        assert_eq!(
-            MavModeFlag::MAV_MODE_FLAG_HIL_ENABLED.bits(),
-            MODE_FLAG_HIL_ENABLED
-        );
-        assert_eq!(
-            MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED.bits(),
-            MODE_FLAG_SAFETY_ARMED
-        );
-        assert_eq!(
-            MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA as u32,
-            u32::from(MAV_AUTOPILOT_ARDUPILOTMEGA)
-        );
-        assert_eq!(
-            MavAutopilot::MAV_AUTOPILOT_PX4 as u32,
-            u32::from(MAV_AUTOPILOT_PX4)
-        );
+    fn autopilot_from_heartbeat() {
         assert_eq!(Autopilot::from_heartbeat(3), Autopilot::ArduPilot);
         assert_eq!(Autopilot::from_heartbeat(12), Autopilot::Px4);
         assert_eq!(Autopilot::from_heartbeat(0), Autopilot::Other(0));

@@ -3,13 +3,13 @@
 use std::path::Path;
 
 use mavlink::dialects::ardupilotmega::MavType;
+use mavlink_wire::modes::VersionPolicy;
 use mavlink_wire::signing::SigningKey;
 use plume_runtime::{NodeParams, ParamSpec};
 use serde::{Deserialize, Serialize};
 
 use crate::commands::CommandConfig;
 use crate::frames::SetpointFrame;
-use crate::link::VersionPolicy;
 use crate::system::SystemConfig;
 use crate::telemetry::TelemetryFrames;
 use crate::url::ConnectionUrl;

@@ -56,7 +56,9 @@ use plume_interfaces::sensor_msgs::BatteryState;
 use plume_interfaces::std_msgs::Header;
 use thiserror::Error;
 
-use crate::modes::{self, Autopilot, MODE_FLAG_SAFETY_ARMED};
+use mavlink_wire::modes::mode_flag;
+
+use crate::modes::{self, Autopilot};
 
 /// MAVROS `conn_timeout` (ROS 1 `conn/timeout`): seconds without a target heartbeat before the
 /// link counts as lost.
@@ -73,10 +75,6 @@ pub const HEARTBEAT_MAVLINK_VERSION: u8 = 3;
 /// MAV_COMP_ID_GIMBAL: MAVROS ignores SYS_STATUS from a gimbal (its battery is not the
 /// vehicle's).
 pub const MAV_COMP_ID_GIMBAL: u8 = 154;
-/// MAV_MODE_FLAG_GUIDED_ENABLED (common.xml).
-pub const MODE_FLAG_GUIDED_ENABLED: u8 = 8;
-/// MAV_MODE_FLAG_MANUAL_INPUT_ENABLED (common.xml).
-pub const MODE_FLAG_MANUAL_INPUT_ENABLED: u8 = 64;
 /// MAV_STATE_UNINIT: the system_status of the disconnected State.
 pub const MAV_STATE_UNINIT: u8 = 0;
 /// SYS_STATUS.voltage_battery "unknown" (UINT16_MAX).
@@ -359,9 +357,9 @@ impl SystemState {
         Some(State {
             header: stamped(now),
             connected: true,
-            armed: base_mode & MODE_FLAG_SAFETY_ARMED != 0,
-            guided: base_mode & MODE_FLAG_GUIDED_ENABLED != 0,
-            manual_input: base_mode & MODE_FLAG_MANUAL_INPUT_ENABLED != 0,
+            armed: base_mode & mode_flag::SAFETY_ARMED != 0,
+            guided: base_mode & mode_flag::GUIDED_ENABLED != 0,
+            manual_input: base_mode & mode_flag::MANUAL_INPUT_ENABLED != 0,
             mode: self.mode.clone(),
             system_status: self.system_status,
         })
@@ -484,7 +482,7 @@ impl SystemState {
 
     /// Armed per the latest heartbeat, and only while connected.
     pub fn armed(&self) -> bool {
-        self.connected && self.base_mode & MODE_FLAG_SAFETY_ARMED != 0
+        self.connected && self.base_mode & mode_flag::SAFETY_ARMED != 0
     }
 
     /// The mode string of the latest heartbeat; "" while disconnected (as the State says).
@@ -646,7 +644,7 @@ fn seconds_to_nanos(s: f64) -> i64 {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::modes::{px4_custom_mode, px4_main, MODE_FLAG_CUSTOM_MODE_ENABLED};
+    use mavlink_wire::modes::{px4_custom_mode, px4_main};
     use mavlink::dialects::ardupilotmega::{
         MavLandedState, MavSeverity, MavSysStatusSensor, MavVtolState,
     };
@@ -768,7 +766,7 @@ mod tests {
         let mut s = sys();
         let beat = hb(
             MavAutopilot::MAV_AUTOPILOT_PX4,
-            MODE_FLAG_CUSTOM_MODE_ENABLED | 0x80 | 0x08 | 0x10 | 0x04,
+            mode_flag::CUSTOM_MODE_ENABLED | 0x80 | 0x08 | 0x10 | 0x04,
             px4_custom_mode(px4_main::OFFBOARD, 0),
             MavState::MAV_STATE_ACTIVE,
         );
@@ -782,7 +780,7 @@ mod tests {
         // Disarmed, AUTO.LOITER.
         let beat = hb(
             MavAutopilot::MAV_AUTOPILOT_PX4,
-            MODE_FLAG_CUSTOM_MODE_ENABLED,
+            mode_flag::CUSTOM_MODE_ENABLED,
             0x0304_0000,
             MavState::MAV_STATE_STANDBY,
         );

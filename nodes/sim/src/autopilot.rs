@@ -119,6 +119,7 @@ use mavlink::dialects::ardupilotmega::{
     MavResult, MavSeverity, MavState, MavSysStatusSensor, MavType, MavVtolState,
 };
 use mavlink::{MavHeader, Message};
+use mavlink_wire::modes::{arducopter, mode_flag, px4_auto, px4_custom_mode, px4_main, VersionPolicy};
 use serde::{Deserialize, Serialize};
 
 use crate::geo::Home;
@@ -226,15 +227,6 @@ impl std::fmt::Display for Flavour {
             Flavour::Px4 => "px4",
         })
     }
-}
-
-/// How the link picks the MAVLink version of what it sends.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum VersionPolicy {
-    /// Always MAVLink 2 (ArduPilot SERIALn_PROTOCOL = 2).
-    V2,
-    /// MAVLink 1 until a MAVLink 2 frame has been received (PX4 MAV_PROTO_VER = 0, "auto").
-    V1UntilV2Heard,
 }
 
 /// | parameter | default | source |
@@ -389,26 +381,21 @@ pub struct ModeDef {
     base_flags: u8,
 }
 
-const F_MANUAL: u8 = 64;
-const F_STABILIZE: u8 = 16;
-const F_GUIDED: u8 = 8;
-const F_AUTO: u8 = 4;
-const F_CUSTOM: u8 = 1;
-const F_ARMED: u8 = 128;
+const F_MANUAL: u8 = mode_flag::MANUAL_INPUT_ENABLED;
+const F_STABILIZE: u8 = mode_flag::STABILIZE_ENABLED;
+const F_GUIDED: u8 = mode_flag::GUIDED_ENABLED;
+const F_AUTO: u8 = mode_flag::AUTO_ENABLED;
+const F_CUSTOM: u8 = mode_flag::CUSTOM_MODE_ENABLED;
+const F_ARMED: u8 = mode_flag::SAFETY_ARMED;
 
 const fn ac(name: &'static str, n: u32, behaviour: Behaviour, armable: bool, guided_flag: bool) -> ModeDef {
     ModeDef { name, custom_mode: n, behaviour, armable, base_flags: F_STABILIZE | F_MANUAL | if guided_flag { F_GUIDED } else { 0 } }
 }
 
-/// PX4 custom_mode: main mode in bits 16..23, sub mode in bits 24..31 (px4_custom_mode.h).
-pub const fn px4_custom_mode(main: u8, sub: u8) -> u32 {
-    ((main as u32) << 16) | ((sub as u32) << 24)
-}
-
 const fn px(name: &'static str, main: u8, sub: u8, behaviour: Behaviour, armable: bool) -> ModeDef {
     let base_flags = match main {
-        1 | 2 | 3 | 7 => F_MANUAL | F_STABILIZE,
-        5 | 8 => F_MANUAL,
+        px4_main::MANUAL | px4_main::ALTCTL | px4_main::POSCTL | px4_main::STABILIZED => F_MANUAL | F_STABILIZE,
+        px4_main::ACRO | px4_main::RATTITUDE => F_MANUAL,
         _ => F_AUTO | F_GUIDED | F_STABILIZE,
     };
     ModeDef { name, custom_mode: px4_custom_mode(main, sub), behaviour, armable, base_flags }
@@ -416,54 +403,56 @@ const fn px(name: &'static str, main: u8, sub: u8, behaviour: Behaviour, armable
 
 use Behaviour::{Guided as G, Hold as H, Land as L, NotSimulated as N, Offboard as O, Rtl as R, Takeoff as T};
 
-/// ArduCopter's mode numbers (ArduCopter/mode.h `Mode::Number`).
+/// ArduCopter's modes as simulated (the numbers: `mavlink_wire::modes`, ArduCopter/mode.h
+/// `Mode::Number`).
 pub const ARDUCOPTER_MODES: &[ModeDef] = &[
-    ac("STABILIZE", 0, H, true, false),
-    ac("ACRO", 1, N, true, false),
-    ac("ALT_HOLD", 2, H, true, false),
-    ac("AUTO", 3, N, false, true),
-    ac("GUIDED", 4, G, true, true),
-    ac("LOITER", 5, H, true, true),
-    ac("RTL", 6, R, false, true),
-    ac("CIRCLE", 7, N, false, true),
-    ac("LAND", 9, L, false, false),
-    ac("DRIFT", 11, N, true, false),
-    ac("SPORT", 13, N, true, false),
-    ac("FLIP", 14, N, false, false),
-    ac("AUTOTUNE", 15, N, false, false),
-    ac("POSHOLD", 16, H, true, true),
-    ac("BRAKE", 17, H, false, true),
-    ac("THROW", 18, N, true, false),
-    ac("AVOID_ADSB", 19, N, false, true),
-    ac("GUIDED_NOGPS", 20, N, true, false),
-    ac("SMART_RTL", 21, N, false, true),
-    ac("FLOWHOLD", 22, N, true, false),
-    ac("FOLLOW", 23, N, false, true),
-    ac("ZIGZAG", 24, N, true, false),
-    ac("SYSTEMID", 25, N, false, false),
-    ac("AUTOROTATE", 26, N, false, false),
-    ac("AUTO_RTL", 27, N, false, false),
-    ac("TURTLE", 28, N, true, false),
+    ac("STABILIZE", arducopter::STABILIZE, H, true, false),
+    ac("ACRO", arducopter::ACRO, N, true, false),
+    ac("ALT_HOLD", arducopter::ALT_HOLD, H, true, false),
+    ac("AUTO", arducopter::AUTO, N, false, true),
+    ac("GUIDED", arducopter::GUIDED, G, true, true),
+    ac("LOITER", arducopter::LOITER, H, true, true),
+    ac("RTL", arducopter::RTL, R, false, true),
+    ac("CIRCLE", arducopter::CIRCLE, N, false, true),
+    ac("LAND", arducopter::LAND, L, false, false),
+    ac("DRIFT", arducopter::DRIFT, N, true, false),
+    ac("SPORT", arducopter::SPORT, N, true, false),
+    ac("FLIP", arducopter::FLIP, N, false, false),
+    ac("AUTOTUNE", arducopter::AUTOTUNE, N, false, false),
+    ac("POSHOLD", arducopter::POSHOLD, H, true, true),
+    ac("BRAKE", arducopter::BRAKE, H, false, true),
+    ac("THROW", arducopter::THROW, N, true, false),
+    ac("AVOID_ADSB", arducopter::AVOID_ADSB, N, false, true),
+    ac("GUIDED_NOGPS", arducopter::GUIDED_NOGPS, N, true, false),
+    ac("SMART_RTL", arducopter::SMART_RTL, N, false, true),
+    ac("FLOWHOLD", arducopter::FLOWHOLD, N, true, false),
+    ac("FOLLOW", arducopter::FOLLOW, N, false, true),
+    ac("ZIGZAG", arducopter::ZIGZAG, N, true, false),
+    ac("SYSTEMID", arducopter::SYSTEMID, N, false, false),
+    ac("AUTOROTATE", arducopter::AUTOROTATE, N, false, false),
+    ac("AUTO_RTL", arducopter::AUTO_RTL, N, false, false),
+    ac("TURTLE", arducopter::TURTLE, N, true, false),
 ];
 
-/// PX4 main / sub modes (px4_custom_mode.h), named as QGroundControl shows them.
+/// PX4's modes as simulated (main / sub numbers: `mavlink_wire::modes`, px4_custom_mode.h),
+/// named as QGroundControl shows them.
 pub const PX4_MODES: &[ModeDef] = &[
-    px("MANUAL", 1, 0, N, true),
-    px("ALTCTL", 2, 0, H, true),
-    px("POSCTL", 3, 0, H, true),
-    px("AUTO.READY", 4, 1, N, true),
-    px("AUTO.TAKEOFF", 4, 2, T, true),
-    px("AUTO.LOITER", 4, 3, H, true),
-    px("AUTO.MISSION", 4, 4, N, true),
-    px("AUTO.RTL", 4, 5, R, false),
-    px("AUTO.LAND", 4, 6, L, false),
-    px("AUTO.RTGS", 4, 7, N, false),
-    px("AUTO.FOLLOW_TARGET", 4, 8, N, false),
-    px("AUTO.PRECLAND", 4, 9, N, false),
-    px("ACRO", 5, 0, N, true),
-    px("OFFBOARD", 6, 0, O, true),
-    px("STABILIZED", 7, 0, N, true),
-    px("RATTITUDE", 8, 0, N, true),
+    px("MANUAL", px4_main::MANUAL, 0, N, true),
+    px("ALTCTL", px4_main::ALTCTL, 0, H, true),
+    px("POSCTL", px4_main::POSCTL, 0, H, true),
+    px("AUTO.READY", px4_main::AUTO, px4_auto::READY, N, true),
+    px("AUTO.TAKEOFF", px4_main::AUTO, px4_auto::TAKEOFF, T, true),
+    px("AUTO.LOITER", px4_main::AUTO, px4_auto::LOITER, H, true),
+    px("AUTO.MISSION", px4_main::AUTO, px4_auto::MISSION, N, true),
+    px("AUTO.RTL", px4_main::AUTO, px4_auto::RTL, R, false),
+    px("AUTO.LAND", px4_main::AUTO, px4_auto::LAND, L, false),
+    px("AUTO.RTGS", px4_main::AUTO, px4_auto::RTGS, N, false),
+    px("AUTO.FOLLOW_TARGET", px4_main::AUTO, px4_auto::FOLLOW_TARGET, N, false),
+    px("AUTO.PRECLAND", px4_main::AUTO, px4_auto::PRECLAND, N, false),
+    px("ACRO", px4_main::ACRO, 0, N, true),
+    px("OFFBOARD", px4_main::OFFBOARD, 0, O, true),
+    px("STABILIZED", px4_main::STABILIZED, 0, N, true),
+    px("RATTITUDE", px4_main::RATTITUDE, 0, N, true),
 ];
 
 pub fn mode_table(flavour: Flavour) -> &'static [ModeDef] {
@@ -991,7 +980,7 @@ impl Autopilot {
     pub fn version_policy(&self) -> VersionPolicy {
         match self.p.flavour {
             Flavour::Ardupilot => VersionPolicy::V2,
-            Flavour::Px4 => VersionPolicy::V1UntilV2Heard,
+            Flavour::Px4 => VersionPolicy::Auto,
         }
     }
     pub fn mode(&self) -> ModeDef {
@@ -2098,6 +2087,12 @@ mod tests {
             assert_eq!(mode_by_custom(Flavour::Ardupilot, n).map(|m| m.name), Some(name));
         }
         assert!(mode_by_custom(Flavour::Ardupilot, 8).is_none());
+        // every simulated mode carries the number and name of mavlink_wire's firmware tables
+        for (sim, wire) in [(ARDUCOPTER_MODES, mavlink_wire::modes::ARDUCOPTER_MODES), (PX4_MODES, mavlink_wire::modes::PX4_MODES)] {
+            for m in sim {
+                assert!(wire.contains(&(m.custom_mode, m.name)), "{} {}", m.name, m.custom_mode);
+            }
+        }
         // PX4 encoding: main << 16 | sub << 24
         assert_eq!(mode_by_name(Flavour::Px4, "OFFBOARD").map(|m| m.custom_mode), Some(0x0006_0000));
         assert_eq!(mode_by_name(Flavour::Px4, "POSCTL").map(|m| m.custom_mode), Some(0x0003_0000));
@@ -2663,7 +2658,7 @@ mod tests {
     #[test]
     fn px4_heartbeat_ack_and_version() {
         let mut sim = Sim::new(Flavour::Px4, [0.0; 3], 0.0);
-        assert_eq!(sim.ap.version_policy(), VersionPolicy::V1UntilV2Heard);
+        assert_eq!(sim.ap.version_policy(), VersionPolicy::Auto);
         let h = heartbeat_of(&sim);
         assert_eq!(h.autopilot, MavAutopilot::MAV_AUTOPILOT_PX4);
         assert_eq!(h.custom_mode, 0x0304_0000);

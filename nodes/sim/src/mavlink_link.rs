@@ -6,7 +6,7 @@
 //! | receive | every datagram is decoded **on its own** ([`decode_datagram`]): a datagram may hold several frames; garbage, a lone start byte, a truncated frame, a bad CRC or an unknown message id cost only their own bytes (counted) and never stall the frames after them — unlike mavlink 0.21's stream reader, which keeps a partial frame buffered across reads (DESIGN §4) |
 //! | peers | every loopback address a valid frame came from (up to 8, most recent first), plus an optional fixed remote ([`MavlinkLink::set_remote`], like `udpout`); datagrams from other addresses are dropped |
 //! | send | to all peers; nothing (counted) before anyone has spoken and without a remote |
-//! | version | [`VersionPolicy::V2`] always MAVLink 2; [`VersionPolicy::V1UntilV2Heard`] MAVLink 1 until a valid MAVLink 2 frame arrives (PX4). MAVLink 1 cannot carry message ids > 255: such messages are skipped (counted) |
+//! | version | [`VersionPolicy::V2`] always MAVLink 2; [`VersionPolicy::Auto`] MAVLink 1 until a valid MAVLink 2 frame arrives (PX4); [`VersionPolicy::V1`] always MAVLink 1. MAVLink 1 cannot carry message ids > 255: such messages are skipped (counted) |
 //! | sequence | one counter for everything this link sends, +1 per frame |
 //! | COMMAND_ACK | framed by hand ([`encode_command_ack`]) because its command may be a message id (11) that mavlink 0.21's `MavCmd` cannot hold |
 //! | unknown commands | a CRC-valid COMMAND_LONG / COMMAND_INT whose command the dialect lacks is queued for [`MavlinkLink::take_unknown_commands`] so the autopilot can answer UNSUPPORTED |
@@ -20,9 +20,10 @@ use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion};
 pub use mavlink_wire::frame::{decode_datagram, encode_command_ack, encode_message, parse_command_ack, parse_frame, Decoded, EncodeError, RawFrame};
 use mavlink_wire::frame::parse_command_fields;
+use mavlink_wire::modes::VersionPolicy;
 use mavlink_wire::ratelimit::Limited;
 
-use crate::autopilot::{Autopilot, Outgoing, UnknownCommand, VersionPolicy};
+use crate::autopilot::{Autopilot, Outgoing, UnknownCommand};
 use crate::vehicle::Vehicle;
 
 /// How many peers are remembered (a GCS, a companion, a test client or two).
@@ -156,10 +157,10 @@ impl MavlinkLink {
 
     /// The version the next frame goes out in.
     pub fn tx_version(&self) -> MavlinkVersion {
-        match self.policy {
-            VersionPolicy::V2 => MavlinkVersion::V2,
-            VersionPolicy::V1UntilV2Heard if self.heard_v2 => MavlinkVersion::V2,
-            VersionPolicy::V1UntilV2Heard => MavlinkVersion::V1,
+        if self.policy.sends_v2(self.heard_v2) {
+            MavlinkVersion::V2
+        } else {
+            MavlinkVersion::V1
         }
     }
 
@@ -365,7 +366,7 @@ mod tests {
         let mut link = MavlinkLink::bind("127.0.0.1:0".parse().unwrap()).unwrap();
         assert!(link.set_remote("10.1.2.3:14550".parse().unwrap()).is_err());
         assert_eq!(link.tx_version(), MavlinkVersion::V2);
-        link.set_version_policy(VersionPolicy::V1UntilV2Heard);
+        link.set_version_policy(VersionPolicy::Auto);
         assert_eq!(link.tx_version(), MavlinkVersion::V1);
         // nobody to send to
         assert_eq!(link.send(H, &Outgoing::Message(heartbeat())), 0);
