@@ -164,15 +164,19 @@ def test_link_cut_holds_the_vehicle_stops_then_failsafe(graph):
     cut, cut_wall = time.monotonic(), time.time()
     g.kill("mavlink_bridge")
     # No runaway: with no setpoints the autopilot zeroes a GUIDED velocity target after
-    # GUID_TIMEOUT (3 s of simulated time); the vehicle then stops (velocity time constant 0.4 s).
-    # Judged by distance, which does not depend on how fast the simulator keeps up with the wall
-    # clock: at most the speed at the cut for 3 s, plus the stopping distance.
+    # GUID_TIMEOUT (3 s of simulated time); the vehicle then stops. Its velocity PID still holds
+    # the I term that balanced the drag while tracking, so the speed overshoots through zero and
+    # dies out slowly: in the vehicle model (params/sim.yaml vehicle.velocity_*: P 2/s, I 1/s²,
+    # D 0.5; drag 0.4/s) about 5 % of the speed at the cut is left 3 to 4 s after the timeout, so
+    # the bound is 10 % of it (or 0.05 m/s), with margin for a simulator a little behind the wall
+    # clock. Distance is judged too, which does not depend on that: at most the speed at the cut
+    # for 3 s, plus the stopping distance.
     truth = g.collect(g.truth, "plume_msgs/msg/SimGroundTruth", 8.0)
     assert len(truth) > 20, len(truth)
     speed = [(m["velocity"]["x"] ** 2 + m["velocity"]["y"] ** 2 + m["velocity"]["z"] ** 2) ** 0.5 for _, m in truth]
     pos = [(m["position"]["x"], m["position"]["y"], m["position"]["z"]) for _, m in truth]
     travelled = sum(sum((b[i] - a[i]) ** 2 for i in range(3)) ** 0.5 for a, b in zip(pos, pos[1:]))
-    assert max(speed[-5:]) < 0.05, f"still moving 8 s after the cut: {speed[-5:]}"
+    assert max(speed[-5:]) < max(0.05, 0.1 * speed[0]), f"still moving 8 s after the cut at {speed[0]:.2f} m/s: {speed[-5:]}"
     assert travelled <= speed[0] * 3.0 + 1.0, f"{travelled:.2f} m after the cut at {speed[0]:.2f} m/s"
     _, reason, _, held = g.wait_phase(["HOLD"], 1)
     assert "link lost" in reason, reason
