@@ -124,6 +124,13 @@ impl Quat {
         (self.x * self.x + self.y * self.y + self.z * self.z + self.w * self.w).sqrt()
     }
 
+    /// Whether `self` and `other` are the same rotation within `eps` per component: equal, or
+    /// equal with every sign flipped (q and −q rotate alike).
+    pub fn same_rotation(self, other: Quat, eps: f64) -> bool {
+        let close = |a: Quat, b: Quat| a.to_wxyz().iter().zip(b.to_wxyz().iter()).all(|(x, y)| (x - y).abs() <= eps);
+        close(self, other) || close(self, -other)
+    }
+
     /// All four components finite.
     pub fn is_finite(self) -> bool {
         self.x.is_finite() && self.y.is_finite() && self.z.is_finite() && self.w.is_finite()
@@ -286,11 +293,6 @@ mod tests {
         a.to_wxyz().iter().zip(b.to_wxyz().iter()).all(|(x, y)| (x - y).abs() <= eps)
     }
 
-    /// Same rotation: q or −q.
-    fn same_rotation(a: Quat, b: Quat, eps: f64) -> bool {
-        close4(a, b, eps) || close4(a, -b, eps)
-    }
-
     /// Deterministic xorshift64* in [-1, 1): no rand dependency, same cases every run.
     struct Rng(u64);
     impl Rng {
@@ -369,6 +371,7 @@ mod tests {
         assert_eq!((q.x, q.y, q.z, q.w), (0.1, 0.2, 0.3, 0.9));
         assert_eq!(q.to_wxyz(), [0.9, 0.1, 0.2, 0.3]);
         assert_eq!(Quat::default(), Quat::IDENTITY);
+        assert!(q.same_rotation(-q, 0.0) && !q.same_rotation(q.conj(), 1e-3));
     }
 
     #[test]
@@ -397,12 +400,12 @@ mod tests {
         // MAVROS's sign: NED_ENU_Q * AIRCRAFT_BASELINK_Q = (0, 0, −√½, −√½).
         assert!(close4(q_enu, Quat::new(0.0, 0.0, -s, -s), EPS), "{q_enu:?}");
         // The same rotation as ENU yaw π/2 (w = cos π/4, z = sin π/4).
-        assert!(same_rotation(q_enu, Quat::new(0.0, 0.0, s, s), EPS));
-        assert!(same_rotation(q_enu, Quat::from_rpy(0.0, 0.0, FRAC_PI_2), EPS));
+        assert!(q_enu.same_rotation(Quat::new(0.0, 0.0, s, s), EPS));
+        assert!(q_enu.same_rotation(Quat::from_rpy(0.0, 0.0, FRAC_PI_2), EPS));
         assert!((q_enu.yaw() - FRAC_PI_2).abs() < EPS);
         // And back, sign included.
         assert!(close4(attitude_enu_flu_to_ned_frd(q_enu), Quat::IDENTITY, EPS));
-        assert!(same_rotation(attitude_enu_flu_to_ned_frd(Quat::new(0.0, 0.0, s, s)), Quat::IDENTITY, EPS));
+        assert!(attitude_enu_flu_to_ned_frd(Quat::new(0.0, 0.0, s, s)).same_rotation(Quat::IDENTITY, EPS));
     }
 
     #[test]

@@ -316,11 +316,6 @@ mod tests {
         a.to_wxyz().iter().zip(b.to_wxyz().iter()).all(|(x, y)| (x - y).abs() <= eps)
     }
 
-    /// Same rotation: q or −q.
-    fn same_rotation(a: Quat, b: Quat, eps: f64) -> bool {
-        close4(a, b, eps) || close4(a, -b, eps)
-    }
-
     #[test]
     fn frames_type_mask_is_0x5c7() {
         assert_eq!(VELOCITY_TYPE_MASK, 0x5C7);
@@ -458,7 +453,7 @@ mod tests {
         let a = attitude_quaternion_to_enu(&m).expect("valid");
         // ENU yaw 0 (east) → identity rotation, up to sign.
         assert!(
-            same_rotation(a.orientation, Quat::IDENTITY, 1e-6),
+            a.orientation.same_rotation(Quat::IDENTITY, 1e-6),
             "{:?}",
             a.orientation
         );
@@ -502,7 +497,7 @@ mod tests {
         };
         let a = attitude_quaternion_to_enu(&mq).expect("valid");
         let b = attitude_euler_to_enu(&me).expect("valid");
-        assert!(same_rotation(a.orientation, b.orientation, 1e-6));
+        assert!(a.orientation.same_rotation(b.orientation, 1e-6));
     }
 
     #[test]
