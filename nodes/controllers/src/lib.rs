@@ -7,8 +7,8 @@
 //! |---|---|---|---|
 //! | in | `smoke/segment` | plume_msgs/SmokeSegment | sensor |
 //! | in | `smoke/mask` | sensor_msgs/Image mono8 (checked; the DRL policy's input) | sensor |
-//! | out | `controller/cmd_vel` | geometry_msgs/TwistStamped, body FLU, frame `base_link`, 20 Hz | reliable KL1 |
-//! | out | `controller/action` | plume_msgs/ControllerAction, 20 Hz | reliable KL10 |
+//! | out | `controller/cmd_vel` | geometry_msgs/TwistStamped, body FLU, frame `base_link`: per segment, at least `rate_hz` | reliable KL1 |
+//! | out | `controller/action` | plume_msgs/ControllerAction, with every command | reliable KL10 |
 //! | out | `/diagnostics` | diagnostic_msgs/DiagnosticArray, 1 Hz | reliable |
 //! | service | `controller/select` | plume_msgs/SelectController (`pid`; `drl`/`auto` refused: not in this build) | |
 //!
@@ -20,9 +20,11 @@
 //! | module | what |
 //! |---|---|
 //! | [`pid`] | the PID law and speed limits |
-//! | [`tracker`] | input checks, smoke-lost and no-input behaviour, the step at 20 Hz, `controller/select` |
+//! | [`tracker`] | input checks, smoke-lost and no-input behaviour, the decision at a time, `controller/select` |
+//! | [`node`] | the node's handlers: a command per segment, the timer's repeats, diagnostics |
 //! | [`params`] | the node's parameters |
 //! | [`replay`] | recorded segments and masks (a rosbag2 MCAP file) replayed into the tracker on their own clock |
+pub mod node;
 pub mod params;
 pub mod pid;
 pub mod replay;
