@@ -1,6 +1,7 @@
 //! `mission_supervisor`: the mission state machine, its failsafes, and the only node that
 //! commands the vehicle. In the in-plume phase it forwards `controller/cmd_vel` (body FLU),
-//! rotated to ENU by the vehicle's yaw, on `/mavros/setpoint_velocity/cmd_vel` at 20 Hz — only
+//! rotated to ENU by the vehicle's yaw, on `/mavros/setpoint_velocity/cmd_vel` as each command
+//! arrives (repeated at 20 Hz when none comes) — only
 //! while the vehicle is in a guided mode with the link up; it holds (zero velocity) when
 //! perception or the link go quiet, and ends the run when smoke is lost for 2 s.
 //!
@@ -11,7 +12,7 @@
 //! | in | `smoke/segment` | plume_msgs/SmokeSegment | sensor |
 //! | in | `controller/cmd_vel` | geometry_msgs/TwistStamped (body FLU) | reliable KL1 |
 //! | in | `controller/action` | plume_msgs/ControllerAction (the controller's name) | reliable |
-//! | out | `/mavros/setpoint_velocity/cmd_vel` | geometry_msgs/TwistStamped (ENU, frame `map`), 20 Hz while commanding | sensor |
+//! | out | `/mavros/setpoint_velocity/cmd_vel` | geometry_msgs/TwistStamped (ENU, frame `map`), per command, at least `rate_hz` while commanding | sensor |
 //! | out | `/mavros/mount_control/command` | mavros_msgs/MountControl, on entering tracking | reliable |
 //! | out | `supervisor/state` | plume_msgs/MissionState, on change and every `state_period_s` | latched |
 //! | out | `/diagnostics` | diagnostic_msgs/DiagnosticArray, 1 Hz | reliable |
@@ -27,7 +28,9 @@
 //! |---|---|
 //! | [`machine`] | states, events in priority order, the transition table |
 //! | [`supervisor`] | inputs, the events that hold, the step, the setpoint, `supervisor/state` |
+//! | [`node`] | the node's handlers: a command forwarded on arrival, the timer's steps and repeats |
 //! | [`params`] | the node's parameters |
 pub mod machine;
+pub mod node;
 pub mod params;
 pub mod supervisor;

@@ -1,0 +1,294 @@
+//! The node's behaviour over time, with no DDS in it: what `mission_supervisor` publishes in
+//! answer to each input and each tick of its timer. The runtime calls these handlers; tests call
+//! them with scripted event streams.
+//!
+//! A controller command is forwarded as soon as it arrives (the step runs then, so the state
+//! machine sees the command it forwards). The timer at `rate_hz` steps the state machine and
+//! sends a setpoint only when none went out for a period: holds, climbs and zero setpoints keep
+//! streaming while no command comes.
+use plume_interfaces::diagnostic_msgs::DiagnosticStatus;
+use plume_interfaces::geometry_msgs::{PoseStamped, Twist, TwistStamped};
+use plume_interfaces::mavros_msgs::{MountControl, State as FcuState};
+use plume_interfaces::plume_msgs::{MissionState, SmokeSegment};
+use plume_interfaces::std_srvs::TriggerResponse;
+use plume_runtime::diagnostics::{kv, RateMonitor};
+
+use crate::params::SupervisorParams;
+use crate::supervisor::{Supervisor, Transition};
+
+/// A repeat is due when the last setpoint is older than this fraction of a period.
+const REPEAT_AFTER: f64 = 0.9;
+/// Window of the setpoint rate shown in `/diagnostics`, s.
+const RATE_WINDOW_S: f64 = 5.0;
+
+/// What to publish after one event.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Publish {
+    pub transition: Option<Transition>,
+    /// `/mavros/mount_control/command`.
+    pub mount: Option<MountControl>,
+    /// `/mavros/setpoint_velocity/cmd_vel` (ENU).
+    pub setpoint: Option<Twist>,
+    /// `supervisor/state`: on a transition and every `state_period_s`.
+    pub state: Option<MissionState>,
+}
+
+/// The supervisor node's state between events.
+pub struct SupervisorNode {
+    sup: Supervisor,
+    period_ns: i64,
+    state_period_ns: i64,
+    last_setpoint_ns: Option<i64>,
+    next_state_ns: i64,
+    rate: RateMonitor,
+    setpoints: u64,
+    transitions: u64,
+    bad_inputs: u64,
+    last_error: String,
+}
+
+impl SupervisorNode {
+    /// `name` is the node's name (for its `/diagnostics` status names).
+    pub fn new(p: SupervisorParams, now_ns: i64, name: &str) -> SupervisorNode {
+        SupervisorNode {
+            period_ns: (1e9 / p.rate_hz) as i64,
+            state_period_ns: (p.state_period_s * 1e9) as i64,
+            last_setpoint_ns: None,
+            next_state_ns: now_ns,
+            rate: RateMonitor::new(format!("{name}: setpoints"), 0.0, f64::INFINITY, RATE_WINDOW_S),
+            setpoints: 0,
+            transitions: 0,
+            bad_inputs: 0,
+            last_error: String::new(),
+            sup: Supervisor::new(p, now_ns),
+        }
+    }
+
+    pub fn supervisor(&self) -> &Supervisor {
+        &self.sup
+    }
+
+    fn refuse(&mut self, e: String) -> String {
+        self.bad_inputs += 1;
+        self.last_error.clone_from(&e);
+        e
+    }
+
+    /// One step at `now_ns`; the setpoint only if `send_setpoint`.
+    fn step(&mut self, now_ns: i64, send_setpoint: bool) -> Publish {
+        let out = self.sup.tick(now_ns);
+        let mut p = Publish { transition: out.transition, mount: out.mount, ..Publish::default() };
+        if p.transition.is_some() {
+            self.transitions += 1;
+            self.next_state_ns = now_ns;
+        }
+        if send_setpoint {
+            if let Some(sp) = out.setpoint {
+                self.setpoints += 1;
+                self.rate.tick(now_ns);
+                self.last_setpoint_ns = Some(now_ns);
+                p.setpoint = Some(sp);
+            }
+        }
+        if now_ns >= self.next_state_ns {
+            self.next_state_ns = now_ns + self.state_period_ns;
+            p.state = Some(self.sup.state_msg(now_ns));
+        }
+        p
+    }
+
+    /// `/mavros/state` (the newest one).
+    pub fn on_fcu_state(&mut self, s: &FcuState) {
+        self.sup.on_fcu_state(s);
+    }
+
+    pub fn on_pose(&mut self, m: &PoseStamped, now_ns: i64) -> Result<(), String> {
+        self.sup.on_pose(m, now_ns).map_err(|e| self.refuse(e))
+    }
+
+    pub fn on_segment(&mut self, s: &SmokeSegment) {
+        self.sup.on_segment(s);
+    }
+
+    /// `controller/cmd_vel`: forwarded now, if the supervisor may command.
+    pub fn on_command(&mut self, c: &TwistStamped, now_ns: i64) -> Result<Publish, String> {
+        self.sup.on_command(c, now_ns).map_err(|e| self.refuse(e))?;
+        Ok(self.step(now_ns, true))
+    }
+
+    pub fn on_controller(&mut self, name: &str) {
+        self.sup.on_controller(name);
+    }
+
+    pub fn start(&mut self) -> TriggerResponse {
+        self.sup.start()
+    }
+
+    pub fn abort(&mut self) -> TriggerResponse {
+        self.sup.abort()
+    }
+
+    /// The timer at `rate_hz`: a step, with a setpoint if none went out for a period.
+    pub fn on_timer(&mut self, now_ns: i64) -> Publish {
+        let quiet = self.last_setpoint_ns.is_none_or(|t| (now_ns - t) as f64 >= REPEAT_AFTER * self.period_ns as f64);
+        self.step(now_ns, quiet)
+    }
+
+    /// The node's `/diagnostics` statuses at `now_ns`.
+    pub fn diagnostics(&mut self, now_ns: i64, name: &str, hardware_id: &str) -> Vec<DiagnosticStatus> {
+        let (state, reason) = (self.sup.state().name(), self.sup.reason().to_owned());
+        let mission = DiagnosticStatus {
+            level: if self.bad_inputs > 0 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK },
+            name: format!("{name}: mission"),
+            message: format!("{state}: {reason}"),
+            hardware_id: hardware_id.to_owned(),
+            values: vec![
+                kv("state", state),
+                kv("reason", reason),
+                kv("transitions", self.transitions.to_string()),
+                kv("setpoints sent", self.setpoints.to_string()),
+                kv("bad inputs", self.bad_inputs.to_string()),
+                kv("last error", self.last_error.clone()),
+            ],
+        };
+        vec![mission, self.rate.status(now_ns, hardware_id)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use plume_interfaces::builtin_interfaces::Time;
+    use plume_interfaces::geometry_msgs::{Point, Pose, Quaternion, Vector3};
+    use plume_interfaces::std_msgs::Header;
+
+    use super::*;
+    use crate::machine::State;
+
+    const MS: i64 = 1_000_000;
+
+    enum Ev {
+        Fcu(&'static str),
+        Pose,
+        Segment(bool),
+        Command(f64),
+        Start,
+        Tick,
+    }
+
+    fn params() -> SupervisorParams {
+        SupervisorParams { autostart: false, ..SupervisorParams::default() }
+    }
+
+    fn pose(t: i64) -> PoseStamped {
+        PoseStamped {
+            header: Header::new(Time::from_nanos(t), "map"),
+            pose: Pose { position: Point { x: 0.0, y: 0.0, z: 5.0 }, orientation: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 } },
+        }
+    }
+
+    /// Feeds `events` (time, event) and returns every publication with its time.
+    fn run(n: &mut SupervisorNode, events: Vec<(i64, Ev)>) -> Vec<(i64, Publish)> {
+        let mut out = Vec::new();
+        for (t, e) in events {
+            let p = match e {
+                Ev::Fcu(mode) => {
+                    n.on_fcu_state(&FcuState { connected: true, mode: mode.into(), ..Default::default() });
+                    None
+                }
+                Ev::Pose => {
+                    n.on_pose(&pose(t), t).unwrap();
+                    None
+                }
+                Ev::Segment(valid) => {
+                    let s = SmokeSegment { header: Header::new(Time::from_nanos(t), "camera"), valid, ..Default::default() };
+                    n.on_segment(&s);
+                    None
+                }
+                Ev::Command(left) => {
+                    let twist = Twist { linear: Vector3 { x: 1.0, y: left, z: 0.0 }, angular: Vector3::default() };
+                    Some(n.on_command(&TwistStamped { header: Header::new(Time::from_nanos(t), "base_link"), twist }, t).unwrap())
+                }
+                Ev::Start => {
+                    assert!(n.start().success);
+                    None
+                }
+                Ev::Tick => Some(n.on_timer(t)),
+            };
+            out.extend(p.map(|p| (t, p)));
+        }
+        out
+    }
+
+    /// A vehicle in `mode` with pose at 50 Hz, segments at 30 Hz, commands 1 ms after each
+    /// segment (when `commands`), and the 20 Hz timer, from `t0` for `ms` ms.
+    fn flight(t0: i64, ms: i64, mode: &'static str, commands: bool) -> Vec<(i64, Ev)> {
+        let mut ev = vec![(t0, Ev::Fcu(mode))];
+        for k in 0..ms {
+            let t = t0 + k * MS;
+            if k % 20 == 0 {
+                ev.push((t, Ev::Pose));
+            }
+            if (k * 3) % 100 < 3 {
+                ev.push((t, Ev::Segment(true)));
+            }
+            if commands && (k * 3) % 100 >= 3 && (k * 3) % 100 < 6 {
+                ev.push((t, Ev::Command(0.5)));
+            }
+            if k % 50 == 0 {
+                ev.push((t, Ev::Tick));
+            }
+        }
+        ev
+    }
+
+    fn setpoint_times(out: &[(i64, Publish)]) -> Vec<i64> {
+        out.iter().filter(|(_, p)| p.setpoint.is_some()).map(|(t, _)| *t).collect()
+    }
+
+    #[test]
+    fn commands_are_forwarded_when_they_arrive_and_the_timer_does_not_double_them() {
+        let mut n = SupervisorNode::new(params(), 0, "s");
+        let mut ev = vec![(0, Ev::Start)];
+        ev.extend(flight(0, 2000, "GUIDED", true));
+        let out = run(&mut n, ev);
+        assert_eq!(n.supervisor().state(), State::Tracking);
+        let commands: Vec<i64> = flight(0, 2000, "GUIDED", true).into_iter().filter(|(_, e)| matches!(e, Ev::Command(_))).map(|(t, _)| t).collect();
+        let tracking_from = out.iter().find(|(_, p)| p.transition.as_ref().is_some_and(|t| t.to == State::Tracking)).unwrap().0;
+        let sent = setpoint_times(&out);
+        // Once tracking, every command goes out at its own time, and nothing else does.
+        let after: Vec<i64> = sent.iter().copied().filter(|&t| t > tracking_from + 100 * MS).collect();
+        let want: Vec<i64> = commands.iter().copied().filter(|&t| t > tracking_from + 100 * MS).collect();
+        assert!(want.len() >= 50, "{} commands while tracking", want.len());
+        assert_eq!(after, want);
+        // ENU: yaw 0 (facing east), body left 0.5 → north 0.5.
+        let last = out.iter().rev().find_map(|(_, p)| p.setpoint).unwrap();
+        assert!((last.linear.x - 1.0).abs() < 1e-9 && (last.linear.y - 0.5).abs() < 1e-9, "{last:?}");
+    }
+
+    #[test]
+    fn without_commands_the_timer_streams_the_hold_at_its_rate() {
+        let mut n = SupervisorNode::new(params(), 0, "s");
+        let mut ev = vec![(0, Ev::Start)];
+        ev.extend(flight(0, 3000, "GUIDED", false));
+        let out = run(&mut n, ev);
+        let sent = setpoint_times(&out);
+        // Every setpoint came from a timer tick (multiples of 50 ms), 20 per second.
+        assert!(sent.iter().all(|t| t % (50 * MS) == 0), "{sent:?}");
+        let last_second = sent.iter().filter(|&&t| t >= 2000 * MS).count();
+        assert_eq!(last_second, 20);
+        let last = out.iter().rev().find_map(|(_, p)| p.setpoint).unwrap();
+        assert_eq!(last.linear, Vector3::default(), "no command: zero velocity");
+    }
+
+    #[test]
+    fn not_guided_nothing_is_sent_and_state_goes_out_on_change_and_each_period() {
+        let mut n = SupervisorNode::new(params(), 0, "s");
+        let mut ev = vec![(0, Ev::Start)];
+        ev.extend(flight(0, 2500, "LOITER", true));
+        let out = run(&mut n, ev);
+        assert!(setpoint_times(&out).is_empty());
+        let states: Vec<i64> = out.iter().filter(|(_, p)| p.state.is_some()).map(|(t, _)| *t / MS).collect();
+        // The first tick's transition (IDLE → WAIT_FOR_GUIDED) publishes at once, then 1 Hz.
+        assert_eq!(states, vec![0, 1000, 2000], "{states:?}");
+    }
+}
