@@ -16,14 +16,17 @@
 //!   `smoke/segment` and the 320 x 320 `smoke/mask`.
 //!
 //! - `params`, `pipeline`: the node's parameters; one frame through a model to the messages.
+//! - `node`: `Perception`, the node's behaviour — frame admission (the newest waiting frame,
+//!   stale drop), mode dispatch, diagnostics — tested on scripted streams.
 //!
-//! The binary (`src/main.rs`) wires them to `camera/image_raw`, `smoke/detections`,
-//! `smoke/segment`, `smoke/mask` and `/diagnostics` (table in docs/nodes.md). Not yet: the
-//! training pipeline, the shipped models and the benchmark.
+//! The binary (`src/main.rs`) wires `node` to `camera/image_raw`, `smoke/detections`,
+//! `smoke/segment`, `smoke/mask` and `/diagnostics` (table in docs/nodes.md) on the runtime's
+//! executor.
 
 pub mod decode;
 pub mod image;
 pub mod letterbox;
+pub mod node;
 pub mod params;
 pub mod pipeline;
 pub mod runtime;
