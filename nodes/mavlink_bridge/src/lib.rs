@@ -24,6 +24,9 @@
 //!
 //! The library holds each concern with no DDS in it, tested on its own:
 //!
+//! - `bridge`: the node's behaviour over the concerns below — FCU frame routing, GCS relaying,
+//!   the service-request cache and ack routing, the guided decision from mode numbers, setpoints
+//!   written on arrival and streamed — tested on scripted streams.
 //! - `commands`: the MAVROS `command` plugin and set_mode as a pending-COMMAND_LONG tracker.
 //! - `frames`: the MAVROS velocity setpoint and the telemetry conversions (the frames themselves: `plume_frames`).
 //! - `link`: the FCU / GCS link from a URL (UDP, TCP client and server, serial), signing,
@@ -39,8 +42,9 @@
 //! - `watchdog`: the safety layer beyond MAVROS — setpoint watchdog (zero once in GUIDED/OFFBOARD, then
 //!   silence), hard velocity limits (DESIGN §3), rejection of NaN/absurd setpoints, counters.
 //!
-//! The binary (`src/main.rs`) wires them to the link and to ROS 2.
+//! The binary (`src/main.rs`) wires `bridge` to the link and to ROS 2 on the runtime's executor.
 
+pub mod bridge;
 pub mod commands;
 pub mod frames;
 pub mod link;

@@ -16,6 +16,7 @@
 use std::io::{ErrorKind, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSocket};
 use std::time::{Duration, Instant};
+use std::os::fd::{AsRawFd, RawFd};
 
 use mavlink::dialects::ardupilotmega::{MavMessage, MavResult};
 use mavlink::{MavHeader, MavlinkVersion};
@@ -104,6 +105,7 @@ pub struct Link {
     counters: LinkCounters,
     buf: Vec<u8>,
     logs: Logs,
+    backlog: bool,
 }
 
 fn resolve(hp: &HostPort) -> Result<Vec<SocketAddr>, LinkError> {
@@ -164,6 +166,7 @@ impl Link {
             counters: LinkCounters::default(),
             buf: vec![0; MAX_DATAGRAM],
             logs: Logs::default(),
+            backlog: false,
         })
     }
 
@@ -202,13 +205,33 @@ impl Link {
         }
     }
 
+    /// The descriptors to wait on for [`Link::recv`]: the socket, the TCP listener and its
+    /// clients, the serial port (none while a TCP client is not connected).
+    pub fn fds(&self) -> Vec<RawFd> {
+        match &self.transport {
+            Transport::Udp { sock, .. } => vec![sock.as_raw_fd()],
+            Transport::TcpClient { stream, .. } => stream.iter().map(|(s, _)| s.as_raw_fd()).collect(),
+            Transport::TcpServer { listener, clients } => std::iter::once(listener.as_raw_fd()).chain(clients.iter().map(|(s, _, _)| s.as_raw_fd())).collect(),
+            Transport::Serial { file, .. } => vec![file.as_raw_fd()],
+        }
+    }
+
+    /// True when the last [`Link::recv`] stopped at its read limit with data perhaps left.
+    pub fn backlog(&self) -> bool {
+        self.backlog
+    }
+
     /// Every valid (and, with signing, correctly signed) frame that has arrived. Never blocks.
     pub fn recv(&mut self) -> Vec<RawFrame> {
         let mut decoded: Vec<(Decoded, Option<SocketAddr>)> = Vec::new();
+        self.backlog = true;
         for _ in 0..MAX_READS_PER_RECV {
             match self.read_once() {
                 Some(d) => decoded.push(d),
-                None => break,
+                None => {
+                    self.backlog = false;
+                    break;
+                }
             }
         }
         let mut out = Vec::new();

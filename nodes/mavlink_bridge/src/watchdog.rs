@@ -540,6 +540,13 @@ impl SetpointGuard {
         ))
     }
 
+    /// When [`SetpointGuard::tick`] next has something to do (a send or the watchdog), s on the
+    /// clock it is given; `None` while not streaming.
+    pub fn next_deadline_s(&self) -> Option<f64> {
+        let s = self.stream?;
+        Some((s.next_due_s - EARLY_TOLERANCE * self.period_s).min(s.received_s + self.params.timeout_s))
+    }
+
     /// Outputs per second actually sent over the last [`RATE_WINDOW_S`] before `now_s`.
     pub fn stream_rate_hz(&mut self, now_s: f64) -> f64 {
         if now_s.is_finite() {
