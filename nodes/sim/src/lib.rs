@@ -4,7 +4,7 @@
 //! The library has no DDS in it: plume physics (`wind`, `plume`), the multirotor (`vehicle`,
 //! `geo`), the gimbal camera and renderer (`camera`, `look`, `render`), the autopilot (`autopilot`,
 //! and `mavlink_link`, its UDP endpoint), the observers and Table 1 metrics (`observer`, `photo`,
-//! `metrics`), all on one clock in `world`; `env` is the in-plume tracking task as a gymnasium-style
+//! `metrics`), all on one clock in `world`; `pace` keeps it in step with wall time; `env` is the in-plume tracking task as a gymnasium-style
 //! environment and `sim` the node's loop body. The binary (`main.rs`) wires `sim` to ROS 2.
 //!
 //! | interface | type | QoS | direction |
@@ -28,6 +28,7 @@ pub mod look;
 pub mod mavlink_link;
 pub mod metrics;
 pub mod observer;
+pub mod pace;
 pub mod params;
 pub mod photo;
 pub mod plume;

@@ -15,6 +15,7 @@
 
 use std::io::ErrorKind;
 use std::net::{SocketAddr, UdpSocket};
+use std::os::fd::{AsRawFd, RawFd};
 
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion};
@@ -108,6 +109,7 @@ pub struct MavlinkLink {
     unknown: Vec<(MavHeader, UnknownCommand)>,
     buf: Vec<u8>,
     logs: Logs,
+    backlog: bool,
 }
 
 fn loopback(addr: &SocketAddr) -> Result<(), LinkError> {
@@ -137,6 +139,7 @@ impl MavlinkLink {
             unknown: Vec::new(),
             buf: vec![0; MAX_DATAGRAM],
             logs: Logs::default(),
+            backlog: false,
         })
     }
 
@@ -189,13 +192,27 @@ impl MavlinkLink {
         std::mem::take(&mut self.unknown)
     }
 
+    /// The socket, to wait on for [`MavlinkLink::recv`].
+    pub fn fd(&self) -> RawFd {
+        self.sock.as_raw_fd()
+    }
+
+    /// True when the last [`MavlinkLink::recv`] stopped at its read limit with data perhaps left.
+    pub fn backlog(&self) -> bool {
+        self.backlog
+    }
+
     /// Everything that has arrived, decoded datagram by datagram. Never blocks.
     pub fn recv(&mut self) -> Vec<(MavHeader, MavMessage, MavlinkVersion)> {
         let mut out = Vec::new();
+        self.backlog = true;
         for _ in 0..MAX_DATAGRAMS_PER_RECV {
             let (n, from) = match self.sock.recv_from(&mut self.buf) {
                 Ok(r) => r,
-                Err(e) if e.kind() == ErrorKind::WouldBlock => break,
+                Err(e) if e.kind() == ErrorKind::WouldBlock => {
+                    self.backlog = false;
+                    break;
+                }
                 // An ICMP "port unreachable" for an earlier send: a peer went away.
                 Err(e) if matches!(e.kind(), ErrorKind::ConnectionRefused | ErrorKind::ConnectionReset | ErrorKind::Interrupted) => continue,
                 Err(e) => {
