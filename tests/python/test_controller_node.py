@@ -1,6 +1,6 @@
 """plume_controller end to end in the private network namespace: smoke/segment in over DDS (from
-Cyclone DDS, as an rclpy peer would send it), controller/cmd_vel and controller/action out at
-20 Hz with the PID law of params/plume_controller.yaml; smoke lost → slow forward; perception
+Cyclone DDS, as an rclpy peer would send it), controller/cmd_vel and controller/action out on
+each segment (repeated at 20 Hz when none comes) with the PID law of params/plume_controller.yaml; smoke lost → slow forward; perception
 silent → hover; malformed segments and masks ignored and counted in /diagnostics (the node
 lives on); controller/select answers, refusing drl; a bad parameter is one line at start."""
 import subprocess
@@ -102,10 +102,11 @@ def test_tracks_loses_and_hovers_over_dds(graph):
     actions = newest(e["action"], "plume_msgs/msg/ControllerAction", 0.1)
     assert actions and actions[-1]["controller"] == "pid" and actions[-1]["action"] == 255, actions
     assert actions[-1]["smoke_visible"] is True
-    # 20 Hz: the actions' stamps about 50 ms apart.
+    # A command per segment: fed at 30 Hz, the actions' stamps about 33 ms apart (not the
+    # 20 Hz timer's 50 ms, which only repeats when no segment comes).
     ts = [a["header"]["stamp"]["sec"] + a["header"]["stamp"]["nanosec"] * 1e-9 for a in actions]
     gaps = sorted(b - a for a, b in zip(ts, ts[1:]))
-    assert len(gaps) >= 8 and 0.04 < gaps[len(gaps) // 2] < 0.06, gaps
+    assert len(gaps) >= 8 and 0.025 < gaps[len(gaps) // 2] < 0.045, gaps
 
     # Smoke lost: slow forward on the last lateral/vertical command.
     lost = feed(e["seg"], lambda: segment(0.0, 0.0, valid=False), 0.8, e["cmd"])

@@ -1,103 +1,101 @@
-//! `image_folder_camera`: publishes a folder of PNG frames as a camera. See docs/nodes.md.
-use std::path::Path;
-use std::time::{Duration, Instant};
+//! `image_folder_camera`: publishes a folder of PNG frames as a camera, on the runtime's event
+//! loop (a node-clock timer at `rate_hz`). See docs/nodes.md.
+use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 use anyhow::Context;
-use log::{info, warn};
+use log::info;
 use plume_camera::frames::{list, load};
 use plume_camera::params::CameraParams;
 use plume_interfaces::diagnostic_msgs::DiagnosticStatus;
 use plume_interfaces::sensor_msgs::{CameraInfo, Image};
 use plume_interfaces::std_msgs::Header;
-use plume_runtime::{diagnostics, names, RosNode};
+use plume_runtime::{diagnostics, executor::WARN_EVERY, logging::Throttle, names, publish, Executor, Publisher, RosNode, TimeBase};
 
-/// Longest sleep between two checks of the clock and of shutdown.
-const TICK: Duration = Duration::from_millis(5);
-/// Minimum time between two warnings about unreadable frames.
-const WARN_EVERY: Duration = Duration::from_secs(5);
+struct App {
+    p: CameraParams,
+    files: Vec<PathBuf>,
+    image: Publisher<Image>,
+    info: Publisher<CameraInfo>,
+    index: usize,
+    published: u64,
+    bad: u64,
+    last_error: String,
+    throttle: Throttle,
+    rate: diagnostics::RateMonitor,
+    done: bool,
+}
+
+impl App {
+    fn next_frame(&mut self, stamp_ns: i64) {
+        if self.done {
+            return;
+        }
+        match load(&self.files[self.index]) {
+            Ok(f) => {
+                let header = Header::new(plume_interfaces::builtin_interfaces::Time::from_nanos(stamp_ns), self.p.frame_id.clone());
+                let img = Image { header: header.clone(), height: f.height, width: f.width, encoding: "rgb8".into(), is_bigendian: 0, step: f.width * 3, data: f.rgb };
+                publish(&self.image, img, "camera/image_raw");
+                publish(&self.info, self.p.camera_info(header, f.width, f.height), "camera/camera_info");
+                self.published += 1;
+                self.rate.tick(stamp_ns);
+            }
+            Err(e) => {
+                self.bad += 1;
+                self.last_error = e.to_string();
+                self.throttle.warn(&format!("frame skipped: {e}"));
+            }
+        }
+        self.index += 1;
+        if self.index == self.files.len() {
+            self.index = 0;
+            if !self.p.loop_ {
+                self.done = true;
+                info!("end of {} after {} frames", self.p.folder, self.published);
+            }
+        }
+    }
+}
 
 fn run(mut node: RosNode<CameraParams>) -> anyhow::Result<()> {
     let p = node.params();
     let files = list(Path::new(&p.folder)).context("folder")?;
-    let image_pub = node.publisher::<Image>(&names::CAMERA_IMAGE)?;
-    let info_pub = node.publisher::<CameraInfo>(&names::CAMERA_INFO)?;
-    let diag = node.diagnostics_publisher()?;
-    let fqn = node.fully_qualified_name();
+    let mut ex = Executor::<App, CameraParams>::new(&mut node)?;
+    ex.timer(TimeBase::Node, Duration::from_secs_f64(1.0 / p.rate_hz), |a: &mut App, ctx| a.next_frame(ctx.now_ns));
+    let (name, fqn) = (node.name().to_owned(), node.fully_qualified_name());
+    ex.diagnostics(&mut node, p.diagnostics_period_s, move |a: &mut App, ctx| {
+        let status = DiagnosticStatus {
+            level: if a.bad > 0 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK },
+            name: format!("{name}: frames"),
+            message: format!("{} frames published from {}", a.published, a.p.folder),
+            hardware_id: fqn.clone(),
+            values: vec![
+                diagnostics::kv("files", a.files.len().to_string()),
+                diagnostics::kv("frames published", a.published.to_string()),
+                diagnostics::kv("unreadable frames", a.bad.to_string()),
+                diagnostics::kv("last error", a.last_error.clone()),
+            ],
+        };
+        vec![status, a.rate.status(ctx.now_ns, &fqn)]
+    })?;
     info!("{} frames from {} at {} Hz{}", files.len(), p.folder, p.rate_hz, if p.loop_ { ", looping" } else { "" });
-    let period = Duration::from_secs_f64(1.0 / p.rate_hz);
-    let diag_period = Duration::from_secs_f64(p.diagnostics_period_s);
-    let mut next = Instant::now();
-    let mut next_diag = Instant::now() + diag_period;
-    let (mut index, mut published, mut bad) = (0usize, 0u64, 0u64);
-    let mut last_error = String::new();
-    let mut last_warn: Option<Instant> = None;
-    let mut rate = diagnostics::RateMonitor::new(format!("{}: frames", node.name()), 0.8 * p.rate_hz, 1.2 * p.rate_hz, 5.0);
-    let mut done = false;
-    while !node.is_shutdown() {
-        let now = Instant::now();
-        if !done && now >= next {
-            next = (next + period).max(now - period);
-            match load(&files[index]) {
-                Ok(f) => {
-                    let header = Header::new(node.clock().now(), p.frame_id.clone());
-                    let img = Image {
-                        header: header.clone(),
-                        height: f.height,
-                        width: f.width,
-                        encoding: "rgb8".into(),
-                        is_bigendian: 0,
-                        step: f.width * 3,
-                        data: f.rgb,
-                    };
-                    if let Err(e) = image_pub.publish(img) {
-                        warn!("publish camera/image_raw: {e:?}");
-                    }
-                    if let Err(e) = info_pub.publish(p.camera_info(header, f.width, f.height)) {
-                        warn!("publish camera/camera_info: {e:?}");
-                    }
-                    published += 1;
-                    rate.tick(node.clock().now_nanos());
-                }
-                Err(e) => {
-                    bad += 1;
-                    last_error = e.to_string();
-                    if last_warn.is_none_or(|t| t.elapsed() >= WARN_EVERY) {
-                        warn!("frame skipped: {e}");
-                        last_warn = Some(Instant::now());
-                    }
-                }
-            }
-            index += 1;
-            if index == files.len() {
-                index = 0;
-                if !p.loop_ {
-                    done = true;
-                    info!("end of {} after {published} frames", p.folder);
-                }
-            }
-        }
-        if Instant::now() >= next_diag {
-            next_diag += diag_period;
-            let status = DiagnosticStatus {
-                level: if bad > 0 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK },
-                name: format!("{}: frames", node.name()),
-                message: format!("{published} frames published from {}", p.folder),
-                hardware_id: fqn.clone(),
-                values: vec![
-                    diagnostics::kv("files", files.len().to_string()),
-                    diagnostics::kv("frames published", published.to_string()),
-                    diagnostics::kv("unreadable frames", bad.to_string()),
-                    diagnostics::kv("last error", last_error.clone()),
-                ],
-            };
-            let now_ns = node.clock().now_nanos();
-            if let Err(e) = diag.publish(diagnostics::array(node.clock().now(), vec![status, rate.status(now_ns, &fqn)])) {
-                warn!("publish /diagnostics: {e:?}");
-            }
-        }
-        node.sleep(TICK.min(next.saturating_duration_since(Instant::now())).max(Duration::from_millis(1)));
-    }
-    Ok(())
+    let mut app = App {
+        rate: diagnostics::RateMonitor::new(format!("{}: frames", node.name()), 0.8 * p.rate_hz, 1.2 * p.rate_hz, 5.0),
+        image: node.publisher(&names::CAMERA_IMAGE)?,
+        info: node.publisher(&names::CAMERA_INFO)?,
+        files,
+        p,
+        index: 0,
+        published: 0,
+        bad: 0,
+        last_error: String::new(),
+        throttle: Throttle::new(WARN_EVERY),
+        done: false,
+    };
+    // The first frame goes out at once, then one per period.
+    let now = node.clock().now_nanos();
+    app.next_frame(now);
+    ex.run(&mut app)
 }
 
 fn main() -> std::process::ExitCode {

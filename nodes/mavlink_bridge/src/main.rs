@@ -1,25 +1,20 @@
-//! `mavlink_bridge`: the MAVROS stand-in node. Wires the library's concerns (system, commands,
-//! setpoints, telemetry, mount) to the FCU link and to MAVROS's ROS 2 topics and services; see
-//! the crate docs and docs/nodes.md for names, QoS and parameters.
-//!
-//! One loop, polling: FCU (and GCS) frames, topics, service requests, then the timers
-//! (heartbeat, link timeout, ack timeouts, setpoint stream and watchdog, diagnostics). Nothing
-//! blocks; the loop sleeps [`LOOP_SLEEP`] between turns.
-use std::collections::{BTreeMap, HashMap};
-use std::time::{Duration, Instant};
+//! `mavlink_bridge`: the MAVROS stand-in node. Wires [`mavlink_bridge::bridge::Bridge`] to the FCU
+//! (and GCS) link and to MAVROS's ROS 2 topics and services, on the runtime's event loop: it
+//! wakes when a frame arrives on the link, a setpoint or request arrives over DDS, or its timer
+//! is due (heartbeat, link and command timeouts, the setpoint stream and watchdog). See the crate
+//! docs and docs/nodes.md for names, QoS and parameters.
+use std::rc::Rc;
+use std::time::Duration;
 
 use anyhow::{anyhow, Context};
 use log::{debug, info, warn};
-use mavlink::dialects::ardupilotmega::MavMessage;
-use mavlink_bridge::commands::{CommandError, CommandTracker, Completed, FcuLink, Submitted};
+use mavlink_bridge::bridge::{Action, Bridge, Reply, Request, Service};
 use mavlink_bridge::link::Link;
-use mavlink_bridge::mount::mount_message;
-use mavlink_bridge::params::{BridgeConfig, BridgeParams};
-use mavlink_bridge::system::{FcuLogLevel, SystemOutput, SystemState};
-use mavlink_bridge::telemetry::{Telemetry, TelemetryOutput};
-use mavlink_bridge::watchdog::{OutputKind, SetpointGuard};
-use mavlink_wire::frame::{parse_command_ack, parse_frame, MSG_COMMAND_ACK};
+use mavlink_bridge::params::BridgeParams;
+use mavlink_bridge::system::{FcuLogLevel, SystemOutput};
+use mavlink_bridge::telemetry::TelemetryOutput;
 use mavlink_wire::signing::Signer;
+use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::diagnostic_msgs::DiagnosticStatus;
 use plume_interfaces::geometry_msgs::{PoseStamped, QuaternionStamped, Twist, TwistStamped};
 use plume_interfaces::mavros_msgs::{
@@ -28,21 +23,11 @@ use plume_interfaces::mavros_msgs::{
 };
 use plume_interfaces::sensor_msgs::{BatteryState, Imu, NavSatFix};
 use plume_interfaces::std_msgs::Float64;
-use plume_interfaces::RosMessage;
-use plume_runtime::{diagnostics, names, RosNode};
+use plume_interfaces::RosService;
+use plume_runtime::{diagnostics, names, publish, Ctx, Delivery, Executor, Publisher, RosNode, TimeBase, TimerId};
 use ros2_client::service::Server;
-use ros2_client::{Publisher, RmwRequestId};
+use ros2_client::RmwRequestId;
 
-/// Pause between loop turns: bounds the setpoint-in → MAVLink-out latency (plus the DDS
-/// delivery) while keeping an idle bridge at a few per cent of a core.
-const LOOP_SLEEP: Duration = Duration::from_millis(1);
-/// A request id seen this recently is a resend (Cyclone clients resend until answered; see
-/// docs/architecture.md): answered from the cache, never sent to the FCU twice.
-const DEDUP_KEEP: Duration = Duration::from_secs(60);
-/// MAV_RESULT values used for requests that never reach the FCU.
-const MAV_RESULT_TEMPORARILY_REJECTED: u8 = 1;
-const MAV_RESULT_UNSUPPORTED: u8 = 3;
-const MAV_RESULT_FAILED: u8 = 4;
 /// History depth of the best-effort telemetry writers (the readers keep SENSOR's 5). rustdds
 /// trims a best-effort writer's queue to its depth on every write, before its event loop has sent
 /// the older samples; with depth 5, a ~100 ms stall of that thread (these VMs have them) dropped
@@ -54,150 +39,28 @@ fn telemetry(t: &names::Topic) -> names::Topic {
     names::Topic { name: t.name, qos: t.qos.clone().history(plume_runtime::qos::History::KeepLast { depth: TELEMETRY_WRITER_DEPTH }) }
 }
 
-fn publish<M: RosMessage>(p: &Publisher<M>, m: M, what: &str) {
-    if let Err(e) = p.publish(m) {
-        warn!("publish on {what}: {e:?}");
-    }
-}
-
-/// Which service a request came in on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Kind {
-    SetMode,
-    Arming,
-    Takeoff,
-    Land,
-    Command,
-}
-
-/// A service answer: `success`, `result` (set_mode: `mode_sent` = success).
-#[derive(Debug, Clone, Copy)]
-struct Reply {
-    success: bool,
-    result: u8,
-}
+type Srv<S> = Rc<Server<<S as RosService>::Request, <S as RosService>::Response>>;
 
 struct Servers {
-    set_mode: Server<<SetMode as plume_interfaces::RosService>::Request, SetModeResponse>,
-    arming: Server<<CommandBool as plume_interfaces::RosService>::Request, CommandBoolResponse>,
-    takeoff: Server<<CommandTOL as plume_interfaces::RosService>::Request, CommandTOLResponse>,
-    land: Server<<CommandTOL as plume_interfaces::RosService>::Request, CommandTOLResponse>,
-    command: Server<<CommandLong as plume_interfaces::RosService>::Request, CommandLongResponse>,
+    set_mode: Srv<SetMode>,
+    arming: Srv<CommandBool>,
+    takeoff: Srv<CommandTOL>,
+    land: Srv<CommandTOL>,
+    command: Srv<CommandLong>,
 }
 
 impl Servers {
-    fn respond(&self, kind: Kind, id: RmwRequestId, r: Reply) {
-        let res = match kind {
-            Kind::SetMode => self.set_mode.send_response(id, SetModeResponse { mode_sent: r.success }),
-            Kind::Arming => self.arming.send_response(id, CommandBoolResponse { success: r.success, result: r.result }),
-            Kind::Takeoff => self.takeoff.send_response(id, CommandTOLResponse { success: r.success, result: r.result }),
-            Kind::Land => self.land.send_response(id, CommandTOLResponse { success: r.success, result: r.result }),
-            Kind::Command => self.command.send_response(id, CommandLongResponse { success: r.success, result: r.result }),
+    fn respond(&self, service: Service, id: RmwRequestId, r: Reply) {
+        let res = match service {
+            Service::SetMode => self.set_mode.send_response(id, SetModeResponse { mode_sent: r.success }),
+            Service::Arming => self.arming.send_response(id, CommandBoolResponse { success: r.success, result: r.result }),
+            Service::Takeoff => self.takeoff.send_response(id, CommandTOLResponse { success: r.success, result: r.result }),
+            Service::Land => self.land.send_response(id, CommandTOLResponse { success: r.success, result: r.result }),
+            Service::Command => self.command.send_response(id, CommandLongResponse { success: r.success, result: r.result }),
         };
         if let Err(e) = res {
-            warn!("{kind:?}: cannot send the service response: {e:?}");
+            warn!("{service:?}: cannot send the service response: {e:?}");
         }
-    }
-}
-
-/// Service requests in flight and recently answered.
-#[derive(Default)]
-struct Requests {
-    /// Tracker id → (service, request).
-    pending: HashMap<u64, (Kind, RmwRequestId)>,
-    /// Request → when first seen, and its answer once there is one.
-    seen: BTreeMap<(u8, RmwRequestId), (Instant, Option<Reply>)>,
-}
-
-impl Requests {
-    /// True if the request is new (and records it); a resend of an answered one is answered again.
-    fn admit(&mut self, servers: &Servers, kind: Kind, id: RmwRequestId) -> bool {
-        let now = Instant::now();
-        self.seen.retain(|_, (t, _)| now.duration_since(*t) < DEDUP_KEEP);
-        match self.seen.get(&(kind as u8, id)) {
-            Some((_, Some(r))) => {
-                debug!("{kind:?}: resent request answered again");
-                servers.respond(kind, id, *r);
-                false
-            }
-            Some((_, None)) => false,
-            None => {
-                self.seen.insert((kind as u8, id), (now, None));
-                true
-            }
-        }
-    }
-
-    fn answer(&mut self, servers: &Servers, kind: Kind, id: RmwRequestId, r: Reply) {
-        if let Some(e) = self.seen.get_mut(&(kind as u8, id)) {
-            e.1 = Some(r);
-        }
-        servers.respond(kind, id, r);
-    }
-
-    fn complete(&mut self, servers: &Servers, c: Completed) {
-        if let Some((kind, id)) = self.pending.remove(&c.id) {
-            match c.failure {
-                Some(f) => warn!("{kind:?}: command {} failed: {f}", c.command),
-                None if !c.success => warn!("{kind:?}: command {} refused by the FCU (MAV_RESULT {})", c.command, c.result),
-                None => info!("{kind:?}: command {} accepted", c.command),
-            }
-            self.answer(servers, kind, id, Reply { success: c.success, result: c.result });
-        }
-    }
-}
-
-struct Bridge {
-    cfg: BridgeConfig,
-    fcu: Link,
-    gcs: Option<Link>,
-    sys: SystemState,
-    cmds: CommandTracker,
-    guard: SetpointGuard,
-    tel: Telemetry,
-    requests: Requests,
-    start: Instant,
-}
-
-impl Bridge {
-    fn fcu_link(&self) -> FcuLink {
-        FcuLink::from_system(&self.sys)
-    }
-
-    fn send(&mut self, msg: &MavMessage) -> bool {
-        self.fcu.send(self.cfg.system_id, self.cfg.component_id, msg)
-    }
-
-    /// A request the tracker turned into a COMMAND_LONG (or refused).
-    fn submit(&mut self, servers: &Servers, kind: Kind, id: RmwRequestId, r: Result<Submitted, CommandError>) {
-        match r {
-            Ok(s) => {
-                self.send(&s.message);
-                match s.completed {
-                    Some(c) => self.requests.answer(servers, kind, id, Reply { success: c.success, result: c.result }),
-                    None => {
-                        self.requests.pending.insert(s.id, (kind, id));
-                    }
-                }
-            }
-            Err(e) => {
-                warn!("{kind:?}: {e}");
-                let result = match e {
-                    CommandError::InProgress { .. } => MAV_RESULT_TEMPORARILY_REJECTED,
-                    CommandError::UnknownCommand { .. } => MAV_RESULT_UNSUPPORTED,
-                    _ => MAV_RESULT_FAILED,
-                };
-                self.requests.answer(servers, kind, id, Reply { success: false, result });
-            }
-        }
-    }
-
-    fn in_guided_or_offboard(&self) -> bool {
-        matches!(self.sys.mode_name(), "GUIDED" | "GUIDED_NOGPS" | "OFFBOARD")
-    }
-
-    fn time_boot_ms(&self) -> u32 {
-        self.start.elapsed().as_millis() as u32
     }
 }
 
@@ -247,6 +110,77 @@ impl Pubs {
     }
 }
 
+struct App {
+    b: Bridge<RmwRequestId>,
+    fcu: Link,
+    gcs: Option<Link>,
+    pubs: Pubs,
+    servers: Servers,
+    out: Vec<Action<RmwRequestId>>,
+    /// The timer that ticks the bridge.
+    tick: TimerId,
+}
+
+impl App {
+    /// Carries out what the bridge asked for, and has the timer fire when the setpoint stream
+    /// next needs it.
+    fn act(&mut self, ctx: &mut Ctx) {
+        self.carry_out();
+        if let Some(at) = self.b.next_stream_deadline_ns() {
+            ctx.fire_at(self.tick, at);
+        }
+    }
+
+    fn carry_out(&mut self) {
+        let (sys, comp) = (self.b.config().system_id, self.b.config().component_id);
+        for a in std::mem::take(&mut self.out) {
+            match a {
+                Action::System(o) => self.pubs.system(o),
+                Action::Telemetry(o) => self.pubs.telemetry(o),
+                Action::ToFcu(m) => {
+                    self.fcu.send(sys, comp, &m);
+                }
+                Action::ToFcuRaw(bytes) => {
+                    self.fcu.send_raw(&bytes);
+                }
+                Action::ToGcs(bytes) => {
+                    if let Some(g) = self.gcs.as_mut() {
+                        g.send_raw(&bytes);
+                    }
+                }
+                Action::Respond(service, id, r) => self.servers.respond(service, id, r),
+            }
+        }
+    }
+
+    /// Reads both links until they would block; true if one stopped at its read limit.
+    fn read_links(&mut self, ctx: &mut Ctx) -> bool {
+        let now = ctx.now();
+        for f in self.fcu.recv() {
+            self.b.on_fcu_frame(&f, now, &mut self.out);
+        }
+        let mut more = self.fcu.backlog();
+        if let Some(g) = self.gcs.as_mut() {
+            for f in g.recv() {
+                self.b.on_gcs_frame(&f, &mut self.out);
+            }
+            more |= g.backlog();
+        }
+        self.act(ctx);
+        more
+    }
+
+    fn setpoint(&mut self, ctx: &mut Ctx, linear: plume_frames::Vec3, yaw_rate: f64) {
+        self.b.on_setpoint(ctx.now(), linear, yaw_rate, &mut self.out);
+        self.act(ctx);
+    }
+
+    fn request(&mut self, id: RmwRequestId, r: Request, ctx: &mut Ctx) {
+        self.b.on_request(id, r, ctx.now(), &mut self.out);
+        self.act(ctx);
+    }
+}
+
 fn run(mut node: RosNode<BridgeParams>) -> anyhow::Result<()> {
     let p = node.params();
     let cfg = p.config().map_err(|(k, e)| anyhow!("parameter '{k}': {e}"))?;
@@ -258,243 +192,117 @@ fn run(mut node: RosNode<BridgeParams>) -> anyhow::Result<()> {
         Some(g) => Some(Link::open("gcs", &g.endpoint, cfg.version).with_context(|| format!("gcs_url {}", p.gcs_url))?),
         None => None,
     };
-    let pubs = Pubs {
-        state: node.publisher(&names::MAVROS_STATE)?,
-        extended_state: node.publisher(&names::MAVROS_EXTENDED_STATE)?,
-        battery: node.publisher(&telemetry(&names::MAVROS_BATTERY))?,
-        statustext: node.publisher(&names::MAVROS_STATUSTEXT_RECV)?,
-        pose: node.publisher(&telemetry(&names::MAVROS_LOCAL_POSE))?,
-        velocity: node.publisher(&telemetry(&names::MAVROS_LOCAL_VELOCITY))?,
-        global: node.publisher(&telemetry(&names::MAVROS_GLOBAL))?,
-        rel_alt: node.publisher(&telemetry(&names::MAVROS_REL_ALT))?,
-        compass_hdg: node.publisher(&telemetry(&names::MAVROS_COMPASS_HDG))?,
-        imu: node.publisher(&telemetry(&names::MAVROS_IMU))?,
-        mount: node.publisher(&telemetry(&names::MAVROS_MOUNT_ORIENTATION))?,
-    };
-    let cmd_vel = node.subscription::<TwistStamped>(&names::MAVROS_SETPOINT_VELOCITY)?;
-    let cmd_vel_unstamped = node.subscription::<Twist>(&names::MAVROS_SETPOINT_VELOCITY_UNSTAMPED)?;
-    let mount_cmd = node.subscription::<MountControl>(&names::MAVROS_MOUNT_CONTROL)?;
+    let mut ex = Executor::<App, BridgeParams>::new(&mut node)?;
+    ex.subscribe(&mut node, &names::MAVROS_SETPOINT_VELOCITY, Delivery::Each, |a: &mut App, m: TwistStamped, ctx: &mut Ctx| {
+        a.setpoint(ctx, m.twist.linear.into(), m.twist.angular.z);
+        Ok::<_, String>(())
+    })?;
+    ex.subscribe(&mut node, &names::MAVROS_SETPOINT_VELOCITY_UNSTAMPED, Delivery::Each, |a: &mut App, m: Twist, ctx: &mut Ctx| {
+        a.setpoint(ctx, m.linear.into(), m.angular.z);
+        Ok::<_, String>(())
+    })?;
+    ex.subscribe(&mut node, &names::MAVROS_MOUNT_CONTROL, Delivery::Each, |a: &mut App, m: MountControl, ctx: &mut Ctx| {
+        a.b.on_mount(&m, &mut a.out);
+        a.act(ctx);
+        Ok::<_, String>(())
+    })?;
     let servers = Servers {
-        set_mode: node.server::<SetMode>(names::SRV_MAVROS_SET_MODE)?,
-        arming: node.server::<CommandBool>(names::SRV_MAVROS_ARMING)?,
-        takeoff: node.server::<CommandTOL>(names::SRV_MAVROS_TAKEOFF)?,
-        land: node.server::<CommandTOL>(names::SRV_MAVROS_LAND)?,
-        command: node.server::<CommandLong>(names::SRV_MAVROS_COMMAND)?,
+        set_mode: ex.serve_deferred::<SetMode, _>(&mut node, names::SRV_MAVROS_SET_MODE, |a: &mut App, id, r, ctx| {
+            a.request(id, Request::SetMode { base_mode: r.base_mode, custom_mode: r.custom_mode }, ctx)
+        })?,
+        arming: ex.serve_deferred::<CommandBool, _>(&mut node, names::SRV_MAVROS_ARMING, |a: &mut App, id, r, ctx| {
+            a.request(id, Request::Arming { value: r.value }, ctx)
+        })?,
+        takeoff: ex.serve_deferred::<CommandTOL, _>(&mut node, names::SRV_MAVROS_TAKEOFF, |a: &mut App, id, r, ctx| {
+            let req = Request::Takeoff { min_pitch: r.min_pitch, yaw: r.yaw, latitude: r.latitude, longitude: r.longitude, altitude: r.altitude };
+            a.request(id, req, ctx)
+        })?,
+        land: ex.serve_deferred::<CommandTOL, _>(&mut node, names::SRV_MAVROS_LAND, |a: &mut App, id, r, ctx| {
+            a.request(id, Request::Land { yaw: r.yaw, latitude: r.latitude, longitude: r.longitude, altitude: r.altitude }, ctx)
+        })?,
+        command: ex.serve_deferred::<CommandLong, _>(&mut node, names::SRV_MAVROS_COMMAND, |a: &mut App, id, r, ctx| {
+            let params = [r.param1, r.param2, r.param3, r.param4, r.param5, r.param6, r.param7];
+            a.request(id, Request::Command { broadcast: r.broadcast, command: r.command, confirmation: r.confirmation, params }, ctx)
+        })?,
     };
-    let diag = node.diagnostics_publisher()?;
-    let fqn = node.fully_qualified_name();
-    let mut b = Bridge {
-        sys: SystemState::new(cfg.system.clone()).map_err(|e| anyhow!("conn: {e}"))?,
-        cmds: CommandTracker::new(cfg.commands.clone()).map_err(|e| anyhow!("cmd: {e}"))?,
-        guard: SetpointGuard::new(cfg.guard.clone(), cfg.setpoint_frame).map_err(|e| anyhow!("safety: {e}"))?,
-        tel: Telemetry::new(cfg.frames.clone()),
-        requests: Requests::default(),
-        start: Instant::now(),
-        fcu,
-        gcs,
-        cfg,
-    };
+    ex.io(
+        "the FCU and GCS links",
+        |a: &App| a.fcu.fds().into_iter().chain(a.gcs.iter().flat_map(Link::fds)).collect(),
+        |a: &mut App, ctx| a.read_links(ctx),
+    );
+    // The stream rate is also the granularity of the heartbeat, timeouts and watchdog; the
+    // links are read here too, so a TCP client link reconnects without traffic to wake it.
+    let tick = ex.timer(TimeBase::Node, Duration::from_secs_f64(1.0 / cfg.guard.stream_rate_hz), |a: &mut App, ctx| {
+        a.read_links(ctx);
+        a.b.tick(ctx.now(), &mut a.out);
+        a.act(ctx);
+    });
+    let (name, fqn) = (node.name().to_owned(), node.fully_qualified_name());
+    ex.diagnostics(&mut node, cfg.diagnostics_period_s, move |a: &mut App, ctx| diagnostics_status(a, &fqn, &name, ctx.now()))?;
+
+    let mut b = Bridge::new(cfg, node.clock().now_nanos()).map_err(|e| anyhow!(e))?;
+    let c = b.config();
     info!(
         "FCU link {} (own ids {}/{}, target {}/{}, MAVLink {:?}{}){}",
         p.fcu_url,
-        b.cfg.system_id,
-        b.cfg.component_id,
-        b.cfg.system.tgt_system,
-        b.cfg.system.tgt_component,
-        b.cfg.version,
-        if b.fcu.signing() { ", signed" } else { "" },
-        b.cfg.gcs.as_ref().map_or(String::new(), |_| format!(", forwarding to GCS {}", p.gcs_url))
+        c.system_id,
+        c.component_id,
+        c.system.tgt_system,
+        c.system.tgt_component,
+        c.version,
+        if fcu.signing() { ", signed" } else { "" },
+        c.gcs.as_ref().map_or(String::new(), |_| format!(", forwarding to GCS {}", p.gcs_url))
     );
-    if !b.cfg.fcu.is_loopback_only() {
+    if !c.fcu.is_loopback_only() {
         info!("the FCU link reaches beyond this machine ({}): for a real vehicle", p.fcu_url);
     }
-    publish(&pubs.state, b.sys.initial_state(node.clock().now()), "/mavros/state");
-    let period = Duration::from_secs_f64(b.cfg.diagnostics_period_s);
-    let mut next_diag = Instant::now() + period;
-    let mut was_connected = false;
-    let mut setpoint_msgs_bad: u64 = 0;
-    while !node.is_shutdown() {
-        let now = node.clock().now();
-        let now_ns = node.clock().now_nanos();
-        let now_s = now_ns as f64 * 1e-9;
-        let tgt = b.cfg.system.tgt_system;
-
-        for f in b.fcu.recv() {
-            if let Some(g) = b.gcs.as_mut() {
-                g.send_raw(&f.bytes);
-            }
-            let (sysid, compid) = (f.header.system_id as u8, f.header.component_id);
-            if f.msg_id == MSG_COMMAND_ACK {
-                if let Some((command, result)) = parse_command_ack(&f) {
-                    if let Some(c) = b.cmds.on_command_ack(command, result, sysid, compid, now) {
-                        b.requests.complete(&servers, c);
-                    }
-                }
-                continue;
-            }
-            let Ok(msg) = parse_frame(&f) else { continue };
-            if let Some(o) = b.sys.handle(sysid, compid, &msg, now) {
-                pubs.system(o);
-            }
-            if sysid == tgt {
-                let apm = b.sys.autopilot() == mavlink_bridge::modes::Autopilot::ArduPilot;
-                for o in b.tel.handle(&msg, apm, now) {
-                    pubs.telemetry(o);
-                }
-            }
-        }
-        if let Some(g) = b.gcs.as_mut() {
-            let frames = g.recv();
-            for f in frames {
-                b.fcu.send_raw(&f.bytes);
-            }
-        }
-
-        loop {
-            match cmd_vel.take() {
-                Ok(Some((m, _))) => {
-                    let _ = b.guard.on_setpoint(now_s, m.twist.linear.into(), m.twist.angular.z);
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    setpoint_msgs_bad += 1;
-                    warn!("/mavros/setpoint_velocity/cmd_vel: undecodable message dropped: {e:?}");
-                }
-            }
-        }
-        loop {
-            match cmd_vel_unstamped.take() {
-                Ok(Some((m, _))) => {
-                    let _ = b.guard.on_setpoint(now_s, m.linear.into(), m.angular.z);
-                }
-                Ok(None) => break,
-                Err(e) => {
-                    setpoint_msgs_bad += 1;
-                    warn!("/mavros/setpoint_velocity/cmd_vel_unstamped: undecodable message dropped: {e:?}");
-                }
-            }
-        }
-        while let Ok(Some((m, _))) = mount_cmd.take() {
-            match mount_message(&m, b.cfg.gimbal_manager, tgt, b.cfg.system.tgt_component) {
-                Ok(msg) => {
-                    b.send(&msg);
-                }
-                Err(e) => warn!("{e}"),
-            }
-        }
-
-        while let Ok(Some((id, req))) = servers.set_mode.receive_request() {
-            if b.requests.admit(&servers, Kind::SetMode, id) {
-                info!("set_mode: base_mode {} custom_mode '{}'", req.base_mode, req.custom_mode);
-                let link = b.fcu_link();
-                let r = b.cmds.set_mode(link, req.base_mode, &req.custom_mode, now);
-                b.submit(&servers, Kind::SetMode, id, r);
-            }
-        }
-        while let Ok(Some((id, req))) = servers.arming.receive_request() {
-            if b.requests.admit(&servers, Kind::Arming, id) {
-                info!("cmd/arming: {}", req.value);
-                let link = b.fcu_link();
-                let r = b.cmds.arming(link, req.value, now);
-                b.submit(&servers, Kind::Arming, id, r);
-            }
-        }
-        while let Ok(Some((id, req))) = servers.takeoff.receive_request() {
-            if b.requests.admit(&servers, Kind::Takeoff, id) {
-                info!("cmd/takeoff: altitude {} m", req.altitude);
-                let link = b.fcu_link();
-                let r = b.cmds.takeoff(link, req.min_pitch, req.yaw, req.latitude, req.longitude, req.altitude, now);
-                b.submit(&servers, Kind::Takeoff, id, r);
-            }
-        }
-        while let Ok(Some((id, req))) = servers.land.receive_request() {
-            if b.requests.admit(&servers, Kind::Land, id) {
-                info!("cmd/land");
-                let link = b.fcu_link();
-                let r = b.cmds.land(link, req.yaw, req.latitude, req.longitude, req.altitude, now);
-                b.submit(&servers, Kind::Land, id, r);
-            }
-        }
-        while let Ok(Some((id, req))) = servers.command.receive_request() {
-            if b.requests.admit(&servers, Kind::Command, id) {
-                info!("cmd/command: {}", req.command);
-                let link = b.fcu_link();
-                let params = [req.param1, req.param2, req.param3, req.param4, req.param5, req.param6, req.param7];
-                let r = b.cmds.command_long(link, req.broadcast, req.command, req.confirmation, params, now);
-                b.submit(&servers, Kind::Command, id, r);
-            }
-        }
-
-        let tick = b.sys.tick(now);
-        if let Some(s) = tick.state {
-            warn!("FCU heartbeat lost (no heartbeat for {} s): connected = false", b.cfg.system.conn_timeout_s);
-            publish(&pubs.state, s, "/mavros/state");
-        }
-        if let Some(hb) = tick.heartbeat {
-            b.send(&hb);
-        }
-        let connected = b.sys.is_connected();
-        if connected && !was_connected {
-            info!("FCU connected: {:?}, mode {}", b.sys.autopilot(), b.sys.mode_name());
-        }
-        if was_connected && !connected {
-            for c in b.cmds.on_disconnect() {
-                b.requests.complete(&servers, c);
-            }
-        }
-        was_connected = connected;
-        for c in b.cmds.tick(now) {
-            b.requests.complete(&servers, c);
-        }
-        let guided = b.in_guided_or_offboard();
-        if let Some(out) = b.guard.tick(now_s, guided) {
-            let (sys, comp) = (tgt, b.cfg.system.tgt_component);
-            if let Some(sp) = out.setpoint.to_mavlink(sys, comp, b.time_boot_ms()) {
-                b.send(&MavMessage::SET_POSITION_TARGET_LOCAL_NED(sp));
-            }
-            if out.kind == OutputKind::WatchdogZero {
-                debug!("watchdog zero setpoint sent");
-            }
-        }
-        for e in b.guard.events() {
-            if e.kind.is_warning() {
-                warn!("{e}");
-            } else {
-                info!("{e}");
-            }
-        }
-
-        if Instant::now() >= next_diag {
-            next_diag += period;
-            let statuses = diagnostics_status(&mut b, &fqn, node.name(), now, setpoint_msgs_bad);
-            if let Err(e) = diag.publish(diagnostics::array(now, statuses)) {
-                warn!("publish on /diagnostics: {e:?}");
-            }
-        }
-        node.sleep(LOOP_SLEEP);
-    }
+    let first = b.initial_state(node.clock().now());
+    let mut app = App {
+        b,
+        fcu,
+        gcs,
+        pubs: Pubs {
+            state: node.publisher(&names::MAVROS_STATE)?,
+            extended_state: node.publisher(&names::MAVROS_EXTENDED_STATE)?,
+            battery: node.publisher(&telemetry(&names::MAVROS_BATTERY))?,
+            statustext: node.publisher(&names::MAVROS_STATUSTEXT_RECV)?,
+            pose: node.publisher(&telemetry(&names::MAVROS_LOCAL_POSE))?,
+            velocity: node.publisher(&telemetry(&names::MAVROS_LOCAL_VELOCITY))?,
+            global: node.publisher(&telemetry(&names::MAVROS_GLOBAL))?,
+            rel_alt: node.publisher(&telemetry(&names::MAVROS_REL_ALT))?,
+            compass_hdg: node.publisher(&telemetry(&names::MAVROS_COMPASS_HDG))?,
+            imu: node.publisher(&telemetry(&names::MAVROS_IMU))?,
+            mount: node.publisher(&telemetry(&names::MAVROS_MOUNT_ORIENTATION))?,
+        },
+        servers,
+        out: vec![first],
+        tick,
+    };
+    app.carry_out();
+    ex.run(&mut app)?;
     info!("stopping");
     Ok(())
 }
 
-fn diagnostics_status(b: &mut Bridge, fqn: &str, name: &str, now: plume_interfaces::builtin_interfaces::Time, setpoint_msgs_bad: u64) -> Vec<DiagnosticStatus> {
+fn diagnostics_status(a: &mut App, fqn: &str, name: &str, now: Time) -> Vec<DiagnosticStatus> {
     let now_s = now.as_nanos() as f64 * 1e-9;
-    let sc = b.sys.counters();
-    let connected = b.sys.is_connected();
+    let sys = a.b.system();
+    let sc = sys.counters();
+    let connected = sys.is_connected();
     let heartbeat = DiagnosticStatus {
         level: if connected { DiagnosticStatus::OK } else { DiagnosticStatus::ERROR },
         name: format!("{name}: heartbeat"),
-        message: if connected { format!("connected: {:?}, mode {}", b.sys.autopilot(), b.sys.mode_name()) } else { "no FCU heartbeat".into() },
+        message: if connected { format!("connected: {:?}, mode {}", sys.autopilot(), sys.mode_name()) } else { "no FCU heartbeat".into() },
         hardware_id: fqn.to_owned(),
         values: vec![
-            diagnostics::kv("heartbeat rate (Hz)", format!("{:.2}", b.sys.heartbeat_rate_hz(now))),
+            diagnostics::kv("heartbeat rate (Hz)", format!("{:.2}", sys.heartbeat_rate_hz(now))),
             diagnostics::kv("heartbeats", sc.heartbeats.to_string()),
             diagnostics::kv("heartbeats ignored (other ids)", sc.heartbeats_ignored.to_string()),
             diagnostics::kv("link losses", sc.disconnects.to_string()),
             diagnostics::kv("connects", sc.connects.to_string()),
             diagnostics::kv("companion heartbeats sent", sc.heartbeats_sent.to_string()),
-            diagnostics::kv("armed", b.sys.armed().to_string()),
-            diagnostics::kv("mode", b.sys.mode_name().to_owned()),
+            diagnostics::kv("armed", sys.armed().to_string()),
+            diagnostics::kv("mode", sys.mode_name().to_owned()),
         ],
     };
     let link = |l: &Link, label: &str| {
@@ -523,18 +331,21 @@ fn diagnostics_status(b: &mut Bridge, fqn: &str, name: &str, now: plume_interfac
             ],
         }
     };
-    let mut out = vec![heartbeat, link(&b.fcu, "fcu")];
-    if let Some(g) = &b.gcs {
+    let mut out = vec![heartbeat, link(&a.fcu, "fcu")];
+    if let Some(g) = &a.gcs {
         out.push(link(g, "gcs"));
     }
-    let trips = b.guard.stats().watchdog_trips;
-    let mut values: Vec<_> = b.guard.diagnostic_values(now_s).into_iter().map(|(k, v)| diagnostics::kv(k, v)).collect();
-    values.push(diagnostics::kv("undecodable setpoint messages", setpoint_msgs_bad.to_string()));
-    values.push(diagnostics::kv("invalid telemetry dropped", b.tel.counters().invalid.to_string()));
+    let invalid_telemetry = a.b.telemetry().counters().invalid;
+    let guard = a.b.guard_mut();
+    let trips = guard.stats().watchdog_trips;
+    let rejected = guard.stats().rejected();
+    let streaming = guard.is_streaming();
+    let mut values: Vec<_> = guard.diagnostic_values(now_s).into_iter().map(|(k, v)| diagnostics::kv(k, v)).collect();
+    values.push(diagnostics::kv("invalid telemetry dropped", invalid_telemetry.to_string()));
     out.push(DiagnosticStatus {
-        level: if b.guard.stats().rejected() > 0 || trips > 0 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK },
+        level: if rejected > 0 || trips > 0 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK },
         name: format!("{name}: setpoints"),
-        message: format!("{} (watchdog trips: {trips})", if b.guard.is_streaming() { "streaming" } else { "idle" }),
+        message: format!("{} (watchdog trips: {trips})", if streaming { "streaming" } else { "idle" }),
         hardware_id: fqn.to_owned(),
         values,
     });

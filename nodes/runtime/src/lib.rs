@@ -5,6 +5,7 @@
 //! | [`args`] | the ROS 2 command line (`--ros-args -r/-p/--params-file/--log-level ...`) |
 //! | [`params`] | parameter values, ROS 2 parameter files, typed per-node parameter structs |
 //! | [`param_services`] | the logic of the six rcl_interfaces parameter services |
+//! | [`executor`] | [`Executor`]: the event loop every node runs on (readiness, timers, diagnostics, shutdown) |
 //! | [`node`] | [`RosNode`]: the DDS node with services, `/parameter_events`, `/rosout`, sim time, shutdown |
 //! | [`qos`], [`names`] | QoS presets; every topic and service name of the graph with its QoS |
 //! | [`clock`] | wall, sim (`/clock`) and mock clocks |
@@ -13,6 +14,7 @@
 pub mod args;
 pub mod clock;
 pub mod diagnostics;
+pub mod executor;
 pub mod logging;
 pub mod names;
 pub mod node;
@@ -20,5 +22,7 @@ pub mod param_services;
 pub mod params;
 pub mod qos;
 
-pub use node::{run_main, RosNode};
+pub use executor::{Ctx, Delivery, Executor, TimeBase, TimerId};
+pub use node::{publish, run_main, RosNode};
+pub use ros2_client::Publisher;
 pub use params::{NodeParams, ParamSpec};

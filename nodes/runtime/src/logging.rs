@@ -2,7 +2,10 @@
 //! to stderr, and to `/rosout` (rcl_interfaces/Log) once the node's publisher exists.
 //! plumetrack's own crates log at the `--log-level` (default info); the DDS crates (whose
 //! warnings are mostly about datagram sizes) only errors, unless the level is debug.
-use std::sync::{Mutex, OnceLock};
+use std::{
+    sync::{Mutex, OnceLock},
+    time::{Duration, Instant},
+};
 
 use log::{Level, LevelFilter, Log, Metadata, Record};
 use plume_interfaces::rcl_interfaces::Log as LogMsg;
@@ -98,5 +101,57 @@ pub fn detach_rosout() {
         if let Ok(mut g) = l.rosout.lock() {
             *g = None;
         }
+    }
+}
+
+/// A rate-limited warning: at most one line per `every`, saying how many were held back.
+#[derive(Debug, Clone)]
+pub struct Throttle {
+    every: Duration,
+    last: Option<Instant>,
+    suppressed: u64,
+}
+
+impl Throttle {
+    pub fn new(every: Duration) -> Throttle {
+        Throttle { every, last: None, suppressed: 0 }
+    }
+
+    /// True if a line may go out now (and counts it); false if it is held back.
+    pub fn allow(&mut self) -> bool {
+        if self.last.is_some_and(|t| t.elapsed() < self.every) {
+            self.suppressed += 1;
+            return false;
+        }
+        self.last = Some(Instant::now());
+        true
+    }
+
+    /// Logs `line` as a warning unless one went out less than `every` ago.
+    pub fn warn(&mut self, line: &str) {
+        let held = self.suppressed;
+        if self.allow() {
+            self.suppressed = 0;
+            if held > 0 {
+                log::warn!("{line} ({held} more since the last warning)");
+            } else {
+                log::warn!("{line}");
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn throttle_lets_one_line_through_per_period() {
+        let mut t = Throttle::new(Duration::from_millis(50));
+        assert!(t.allow());
+        assert!(!t.allow() && !t.allow());
+        assert_eq!(t.suppressed, 2);
+        std::thread::sleep(Duration::from_millis(60));
+        assert!(t.allow());
     }
 }

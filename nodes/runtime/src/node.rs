@@ -10,7 +10,6 @@ use std::{
         Arc, Mutex, MutexGuard,
     },
     thread::JoinHandle,
-    time::Duration,
 };
 
 use anyhow::{anyhow, bail, Context as _};
@@ -26,6 +25,8 @@ use ros2_client::{
     Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, Server, ServiceMapping, ServiceTypeName,
     Subscription,
 };
+
+use rustdds::mio1::Waker;
 
 use crate::{
     args::RosArgs,
@@ -87,12 +88,44 @@ pub struct RosNode<P: NodeParams> {
     context: Option<Context>,
     params: Arc<Mutex<ParamSet<P>>>,
     params_version: Arc<AtomicU64>,
-    seen_version: u64,
     clock: Clock,
     shutdown: Arc<AtomicBool>,
     mapping: ServiceMapping,
     stop_tx: Option<smol::channel::Sender<()>>,
     threads: Vec<JoinHandle<()>>,
+    wake: Wake,
+}
+
+/// Wakes the node's event loop, once it has one ([`RosNode::set_waker`]).
+#[derive(Clone, Default)]
+struct Wake(Arc<Mutex<Option<Arc<Waker>>>>);
+
+impl Wake {
+    fn wake(&self) {
+        if let Some(w) = self.0.lock().unwrap_or_else(|p| p.into_inner()).as_ref() {
+            if let Err(e) = w.wake() {
+                warn!("cannot wake the event loop: {e}");
+            }
+        }
+    }
+}
+
+/// Sees parameter changes made through the parameter services (see [`RosNode::param_watch`]).
+pub struct ParamWatch<P: NodeParams> {
+    params: Arc<Mutex<ParamSet<P>>>,
+    version: Arc<AtomicU64>,
+    seen: u64,
+}
+
+impl<P: NodeParams> ParamWatch<P> {
+    /// The parameters, if a set request changed them since the last call.
+    pub fn changed(&mut self) -> Option<P> {
+        let v = self.version.load(Ordering::Acquire);
+        (v != self.seen).then(|| {
+            self.seen = v;
+            lock(&self.params).typed().clone()
+        })
+    }
 }
 
 impl<P: NodeParams> RosNode<P> {
@@ -159,12 +192,12 @@ impl<P: NodeParams> RosNode<P> {
             context: Some(context),
             params: Arc::new(Mutex::new(set)),
             params_version: Arc::new(AtomicU64::new(0)),
-            seen_version: 0,
             clock,
             shutdown,
             mapping,
             stop_tx: None,
             threads: Vec::new(),
+            wake: Wake::default(),
         };
         if args.rosout_logs {
             logging::attach_rosout(me.publisher::<rcl::Log>(&names::ROSOUT)?);
@@ -223,13 +256,20 @@ impl<P: NodeParams> RosNode<P> {
         self.lock_params().typed().clone()
     }
 
-    /// The parameters, if a set request changed them since the last call.
-    pub fn params_changed(&mut self) -> Option<P> {
-        let v = self.params_version.load(Ordering::Acquire);
-        (v != self.seen_version).then(|| {
-            self.seen_version = v;
-            self.params()
-        })
+    /// A watch on parameter changes, starting from the current values.
+    pub fn param_watch(&self) -> ParamWatch<P> {
+        ParamWatch { params: self.params.clone(), version: self.params_version.clone(), seen: self.params_version.load(Ordering::Acquire) }
+    }
+
+    /// Wakes `waker` on every parameter change, `/clock` message (sim time) and
+    /// [`RosNode::request_shutdown`]: the node's event loop ([`crate::Executor`]) sets it.
+    pub fn set_waker(&self, waker: Arc<Waker>) {
+        *self.wake.0.lock().unwrap_or_else(|p| p.into_inner()) = Some(waker);
+    }
+
+    /// The flag SIGINT, SIGTERM and [`RosNode::request_shutdown`] set.
+    pub fn shutdown_flag(&self) -> Arc<AtomicBool> {
+        self.shutdown.clone()
     }
 
     /// A parameter's current value by its dotted name.
@@ -237,25 +277,10 @@ impl<P: NodeParams> RosNode<P> {
         self.lock_params().get(name).cloned()
     }
 
-    /// True once SIGINT or SIGTERM arrived (or [`RosNode::request_shutdown`] was called).
-    pub fn is_shutdown(&self) -> bool {
-        self.shutdown.load(Ordering::Acquire)
-    }
-
+    /// Ends the node's event loop, as SIGINT or SIGTERM do.
     pub fn request_shutdown(&self) {
         self.shutdown.store(true, Ordering::Release);
-    }
-
-    /// Sleeps up to `d`, waking early on shutdown. Returns false when shutting down.
-    pub fn sleep(&self, d: Duration) -> bool {
-        let step = Duration::from_millis(20);
-        let mut left = d;
-        while !self.is_shutdown() && !left.is_zero() {
-            let s = left.min(step);
-            std::thread::sleep(s);
-            left -= s;
-        }
-        !self.is_shutdown()
+        self.wake.wake();
     }
 
     fn topic<M: RosMessage>(&mut self, topic: &names::Topic) -> anyhow::Result<(Name, rustdds::Topic)> {
@@ -316,6 +341,7 @@ impl<P: NodeParams> RosNode<P> {
         let version = self.params_version.clone();
         let clock = self.clock.clone();
         let fqn = self.fully_qualified_name();
+        let wake = self.wake.clone();
 
         let initial = ParameterEvent {
             stamp: clock.now(),
@@ -335,6 +361,7 @@ impl<P: NodeParams> RosNode<P> {
                         return;
                     }
                     version.fetch_add(1, Ordering::AcqRel);
+                    wake.wake();
                     info!("parameters changed: {}", changed.iter().map(|p| p.name.as_str()).collect::<Vec<_>>().join(", "));
                     let ev = ParameterEvent { stamp: clock.now(), node: fqn.clone(), changed_parameters: changed, ..Default::default() };
                     if let Err(e) = events.publish(ev) {
@@ -357,7 +384,7 @@ impl<P: NodeParams> RosNode<P> {
                             publish_changes(changed);
                             resp
                         }),
-                        follow_clock(clock_sub.as_ref()),
+                        follow_clock(clock_sub.as_ref(), &wake),
                     );
                 };
                 smol::block_on(async {
@@ -424,14 +451,24 @@ where
     }
 }
 
-async fn follow_clock(sub: Option<&(Subscription<ClockMsg>, ClockHandle)>) {
+async fn follow_clock(sub: Option<&(Subscription<ClockMsg>, ClockHandle)>, wake: &Wake) {
     let Some((sub, handle)) = sub else { return futures::future::pending().await };
     let mut stream = std::pin::pin!(sub.async_stream());
     while let Some(m) = stream.next().await {
         match m {
-            Ok((c, _)) => handle.set(c.clock),
+            Ok((c, _)) => {
+                handle.set(c.clock);
+                wake.wake();
+            }
             Err(e) => warn!("dropped a malformed /clock message: {e:?}"),
         }
+    }
+}
+
+/// Publishes `m`; a failure is logged with `what` (the topic), never fatal.
+pub fn publish<M: RosMessage>(p: &Publisher<M>, m: M, what: &str) {
+    if let Err(e) = p.publish(m) {
+        warn!("publish on {what}: {e:?}");
     }
 }
 

@@ -1,10 +1,12 @@
 //! `plume_sim`: the simulator node. Wires `SimCore` (the library) to a MAVLink UDP endpoint and
-//! ROS 2 topics; see the crate docs and docs/nodes.md for topics, QoS and parameters.
+//! ROS 2 topics on the runtime's event loop: a wall-time timer runs the physics steps as
+//! [`plume_sim::pace::Pacer`] says, and MAVLink is answered as it arrives. See the crate docs and
+//! docs/nodes.md for topics, QoS and parameters.
 use std::net::SocketAddr;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use anyhow::{anyhow, bail, Context};
+use anyhow::{bail, Context};
 use log::{info, warn};
 use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::diagnostic_msgs::DiagnosticStatus;
@@ -12,17 +14,106 @@ use plume_interfaces::plume_msgs::{SimGroundTruth, TrackingMetrics};
 use plume_interfaces::rosgraph_msgs::Clock;
 use plume_interfaces::sensor_msgs::{CameraInfo, Image};
 use plume_runtime::params::{ParamValue, USE_SIM_TIME};
-use plume_runtime::{diagnostics, names, RosNode};
+use plume_runtime::{diagnostics, names, publish, Ctx, Executor, Publisher, RosNode, TimeBase, TimerId};
 use plume_sim::mavlink_link::MavlinkLink;
+use plume_sim::pace::{Due, Pacer};
 use plume_sim::params::SimParams;
-use plume_sim::sim::SimCore;
+use plume_sim::sim::{Finished, SimCore};
 
-/// How far the simulation may fall behind real time before it stops trying to catch up, s
-/// (after a stall it resumes from "now" instead of running a burst of steps).
-const MAX_LAG_S: f64 = 0.5;
+struct App {
+    core: SimCore,
+    link: MavlinkLink,
+    pacer: Pacer,
+    epoch: Instant,
+    publish_clock: bool,
+    image: Publisher<Image>,
+    info: Publisher<CameraInfo>,
+    truth: Publisher<SimGroundTruth>,
+    metrics: Publisher<TrackingMetrics>,
+    clock: Option<Publisher<Clock>>,
+    frame_rate: diagnostics::RateMonitor,
+    step_rate: diagnostics::RateMonitor,
+    first_step: bool,
+    finished: Option<Finished>,
+}
 
-fn publish<M: plume_interfaces::RosMessage>(p: &ros2_client::Publisher<M>, m: M, what: &str) -> anyhow::Result<()> {
-    p.publish(m).map_err(|e| anyhow!("publish on {what}: {e:?}"))
+impl App {
+    fn wall_ns(&self) -> i64 {
+        self.epoch.elapsed().as_nanos() as i64
+    }
+
+    /// Answers every MAVLink message waiting; true if the socket may still hold more.
+    fn mavlink(&mut self) -> bool {
+        for (header, msg, _) in self.link.recv() {
+            let replies = self.core.handle_mavlink(&header, &msg);
+            self.link.send_all(self.core.mavlink_header(), &replies);
+        }
+        for (header, c) in self.link.take_unknown_commands() {
+            let replies = self.core.handle_unknown_command(&header, &c);
+            self.link.send_all(self.core.mavlink_header(), &replies);
+        }
+        self.link.backlog()
+    }
+
+    fn step(&mut self, ctx: &mut Ctx) {
+        self.mavlink();
+        let stamp = if self.publish_clock { Time::from_nanos(((self.core.time_s() + self.core.dt_s()) * 1e9).round() as i64) } else { ctx.clock().now() };
+        let out = self.core.step(stamp);
+        self.link.send_all(self.core.mavlink_header(), &out.mavlink);
+        let now_ns = ctx.clock().now_nanos();
+        self.step_rate.tick(now_ns);
+        if let Some(c) = &self.clock {
+            publish(c, Clock { clock: stamp }, "/clock");
+        }
+        if out.frame {
+            publish(&self.image, self.core.image(stamp), "camera/image_raw");
+            publish(&self.info, self.core.camera_info(stamp), "camera/camera_info");
+            self.frame_rate.tick(now_ns);
+        }
+        if let Some(m) = out.ground_truth {
+            publish(&self.truth, m, "sim/ground_truth");
+        }
+        if let Some(m) = out.metrics {
+            publish(&self.metrics, m, "sim/metrics");
+        }
+        for e in self.core.drain_events() {
+            info!("t = {:.2} s: {}", e.time_s, e.text);
+        }
+        if let Some(f) = out.finished {
+            self.finished = Some(f);
+            ctx.stop();
+        }
+        if self.first_step {
+            // Pace from the end of the first step: start-up (discovery, first frame) is not lag.
+            self.first_step = false;
+            self.pacer.restart(self.pacer.rtf(), self.wall_ns(), self.core.time_s());
+        }
+    }
+
+    /// The steps due now (one when running as fast as possible, so MAVLink and shutdown are
+    /// seen between steps).
+    fn steps(&mut self, ctx: &mut Ctx) {
+        loop {
+            match self.pacer.due(self.wall_ns(), self.core.time_s()) {
+                Due::Wait => return,
+                Due::Resync(lag) => warn!("simulation {lag:.2} s behind real time; resynchronising"),
+                Due::Step => {}
+            }
+            self.step(ctx);
+            if self.pacer.rtf() <= 0.0 || self.finished.is_some() {
+                return;
+            }
+        }
+    }
+}
+
+/// The step timer's period: one physics step of wall time at `rtf` (0: every loop turn).
+fn step_period(dt_s: f64, rtf: f64) -> Duration {
+    if rtf > 0.0 {
+        Duration::from_secs_f64(dt_s / rtf)
+    } else {
+        Duration::ZERO
+    }
 }
 
 fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
@@ -30,7 +121,7 @@ fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
     if node.param(USE_SIM_TIME) == Some(ParamValue::Bool(true)) {
         bail!("use_sim_time:=true would make plume_sim wait for a /clock that only it can publish; it is the clock source: set clock.publish:=true (and use_sim_time:=true on the other nodes)");
     }
-    let mut core = SimCore::new(&p).context("plume_sim")?;
+    let core = SimCore::new(&p).context("plume_sim")?;
     let bind: SocketAddr = p.mavlink.bind.parse().context("mavlink.bind")?;
     let mut link = MavlinkLink::bind(bind).with_context(|| format!("MAVLink endpoint on {bind}"))?;
     if !p.mavlink.remote.is_empty() {
@@ -38,13 +129,39 @@ fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
         link.set_remote(remote).context("mavlink.remote")?;
     }
     link.set_version_policy(core.autopilot().version_policy());
-    let image_pub = node.publisher::<Image>(&names::CAMERA_IMAGE)?;
-    let info_pub = node.publisher::<CameraInfo>(&names::CAMERA_INFO)?;
-    let truth_pub = node.publisher::<SimGroundTruth>(&names::SIM_GROUND_TRUTH)?;
-    let metrics_pub = node.publisher::<TrackingMetrics>(&names::SIM_METRICS)?;
-    let clock_pub = if p.clock.publish { Some(node.publisher::<Clock>(&names::CLOCK)?) } else { None };
-    let diag = node.diagnostics_publisher()?;
-    let fqn = node.fully_qualified_name();
+    let mut ex = Executor::<App, SimParams>::new(&mut node)?;
+    ex.io("the MAVLink endpoint", |a: &App| vec![a.link.fd()], |a: &mut App, _| a.mavlink());
+    let dt_s = core.dt_s();
+    let timer: TimerId = ex.timer(TimeBase::Wall, step_period(dt_s, p.real_time_factor), |a: &mut App, ctx| a.steps(ctx));
+    ex.on_params(move |a: &mut App, np: SimParams, ctx| {
+        if np.real_time_factor != a.pacer.rtf() {
+            info!("real_time_factor now {}", np.real_time_factor);
+            a.pacer.restart(np.real_time_factor, a.wall_ns(), a.core.time_s());
+            ctx.set_period(timer, step_period(dt_s, np.real_time_factor));
+        }
+    });
+    let (name, fqn) = (node.name().to_owned(), node.fully_qualified_name());
+    ex.diagnostics(&mut node, 1.0, move |a: &mut App, ctx| {
+        let c = a.link.counters();
+        let ap = a.core.autopilot();
+        let sim_status = DiagnosticStatus {
+            level: DiagnosticStatus::OK,
+            name: format!("{name}: simulation"),
+            message: format!("t = {:.1} s, mode {}, {}", a.core.time_s(), ap.mode_name(), if ap.armed() { "armed" } else { "disarmed" }),
+            hardware_id: fqn.clone(),
+            values: vec![
+                diagnostics::kv("sim_time_s", format!("{:.3}", a.core.time_s())),
+                diagnostics::kv("puffs", a.core.world().plume().puffs().len().to_string()),
+                diagnostics::kv("mode", ap.mode_name()),
+                diagnostics::kv("armed", ap.armed().to_string()),
+                diagnostics::kv("mavlink_rx_frames", c.rx_frames.to_string()),
+                diagnostics::kv("mavlink_bad_datagrams", c.bad_datagrams.to_string()),
+                diagnostics::kv("mavlink_tx_frames", c.tx_frames.to_string()),
+                diagnostics::kv("metrics_samples", a.core.metrics().samples().len().to_string()),
+            ],
+        };
+        vec![sim_status, a.step_rate.status(ctx.now_ns, &fqn), a.frame_rate.status(ctx.now_ns, &fqn)]
+    })?;
     info!(
         "scenario {} seed {}: {} puffs, MAVLink ({:?}) on {bind}, camera {}x{} at {} Hz, real-time factor {}{}",
         p.scenario,
@@ -57,100 +174,26 @@ fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
         p.real_time_factor,
         if p.clock.publish { ", publishing /clock" } else { "" }
     );
-    let mut rtf = p.real_time_factor;
-    let mut frame_rate = diagnostics::RateMonitor::new(format!("{}: camera rate", node.name()), p.camera.rate_hz * 0.8, p.camera.rate_hz * 1.2, 5.0);
-    let mut step_rate = diagnostics::RateMonitor::new(format!("{}: physics rate", node.name()), 0.0, f64::INFINITY, 5.0);
-    let mut wall0 = Instant::now();
-    let mut sim0 = core.time_s();
-    let mut next_diag = Instant::now();
-    let mut first_step = true;
-    let finished = loop {
-        if node.is_shutdown() {
-            break None;
-        }
-        if let Some(np) = node.params_changed() {
-            if np.real_time_factor != rtf {
-                info!("real_time_factor now {}", np.real_time_factor);
-                rtf = np.real_time_factor;
-                wall0 = Instant::now();
-                sim0 = core.time_s();
-            }
-        }
-        for (header, msg, _) in link.recv() {
-            let replies = core.handle_mavlink(&header, &msg);
-            link.send_all(core.mavlink_header(), &replies);
-        }
-        for (header, c) in link.take_unknown_commands() {
-            let replies = core.handle_unknown_command(&header, &c);
-            link.send_all(core.mavlink_header(), &replies);
-        }
-        let stamp = if p.clock.publish { Time::from_nanos(((core.time_s() + core.dt_s()) * 1e9).round() as i64) } else { node.clock().now() };
-        let out = core.step(stamp);
-        link.send_all(core.mavlink_header(), &out.mavlink);
-        let now_ns = node.clock().now_nanos();
-        step_rate.tick(now_ns);
-        if let Some(c) = &clock_pub {
-            publish(c, Clock { clock: stamp }, "/clock")?;
-        }
-        if out.frame {
-            publish(&image_pub, core.image(stamp), "camera/image_raw")?;
-            publish(&info_pub, core.camera_info(stamp), "camera/camera_info")?;
-            frame_rate.tick(now_ns);
-        }
-        if let Some(m) = out.ground_truth {
-            publish(&truth_pub, m, "sim/ground_truth")?;
-        }
-        if let Some(m) = out.metrics {
-            publish(&metrics_pub, m, "sim/metrics")?;
-        }
-        for e in core.drain_events() {
-            info!("t = {:.2} s: {}", e.time_s, e.text);
-        }
-        if Instant::now() >= next_diag {
-            next_diag += Duration::from_secs(1);
-            let c = link.counters();
-            let a = core.autopilot();
-            let sim_status = DiagnosticStatus {
-                level: DiagnosticStatus::OK,
-                name: format!("{}: simulation", node.name()),
-                message: format!("t = {:.1} s, mode {}, {}", core.time_s(), a.mode_name(), if a.armed() { "armed" } else { "disarmed" }),
-                hardware_id: fqn.clone(),
-                values: vec![
-                    diagnostics::kv("sim_time_s", format!("{:.3}", core.time_s())),
-                    diagnostics::kv("puffs", core.world().plume().puffs().len().to_string()),
-                    diagnostics::kv("mode", a.mode_name()),
-                    diagnostics::kv("armed", a.armed().to_string()),
-                    diagnostics::kv("mavlink_rx_frames", c.rx_frames.to_string()),
-                    diagnostics::kv("mavlink_bad_datagrams", c.bad_datagrams.to_string()),
-                    diagnostics::kv("mavlink_tx_frames", c.tx_frames.to_string()),
-                    diagnostics::kv("metrics_samples", core.metrics().samples().len().to_string()),
-                ],
-            };
-            let status = vec![sim_status, step_rate.status(now_ns, &fqn), frame_rate.status(now_ns, &fqn)];
-            publish(&diag, diagnostics::array(node.clock().now(), status), "/diagnostics")?;
-        }
-        if let Some(f) = out.finished {
-            break Some(f);
-        }
-        if first_step {
-            // pace from the end of the first step: start-up (discovery, first frame) is not lag
-            first_step = false;
-            wall0 = Instant::now();
-            sim0 = core.time_s();
-        }
-        if rtf > 0.0 {
-            let due = (core.time_s() - sim0) / rtf;
-            let elapsed = wall0.elapsed().as_secs_f64();
-            if due > elapsed {
-                node.sleep(Duration::from_secs_f64(due - elapsed));
-            } else if elapsed - due > MAX_LAG_S {
-                warn!("simulation {:.2} s behind real time; resynchronising", elapsed - due);
-                wall0 = Instant::now();
-                sim0 = core.time_s();
-            }
-        }
+    let epoch = Instant::now();
+    let mut app = App {
+        pacer: Pacer::new(p.real_time_factor, 0, core.time_s()),
+        core,
+        link,
+        epoch,
+        publish_clock: p.clock.publish,
+        image: node.publisher(&names::CAMERA_IMAGE)?,
+        info: node.publisher(&names::CAMERA_INFO)?,
+        truth: node.publisher(&names::SIM_GROUND_TRUTH)?,
+        metrics: node.publisher(&names::SIM_METRICS)?,
+        clock: if p.clock.publish { Some(node.publisher(&names::CLOCK)?) } else { None },
+        frame_rate: diagnostics::RateMonitor::new(format!("{}: camera rate", node.name()), p.camera.rate_hz * 0.8, p.camera.rate_hz * 1.2, 5.0),
+        step_rate: diagnostics::RateMonitor::new(format!("{}: physics rate", node.name()), 0.0, f64::INFINITY, 5.0),
+        first_step: true,
+        finished: None,
     };
-    match &finished {
+    ex.run(&mut app)?;
+    let core = &app.core;
+    match &app.finished {
         Some(f) => info!("run finished at t = {:.1} s: {}", core.time_s(), f.as_str()),
         None => info!("stopping at t = {:.1} s", core.time_s()),
     }

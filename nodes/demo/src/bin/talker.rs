@@ -5,42 +5,49 @@ use anyhow::Context;
 use log::info;
 use plume_demo::{compose, done, TalkerParams};
 use plume_interfaces::std_msgs::String as StringMsg;
-use plume_runtime::{diagnostics, names, qos, RosNode};
+use plume_runtime::{diagnostics::RateMonitor, names, publish, qos, Executor, Publisher, RosNode, TimeBase};
 
 const CHATTER: names::Topic = names::Topic { name: "chatter", qos: qos::RELIABLE };
+
+struct App {
+    p: TalkerParams,
+    chatter: Publisher<StringMsg>,
+    rate: RateMonitor,
+    sent: u64,
+}
+
+fn monitor(name: &str, rate_hz: f64) -> RateMonitor {
+    RateMonitor::new(format!("{name}: chatter rate"), rate_hz * 0.8, rate_hz * 1.2, 5.0)
+}
 
 /// `node` outlives the publishers and subscriptions made from it (locals drop first), so
 /// the participant is removed last.
 fn run(mut node: RosNode<TalkerParams>) -> anyhow::Result<()> {
-    let chatter = node.publisher::<StringMsg>(&CHATTER)?;
-    let diag = node.diagnostics_publisher()?;
-    let mut p = node.params();
+    let p = node.params();
+    let name = node.name().to_owned();
     let fqn = node.fully_qualified_name();
-    let mut rate = diagnostics::RateMonitor::new(format!("{}: chatter rate", node.name()), p.rate_hz * 0.8, p.rate_hz * 1.2, 5.0);
-    let mut sent: u64 = 0;
-    let mut next_diag_ns = 0i64;
-    while !node.is_shutdown() && !done(p.max_count, sent) {
-        if let Some(np) = node.params_changed() {
-            info!("now rate_hz={} message={:?}", np.rate_hz, np.message);
-            rate = diagnostics::RateMonitor::new(format!("{}: chatter rate", node.name()), np.rate_hz * 0.8, np.rate_hz * 1.2, 5.0);
-            p = np;
-        }
-        let text = compose(&p, sent);
+    let mut ex = Executor::<App, TalkerParams>::new(&mut node)?;
+    let tick = ex.timer(TimeBase::Node, Duration::from_secs_f64(1.0 / p.rate_hz), |a: &mut App, ctx| {
+        let text = compose(&a.p, a.sent);
         info!("Publishing: '{text}'");
-        chatter.publish(StringMsg { data: text }).map_err(|e| anyhow::anyhow!("publish on chatter: {e:?}"))?;
-        sent += 1;
-        let now = node.clock().now_nanos();
-        rate.tick(now);
-        if now >= next_diag_ns {
-            let status = rate.status(now, &fqn);
-            diag.publish(diagnostics::array(node.clock().now(), vec![status]))
-                .map_err(|e| anyhow::anyhow!("publish diagnostics: {e:?}"))?;
-            next_diag_ns = now + (p.diagnostics.period_s * 1e9) as i64;
+        publish(&a.chatter, StringMsg { data: text }, "chatter");
+        a.sent += 1;
+        a.rate.tick(ctx.now_ns);
+        if done(a.p.max_count, a.sent) {
+            info!("stopping after {} messages", a.sent);
+            ctx.stop();
         }
-        node.sleep(Duration::from_secs_f64(1.0 / p.rate_hz));
-    }
-    info!("stopping after {sent} messages");
-    Ok(())
+    });
+    let diag = ex.diagnostics(&mut node, p.diagnostics.period_s, move |a: &mut App, ctx| vec![a.rate.status(ctx.now_ns, &fqn)])?;
+    ex.on_params(move |a: &mut App, np: TalkerParams, ctx| {
+        info!("now rate_hz={} message={:?}", np.rate_hz, np.message);
+        a.rate = monitor(&name, np.rate_hz);
+        ctx.set_period(tick, Duration::from_secs_f64(1.0 / np.rate_hz));
+        ctx.set_period(diag, Duration::from_secs_f64(np.diagnostics.period_s));
+        a.p = np;
+    });
+    let mut app = App { rate: monitor(node.name(), p.rate_hz), chatter: node.publisher::<StringMsg>(&CHATTER)?, p, sent: 0 };
+    ex.run(&mut app)
 }
 
 fn main() -> std::process::ExitCode {
