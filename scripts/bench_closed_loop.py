@@ -12,8 +12,10 @@ SET_POSITION_TARGET_LOCAL_NED with its time on the wire. After the hand-over to 
 camera frame's) determines the setpoint it should cause: the PID law (params/plume_controller.yaml
 defaults), rotated by the vehicle's yaw, in NED; the first setpoint on the wire with those values is
 that frame's (within 1 s), and frame → wire latency is its wire time less the frame stamp (one clock: the
-machine's). Frames superseded before a 20 Hz step never reach the wire and are not counted.
-Prints p50/p90/p99 latency and each node's CPU (% of one core, from /proc over the window).
+machine's). Segment → wire is the same setpoint's wire time less the segment's DDS source timestamp
+(perception's write). A frame whose setpoint never reaches the wire (superseded before it was
+sent) is not counted. Prints p50/p90/p99 latency and each node's CPU (% of one core, from /proc
+over the window).
 """
 from __future__ import annotations
 
@@ -150,7 +152,7 @@ def main() -> int:
                 yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
             for s in seg.take(N=100):
                 if s.valid and yaw is not None:
-                    segments.append((s.header.stamp.sec + s.header.stamp.nanosec * 1e-9, s.eh, s.ev, yaw))
+                    segments.append((s.header.stamp.sec + s.header.stamp.nanosec * 1e-9, s.sample_info.source_timestamp * 1e-9, s.eh, s.ev, yaw))
             time.sleep(0.005)
         elapsed = time.monotonic() - t0
         cpu = {n: 100.0 * (cpu_seconds(p.pid) - cpu0[n]) / elapsed for n, p in procs.items()}
@@ -164,20 +166,23 @@ def main() -> int:
             except subprocess.TimeoutExpired:
                 p.kill()
     wire = list(relay.setpoints)
-    lat = []
-    for stamp, eh, ev, y in segments:
+    lat, seg_lat = [], []
+    for stamp, published, eh, ev, y in segments:
         want = expected_ned(eh, ev, y)
         for t, vx, vy, vz in wire:
             if t > stamp + MATCH_WINDOW_S:
                 break
-            if t >= stamp and abs(vx - want[0]) < 1e-4 and abs(vy - want[1]) < 1e-4 and abs(vz - want[2]) < 1e-4:
+            if t >= published and abs(vx - want[0]) < 1e-4 and abs(vy - want[1]) < 1e-4 and abs(vz - want[2]) < 1e-4:
                 lat.append(1e3 * (t - stamp))
+                seg_lat.append(1e3 * (t - published))
                 break
     print(f"closed loop, {elapsed:.0f} s after the hand-over: {len(segments)} valid segments, {len(wire)} setpoints on the wire, "
           f"{len(lat)} frames traced to the wire")
     if lat:
         print(f"camera frame -> MAVLink setpoint: p50 {pct(lat, 0.5):.1f} ms, p90 {pct(lat, 0.9):.1f} ms, p99 {pct(lat, 0.99):.1f} ms, "
               f"max {max(lat):.1f} ms")
+        print(f"smoke/segment published -> MAVLink setpoint: p50 {pct(seg_lat, 0.5):.1f} ms, p90 {pct(seg_lat, 0.9):.1f} ms, "
+              f"p99 {pct(seg_lat, 0.99):.1f} ms, max {max(seg_lat):.1f} ms")
     print("CPU, % of one core: " + ", ".join(f"{n} {c:.0f}" for n, c in cpu.items()))
     return 0 if len(lat) >= 20 else 1
 
