@@ -19,8 +19,9 @@ use smoke_perception::decode::DecodeParams;
 
 /// Camera frame stamp → `smoke/segment` at a DDS reader, p50, measured through the process graph
 /// (docs/results.md, `scripts/bench_perception_node.py`: 50.1 ms): rendering, image transport,
-/// inference and the segment's transport. The two 20 Hz timers that follow are simulated, so the
-/// harness's frame → setpoint figure can be set beside `bench_closed_loop.py`'s (p50 87 ms).
+/// inference and the segment's transport. The controller and supervisor handlers that follow run
+/// in-process, so the harness's frame → setpoint figure can be set beside `bench_closed_loop.py`'s
+/// (p50 43 ms since the nodes react to their inputs).
 const DEFAULT_LATENCY_MS: f64 = 50.0;
 
 const USAGE: &str = "usage: plume_eval [--scenario NAME ...] [--scenario-file PATH ...] [--seeds N | --seed-list A,B,...] \

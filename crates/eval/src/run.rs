@@ -1,10 +1,11 @@
 //! One evaluation run in-process: the simulator (`SimCore`: world, autopilot, renderer, observer
 //! metrics) stepped at its physics rate; each camera frame through perception (the shipped ONNX
 //! model on the rendered RGB frame, or the ground-truth mask); the segment delivered to the
-//! controller and the supervisor after the graph's pipeline latency; the controller and the
-//! supervisor stepped on their own 20 Hz timers (each with its own phase, as two processes are);
-//! the supervisor's ENU setpoint turned into the MAVLink message the bridge sends and handed to the
-//! autopilot. No DDS, no sockets: what the graph moves between processes is moved here by value.
+//! controller and the supervisor after the graph's pipeline latency; the nodes' own handlers
+//! (`plume_controller::node`, `mission_supervisor::node`) react as the nodes do — a command for
+//! each segment, forwarded by the supervisor at once — and their 20 Hz timers (each with its own
+//! phase, as two processes are) repeat when nothing came; the supervisor's ENU setpoint turned into
+//! the MAVLink message the bridge sends and handed to the autopilot. No DDS, no sockets: what the graph moves between processes is moved here by value.
 //!
 //! What the graph has and this loop leaves out: DDS transport jitter (its mean is in the latency),
 //! frames perception drops when it falls behind (the node keeps up at ~29 of 30 Hz), the bridge's
@@ -18,10 +19,11 @@ use mavlink::MavHeader;
 use mavlink_bridge::frames::velocity_setpoint_local_ned;
 use mavlink_wire::modes::arducopter;
 use mission_supervisor::machine::State;
+use mission_supervisor::node::{Publish, SupervisorNode};
 use mission_supervisor::params::SupervisorParams;
-use mission_supervisor::supervisor::Supervisor;
+use plume_controller::node::ControllerNode;
 use plume_controller::params::ControllerParams;
-use plume_controller::tracker::Tracker;
+use plume_controller::tracker::Step;
 use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::geometry_msgs::{Point, Pose, PoseStamped, Quaternion, Twist, TwistStamped, Vector3};
 use plume_interfaces::mavros_msgs::State as FcuState;
@@ -226,6 +228,67 @@ fn photo_summary(p: &plume_sim::metrics::PhotoRun) -> ObserverSummary {
     ObserverSummary { method: "photo", label: "photo".into(), threshold_kgpm2: None, optical_depth: None, otsu_threshold_grey: p.mean_threshold(), summary: p.run.summary() }
 }
 
+/// The controller and the supervisor, and what the harness records of what passes between them
+/// and the vehicle.
+struct Graph {
+    ctrl: ControllerNode,
+    sup: SupervisorNode,
+    /// The newest valid segment's frame stamp the controller's command rests on, the one the
+    /// supervisor holds, and the one last sent to the vehicle.
+    ctrl_basis: Option<i64>,
+    cmd_basis: Option<i64>,
+    sent_basis: Option<i64>,
+    latencies: Vec<f64>,
+    transitions: Vec<(f64, String, String, String)>,
+    sequence: u8,
+}
+
+impl Graph {
+    /// The vehicle's state as the bridge gives it (`/mavros/state`, `local_position/pose`).
+    fn vehicle(&mut self, core: &SimCore, now: i64) {
+        let ap = core.autopilot();
+        self.sup.on_fcu_state(&FcuState { connected: true, armed: ap.armed(), guided: true, mode: ap.mode_name().to_owned(), ..FcuState::default() });
+        let v = *core.world().vehicle().state();
+        let pose = PoseStamped {
+            header: Header::new(Time::from_nanos(now), "map"),
+            pose: Pose { position: Point { x: v.pos[0], y: v.pos[1], z: v.pos[2] }, orientation: Quaternion::from_yaw(v.yaw) },
+        };
+        let _ = self.sup.on_pose(&pose, now);
+    }
+
+    /// A controller command: to the supervisor, which forwards it at once.
+    fn command(&mut self, step: Step, now: i64, core: &mut SimCore, t_s: f64) {
+        let c = step.command;
+        let twist = Twist { linear: Vector3 { x: c.forward_mps, y: c.left_mps, z: c.up_mps }, angular: Vector3::default() };
+        let cmd = TwistStamped { header: Header::new(Time::from_nanos(now), "base_link"), twist };
+        self.sup.on_controller(self.ctrl.tracker().controller());
+        self.vehicle(core, now);
+        if let Ok(o) = self.sup.on_command(&cmd, now) {
+            self.cmd_basis = self.ctrl_basis;
+            self.setpoint(o, now, core, t_s);
+        }
+    }
+
+    /// What the supervisor published: transitions recorded, the setpoint to the autopilot.
+    fn setpoint(&mut self, o: Publish, now: i64, core: &mut SimCore, t_s: f64) {
+        if let Some(tr) = &o.transition {
+            self.transitions.push((t_s, tr.from.name().to_owned(), tr.to.name().to_owned(), tr.reason.clone()));
+        }
+        if let Some(tw) = o.setpoint {
+            let sp = velocity_setpoint_local_ned([tw.linear.x, tw.linear.y, tw.linear.z], tw.angular.z);
+            if let Some(m) = sp.to_mavlink(1, 1, (now / 1_000_000) as u32) {
+                let header = MavHeader { sequence: self.sequence, ..BRIDGE_HEADER };
+                self.sequence = self.sequence.wrapping_add(1);
+                core.handle_mavlink(&header, &MavMessage::SET_POSITION_TARGET_LOCAL_NED(m));
+            }
+            if let Some(b) = self.cmd_basis.filter(|b| self.sent_basis != Some(*b)) {
+                self.latencies.push((now - b) as f64 * 1e-6);
+                self.sent_basis = Some(b);
+            }
+        }
+    }
+}
+
 /// Runs one tracking run of `setup` with `perception`; `seed` is the simulator's seed (plume,
 /// drawn start, timer phases).
 pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Result<RunResult, RunError> {
@@ -245,24 +308,25 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
     let mut mask_buf = Vec::new();
     // the ground-truth masks' frames, on the schedule SimCore renders the camera's on
     let mut ideal_frames = FrameSchedule::new(sim.camera.rate_hz);
-    let mut tracker = Tracker::new(setup.controller.clone());
     let mut sup_params = setup.supervisor.clone();
     sup_params.autostart = true;
-    let mut sup = Supervisor::new(sup_params.clone(), 0);
+    let mut g = Graph {
+        ctrl: ControllerNode::new(setup.controller.clone(), "plume_controller"),
+        sup: SupervisorNode::new(sup_params.clone(), 0, "mission_supervisor"),
+        ctrl_basis: None,
+        cmd_basis: None,
+        sent_basis: None,
+        latencies: Vec::new(),
+        transitions: Vec::new(),
+        sequence: 0,
+    };
     let ctrl_period = ns(1.0 / setup.controller.rate_hz);
     let sup_period = ns(1.0 / sup_params.rate_hz);
     let mut next_ctrl = phase_ns(seed, 1, ctrl_period);
     let mut next_sup = phase_ns(seed, 2, sup_period);
     let latency_ns = ns(setup.latency_s);
     let mut pending: VecDeque<(i64, SmokeSegment)> = VecDeque::new();
-    // the newest valid segment's frame stamp the controller and the supervisor's command rest on
-    let mut ctrl_basis: Option<i64> = None;
-    let mut cmd_basis: Option<i64> = None;
-    let mut sent_basis: Option<i64> = None;
-    let mut latencies = Vec::new();
     let (mut frames, mut valid) = (0u64, 0u64);
-    let mut transitions = Vec::new();
-    let mut sequence = 0u8;
     let limit_s = setup.handover_s.max(0.0) + if sup_params.duration_s > 0.0 { sup_params.duration_s + OVERRUN_S } else { OVERRUN_S };
     let end = loop {
         if !handed_over && core.time_s() + 1e-9 >= setup.handover_s {
@@ -314,51 +378,29 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
         let t2 = Instant::now();
         while pending.front().is_some_and(|(due, _)| *due <= now) {
             let Some((_, seg)) = pending.pop_front() else { break };
+            g.sup.on_segment(&seg);
             // the library refuses what the node would refuse; nothing here is malformed
-            if tracker.on_segment(&seg).is_ok() && seg.valid {
-                ctrl_basis = Some(seg.header.stamp.as_nanos());
+            if let Ok(step) = g.ctrl.on_segment(&seg, now) {
+                if seg.valid {
+                    g.ctrl_basis = Some(seg.header.stamp.as_nanos());
+                }
+                g.command(step, now, &mut core, t_s);
             }
-            sup.on_segment(&seg);
         }
         if now >= next_ctrl {
             next_ctrl += ctrl_period;
-            let step = tracker.step(now);
-            let c = step.command;
-            let twist = Twist { linear: Vector3 { x: c.forward_mps, y: c.left_mps, z: c.up_mps }, angular: Vector3::default() };
-            let cmd = TwistStamped { header: Header::new(Time::from_nanos(now), "base_link"), twist };
-            if sup.on_command(&cmd, now).is_ok() {
-                cmd_basis = ctrl_basis;
+            if let Some(step) = g.ctrl.on_timer(now) {
+                g.command(step, now, &mut core, t_s);
             }
-            sup.on_controller(tracker.controller());
         }
         if now >= next_sup {
             next_sup += sup_period;
-            let ap = core.autopilot();
-            sup.on_fcu_state(&FcuState { connected: true, armed: ap.armed(), guided: true, mode: ap.mode_name().to_owned(), ..FcuState::default() });
-            let v = *core.world().vehicle().state();
-            let pose = PoseStamped {
-                header: Header::new(Time::from_nanos(now), "map"),
-                pose: Pose { position: Point { x: v.pos[0], y: v.pos[1], z: v.pos[2] }, orientation: Quaternion::from_yaw(v.yaw) },
-            };
-            let _ = sup.on_pose(&pose, now);
-            let o = sup.tick(now);
-            if let Some(tr) = &o.transition {
-                transitions.push((t_s, tr.from.name().to_owned(), tr.to.name().to_owned(), tr.reason.clone()));
-            }
-            if let Some(tw) = o.setpoint {
-                let sp = velocity_setpoint_local_ned([tw.linear.x, tw.linear.y, tw.linear.z], tw.angular.z);
-                if let Some(m) = sp.to_mavlink(1, 1, (now / 1_000_000) as u32) {
-                    let header = MavHeader { sequence, ..BRIDGE_HEADER };
-                    sequence = sequence.wrapping_add(1);
-                    core.handle_mavlink(&header, &MavMessage::SET_POSITION_TARGET_LOCAL_NED(m));
-                }
-                if let Some(b) = cmd_basis.filter(|b| sent_basis != Some(*b)) {
-                    latencies.push((now - b) as f64 * 1e-6);
-                    sent_basis = Some(b);
-                }
-            }
+            g.vehicle(&core, now);
+            let o = g.sup.on_timer(now);
+            g.setpoint(o, now, &mut core, t_s);
         }
         timing.rest_s += t2.elapsed().as_secs_f64();
+        let sup = g.sup.supervisor();
         match sup.state() {
             State::Done => break End::Done(sup.reason().to_owned()),
             State::Failsafe => break End::Failsafe(sup.reason().to_owned()),
@@ -371,13 +413,14 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
             break End::Timeout;
         }
     };
+    let mut latencies = g.latencies;
     latencies.sort_by(f64::total_cmp);
     let metrics = core.metrics();
     let final_image = plume_sim::observer::TopDown::from_plume(core.world().plume(), core.world().wind().mean_velocity(), metrics.params());
     timing.wall_s = wall.elapsed().as_secs_f64();
     Ok(RunResult {
         scenario: sim.scenario.clone(),
-        controller: tracker.controller().to_owned(),
+        controller: g.ctrl.tracker().controller().to_owned(),
         perception: perception.name(),
         seed,
         start: core.world().drawn_start(),
@@ -389,7 +432,7 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
         observer: observer_summary(metrics),
         comparison: metrics.comparison().iter().map(observer_summary).chain(metrics.photo().map(photo_summary)).collect(),
         trajectory: metrics.samples().iter().map(|s| [s.t_s, s.drone_enu_m[0], s.drone_enu_m[1], f64::from(u8::from(s.inside))]).collect(),
-        transitions,
+        transitions: g.transitions,
         timing,
         final_image: Some(final_image),
         final_photo: metrics.photo().and_then(|p| p.last.clone()),
