@@ -11,7 +11,7 @@ import pytest
 from conftest import ROOT, Proc, binary
 from plumetrack_ros.dds import RELIABLE, SENSOR, RosParticipant, qos, wait_matched
 from plumetrack_ros.msgdefs import from_json, to_json
-from plumetrack_ros.params import ServiceClient
+from plumetrack_ros.params import ParamClient, ServiceClient
 
 RELIABLE_LAST = qos(depth=1)
 CYCLONE = {"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}
@@ -137,6 +137,21 @@ def test_malformed_input_is_ignored_with_diagnostics(graph):
     cmd = feed(e["seg"], lambda: segment(0.5, 0.5), 0.3, e["cmd"])[-1]["twist"]["linear"]
     assert cmd == {"x": 1.0, "y": 0.0, "z": 0.0}, cmd
     assert "input ignored: smoke/segment: centroid_x NaN" in node.text(), node.text()
+
+
+def test_gains_are_tuned_live_and_the_controller_choice_is_read_only(graph):
+    node, part, e = graph
+    params = ParamClient("/plume_controller", part)
+    assert params.set({"pid.kh": 6.0}) == [(True, "")]
+    assert params.get(["pid.kh"]) == [6.0]
+    assert node.wait_for("now pid.kh=6", 5), node.text()
+    cmd = feed(e["seg"], lambda: segment(0.7, 0.5), 0.5, e["cmd"])[-1]["twist"]["linear"]
+    assert abs(cmd["y"] + 6.0 * 0.2) < 1e-5, cmd
+    ok, why = params.set({"controller": "drl"})[0]
+    assert not ok and "read-only" in why, why
+    ok, why = params.set({"pid.kh": 1000.0})[0]
+    assert not ok and "pid.kh" in why, why
+    assert params.get(["pid.kh"]) == [6.0]
 
 
 def test_select_keeps_pid_and_refuses_drl(graph):

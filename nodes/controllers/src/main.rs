@@ -51,12 +51,18 @@ fn run(mut node: RosNode<ControllerParams>) -> anyhow::Result<()> {
         info!("controller/select {:?}: {}", req.controller, r.message);
         r
     })?;
-    ex.timer(TimeBase::Node, Duration::from_secs_f64(1.0 / p.rate_hz), |a: &mut App, ctx| {
+    let repeat = ex.timer(TimeBase::Node, Duration::from_secs_f64(1.0 / p.rate_hz), |a: &mut App, ctx| {
         if let Some(step) = a.logic.on_timer(ctx.now_ns) {
             a.publish(step, ctx);
         }
     });
     let (name, fqn) = (node.name().to_owned(), node.fully_qualified_name());
+    let own = name.clone();
+    ex.on_params(move |a: &mut App, np: ControllerParams, ctx| {
+        info!("now pid.kh={} pid.kv={} pid.forward_mps={} rate_hz={}", np.pid.kh, np.pid.kv, np.pid.forward_mps, np.rate_hz);
+        ctx.set_period(repeat, Duration::from_secs_f64(1.0 / np.rate_hz));
+        a.logic.set_params(np, &own);
+    });
     ex.diagnostics(&mut node, p.diagnostics_period_s, move |a: &mut App, ctx| a.logic.diagnostics(ctx.now_ns, &name, &fqn))?;
     let mut app = App {
         logic: ControllerNode::new(p.clone(), node.name()),

@@ -52,6 +52,17 @@ impl ControllerNode {
         }
     }
 
+    /// New parameters at run time: the tracker's gains, speeds, limits and timeouts, and the
+    /// repeat period (`rate_hz`).
+    pub fn set_params(&mut self, params: ControllerParams, name: &str) {
+        let rate_hz = params.rate_hz;
+        if (1e9 / rate_hz) as i64 != self.period_ns {
+            self.period_ns = (1e9 / rate_hz) as i64;
+            self.rate = RateMonitor::new(format!("{name}: commands"), 0.8 * rate_hz, f64::INFINITY, RATE_WINDOW_S);
+        }
+        self.tracker.set_params(params);
+    }
+
     pub fn tracker(&self) -> &Tracker {
         &self.tracker
     }
@@ -227,6 +238,22 @@ mod tests {
         let last = out.last().unwrap();
         assert_eq!(last.1.status, Status::LostTimedOut, "{last:?}");
         assert_eq!(last.1.command.forward_mps, 0.0);
+    }
+
+    #[test]
+    fn a_gain_set_at_run_time_acts_on_the_next_segment_and_the_rate_on_the_next_repeat() {
+        let mut n = ControllerNode::new(ControllerParams::default(), "c");
+        let before = n.on_segment(&segment(0, 0.7, true), 0).unwrap();
+        assert!((before.command.left_mps + 3.0 * 0.2).abs() < 1e-6, "{before:?}");
+        let mut p = ControllerParams::default();
+        p.pid.kh = 6.0;
+        p.rate_hz = 10.0;
+        n.set_params(p, "c");
+        let after = n.on_segment(&segment(40 * MS, 0.7, true), 40 * MS).unwrap();
+        assert!((after.command.left_mps + 6.0 * 0.2).abs() < 1e-6, "{after:?}");
+        // 10 Hz now: no repeat 60 ms after the last command, one at 100 ms.
+        assert!(n.on_timer(100 * MS).is_none());
+        assert!(n.on_timer(140 * MS).is_some());
     }
 
     #[test]

@@ -89,13 +89,16 @@ impl Default for ControllerParams {
 }
 
 impl NodeParams for ControllerParams {
+    /// Gains, speeds, limits, timeouts and the rate can be changed in flight (`ros2 param set`,
+    /// rqt_reconfigure) within their ranges; the controller choice (its own service) and the mask
+    /// size cannot. The supervisor and the bridge clamp again, to the hard envelope.
     fn specs() -> Vec<ParamSpec> {
-        let speed = |name: &'static str, what: &'static str| ParamSpec::new(name, what).double_range(0.0, 20.0).read_only();
-        let gain = |name: &'static str, what: &'static str| ParamSpec::new(name, what).double_range(-100.0, 100.0).read_only();
+        let speed = |name: &'static str, what: &'static str| ParamSpec::new(name, what).double_range(0.0, 20.0);
+        let gain = |name: &'static str, what: &'static str| ParamSpec::new(name, what).double_range(-100.0, 100.0);
         vec![
             ParamSpec::new("controller", "in-plume controller at start: pid (drl and auto arrive with the DRL controller)").read_only(),
-            ParamSpec::new("rate_hz", "command rate").double_range(1.0, 200.0).read_only(),
-            ParamSpec::new("max_input_age_s", "hover when no segment is newer than this (by stamp)").double_range(0.01, 60.0).read_only(),
+            ParamSpec::new("rate_hz", "lowest command rate: the repeat period when no segment comes").double_range(1.0, 200.0),
+            ParamSpec::new("max_input_age_s", "hover when no segment is newer than this (by stamp)").double_range(0.01, 60.0),
             ParamSpec::new("mask_side", "side of the smoke/mask images accepted, px").integer_range(8, 4096).read_only(),
             gain("pid.kh", "lateral gain on eh: left = -kh * eh"),
             gain("pid.kv", "vertical gain on ev: up = kv * ev"),
@@ -103,11 +106,11 @@ impl NodeParams for ControllerParams {
             gain("pid.ki_v", "vertical integral gain"),
             gain("pid.kd_h", "lateral derivative gain"),
             gain("pid.kd_v", "vertical derivative gain"),
-            ParamSpec::new("pid.integral_limit", "bound on each error integral").double_range(0.0, 100.0).read_only(),
+            ParamSpec::new("pid.integral_limit", "bound on each error integral").double_range(0.0, 100.0),
             speed("pid.forward_mps", "constant forward speed while tracking, m/s"),
             speed("lost.forward_mps", "forward speed while the smoke is lost, m/s"),
-            ParamSpec::new("lost.keep_last_estimate", "keep the last lateral/vertical command while lost").read_only(),
-            ParamSpec::new("lost.timeout_s", "hover after this long without smoke").double_range(0.0, 600.0).read_only(),
+            ParamSpec::new("lost.keep_last_estimate", "keep the last lateral/vertical command while lost"),
+            ParamSpec::new("lost.timeout_s", "hover after this long without smoke").double_range(0.0, 600.0),
             speed("limits.forward_mps", "largest forward/backward speed, m/s"),
             speed("limits.lateral_mps", "largest lateral speed, m/s"),
             speed("limits.vertical_mps", "largest vertical speed, m/s"),

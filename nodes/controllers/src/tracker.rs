@@ -105,6 +105,22 @@ impl Tracker {
         Tracker { params, pid, newest: None, lost_since_ns: None, last_estimate: None }
     }
 
+    /// New parameters at run time (`set_parameters`): gains, speeds, limits and timeouts take
+    /// effect from the next command; the PID keeps its integral and derivative state, so a gain
+    /// change does not bump the command. `controller` and `mask_side` are read-only and stay.
+    pub fn set_params(&mut self, params: ControllerParams) {
+        let (p, l) = (&params.pid, &params.limits);
+        for (axis, kp, ki, kd) in [(&mut self.pid.horizontal, p.kh, p.ki_h, p.kd_h), (&mut self.pid.vertical, p.kv, p.ki_v, p.kd_v)] {
+            axis.kp = kp;
+            axis.ki = ki;
+            axis.kd = kd;
+            axis.integral_limit = p.integral_limit;
+        }
+        self.pid.forward_mps = p.forward_mps;
+        self.pid.limits = Limits { forward_mps: l.forward_mps, lateral_mps: l.lateral_mps, vertical_mps: l.vertical_mps };
+        self.params = params;
+    }
+
     /// The active controller's name (`controller/action`'s `controller`).
     pub fn controller(&self) -> &str {
         &self.params.controller
