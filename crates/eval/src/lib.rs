@@ -20,7 +20,7 @@ use std::sync::Mutex;
 
 use run::{Perception, RunResult, RunSetup};
 use smoke_perception::decode::DecodeParams;
-use smoke_perception::runtime::{environment, library_path, Threads, YoloModel};
+use smoke_perception::onnx::{environment, library_path, Threads, YoloModel};
 
 /// What perception a matrix uses.
 #[derive(Debug, Clone, PartialEq)]

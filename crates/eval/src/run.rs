@@ -37,7 +37,7 @@ use plume_sim::world::DrawnStart;
 use serde::Serialize;
 use smoke_perception::decode::{DecodeParams, Mask};
 use smoke_perception::pipeline::segment_frame;
-use smoke_perception::runtime::YoloModel;
+use smoke_perception::onnx::YoloModel;
 use smoke_perception::segment::{segment_msg, Chosen};
 
 /// MAVLink ids the harness's "bridge" uses: MAVROS's companion defaults (system 1, component 191).

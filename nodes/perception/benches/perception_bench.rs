@@ -16,7 +16,7 @@ use plume_interfaces::sensor_msgs::Image;
 use plume_interfaces::std_msgs::Header;
 use smoke_perception::decode::DecodeParams;
 use smoke_perception::pipeline::{detect_frame, segment_frame, Timings};
-use smoke_perception::runtime::{environment, library_path, Threads, YoloModel, ORT_DYLIB_PATH};
+use smoke_perception::onnx::{environment, library_path, Threads, YoloModel, ORT_DYLIB_PATH};
 
 const WARMUP: usize = 10;
 const FRAMES: usize = 200;

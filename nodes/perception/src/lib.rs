@@ -1,7 +1,7 @@
 //! `smoke_perception`: YOLOv8-style detection (boxes, from above) and segmentation (masks, inside
 //! the plume) of smoke, for any ultralytics YOLOv8 det/seg ONNX export; the project ships its own
 //! (models/README.md).
-//! The library holds the pieces with no DDS in them, each tested on its own (all but `runtime`
+//! The library holds the pieces with no DDS in them, each tested on its own (all but `onnx`
 //! without ONNX Runtime):
 //!
 //! - `image`: `sensor_msgs/Image` checks (encoding, size, step, data length) and a packed RGB view.
@@ -11,7 +11,7 @@
 //!   prototypes `[1, 32, H/4, W/4]` — confidence filter, per-class NMS, boxes in the original
 //!   image, masks (sigmoid of coefficients × prototypes, cropped to the box, upsampled), as
 //!   ultralytics' `non_max_suppression`, `scale_boxes` and `process_mask` do.
-//! - `runtime`: ONNX Runtime through `ort` (load-dynamic), the YOLOv8 layout checked at load.
+//! - `onnx`: ONNX Runtime through `ort` (load-dynamic), the YOLOv8 layout checked at load.
 //! - `segment`: the in-plume measurement — the largest valid segment, its centroid and errors,
 //!   `smoke/segment` and the 320 x 320 `smoke/mask`.
 //!
@@ -29,5 +29,5 @@ pub mod letterbox;
 pub mod node;
 pub mod params;
 pub mod pipeline;
-pub mod runtime;
+pub mod onnx;
 pub mod segment;

@@ -18,7 +18,7 @@ use plume_runtime::diagnostics::{kv, RateMonitor};
 use crate::decode::DecodeParams;
 use crate::params::{Mode, PerceptionParams};
 use crate::pipeline::{detect_frame, segment_frame, FrameError, Timings};
-use crate::runtime::YoloModel;
+use crate::onnx::YoloModel;
 
 /// Frames whose stage timings make up the `/diagnostics` medians.
 const TIMING_WINDOW: usize = 100;

@@ -9,7 +9,7 @@ use plume_interfaces::vision_msgs::{BoundingBox2D, Detection2D, Detection2DArray
 use crate::decode::{decode, mask, DecodeParams, Detection, Mask};
 use crate::image::{to_rgb, ImageError};
 use crate::letterbox::Letterbox;
-use crate::runtime::{ModelError, RawOutputs, Task, YoloModel};
+use crate::onnx::{ModelError, RawOutputs, Task, YoloModel};
 use crate::segment::{choose, mask_image, segment_msg, Chosen};
 
 #[derive(Debug, thiserror::Error)]

@@ -10,7 +10,7 @@ use serde_json::Value;
 use smoke_perception::decode::{decode, mask, DecodeParams, Mask};
 use smoke_perception::image::RgbImage;
 use smoke_perception::letterbox::Letterbox;
-use smoke_perception::runtime::{environment, library_path, ModelError, Task, Threads, YoloModel, ORT_DYLIB_PATH};
+use smoke_perception::onnx::{environment, library_path, ModelError, Task, Threads, YoloModel, ORT_DYLIB_PATH};
 
 fn fixtures() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures")

@@ -1,6 +1,6 @@
 //! A file that is not ONNX Runtime is refused with its path named. Its own test binary: `ort`
 //! loads the library once per process, so this must run before anything loads the real one.
-use smoke_perception::runtime::{environment, ModelError};
+use smoke_perception::onnx::{environment, ModelError};
 
 #[test]
 fn a_file_that_is_not_the_library_is_refused() {

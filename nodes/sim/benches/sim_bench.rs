@@ -11,7 +11,7 @@
 //! steady) in the paper's S wind, 4.5 m/s along +y from the source at [0, 0, 2].
 
 use plume_sim::camera::{CameraParams, CameraPose, Intrinsics};
-use plume_sim::look::Look;
+use plume_sim::appearance::Look;
 use plume_sim::plume::{Plume, PlumeParams};
 use plume_sim::render::{Renderer, DEFAULT_MASK_THRESHOLD_KGPM2};
 use std::f64::consts::FRAC_PI_2;

@@ -39,7 +39,7 @@
 
 use anyhow::{bail, Context, Result};
 use plume_sim::camera::{CameraParams, CameraPose};
-use plume_sim::look::Look;
+use plume_sim::appearance::Look;
 use plume_sim::plume::{Plume, PlumeParams};
 use plume_sim::render::{write_png, Renderer};
 use plume_sim::rng::Rng;

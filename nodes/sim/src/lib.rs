@@ -2,7 +2,7 @@
 //! (docs/simulator.md).
 //!
 //! The library has no DDS in it: plume physics (`wind`, `plume`), the multirotor (`vehicle`,
-//! `geo`), the gimbal camera and renderer (`camera`, `look`, `render`), the autopilot (`autopilot`,
+//! `geo`), the gimbal camera and renderer (`camera`, `appearance`, `render`), the autopilot (`autopilot`,
 //! and `mavlink_link`, its UDP endpoint), the observers and Table 1 metrics (`observer`, `photo`,
 //! `metrics`), all on one clock in `world`; `pace` keeps it in step with wall time; `env` is the in-plume tracking task as a gymnasium-style
 //! environment and `sim` the node's loop body. The binary (`main.rs`) wires `sim` to ROS 2.
@@ -20,11 +20,11 @@
 //! Parameters: `params::SimParams` (every one, with defaults and comments, in `params/sim.yaml`;
 //! the table is in docs/nodes.md).
 
+pub mod appearance;
 pub mod autopilot;
 pub mod camera;
 pub mod env;
 pub mod geo;
-pub mod look;
 pub mod mavlink_link;
 pub mod metrics;
 pub mod observer;

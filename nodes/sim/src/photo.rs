@@ -103,7 +103,7 @@
 //! - The drone is a point projected into the photo; it is not drawn, and never hides smoke.
 
 use crate::camera::{CameraPose, Intrinsics};
-use crate::look::Look;
+use crate::appearance::Look;
 use crate::observer::{AxisFrame, GridGeom, Mask, PlumeShape, MAX_GRID_CELLS};
 use crate::plume::Plume;
 use crate::render::Renderer;

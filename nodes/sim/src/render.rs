@@ -95,7 +95,7 @@
 //! from a camera below 1 cm are treated as from 1 cm.
 
 use crate::camera::{cross, dot, CameraPose, Intrinsics};
-use crate::look::{GroundKind, Look, MAX_BLUR_RADIUS_PX};
+use crate::appearance::{GroundKind, Look, MAX_BLUR_RADIUS_PX};
 use crate::plume::{erf, Plume, Puff};
 use std::f64::consts::{FRAC_1_SQRT_2, LOG2_E, SQRT_2, TAU};
 use std::path::Path;
@@ -1146,7 +1146,7 @@ impl Shade {
             cloud_lo: thr - 0.06,
             cloud_hi: thr + 0.10,
             cloud_lit,
-            k_ext: fin(l.extinction_m2pkg, crate::look::DEFAULT_EXTINCTION_M2PKG).clamp(1e-3, 1e6),
+            k_ext: fin(l.extinction_m2pkg, crate::appearance::DEFAULT_EXTINCTION_M2PKG).clamp(1e-3, 1e6),
             g: fin(l.phase_g, 0.45).clamp(-0.95, 0.95) as f32,
             shadow_c: fin(l.self_shadow, 0.6).clamp(0.0, 20.0) as f32,
             sun_term: [0, 1, 2].map(|i| albedo * stint[i] * e_sun[i] / std::f32::consts::PI),

@@ -4,7 +4,7 @@
 
 use crate::autopilot::{Autopilot, AutopilotEvent, Behaviour, Outgoing, UnknownCommand};
 use crate::camera::Intrinsics;
-use crate::look::Look;
+use crate::appearance::Look;
 use crate::metrics::{MetricsRun, Sample};
 use crate::observer::ObserverError;
 use crate::params::SimParams;
