@@ -18,10 +18,7 @@ fn main() {
             for file in sorted_dir(&dir) {
                 let stem = file.file_stem().and_then(|s| s.to_str()).expect("utf-8 file name");
                 let pkg_name = pkg.file_name().and_then(|s| s.to_str()).expect("utf-8 package");
-                entries.push(format!(
-                    "    (\"{pkg_name}/{kind}/{stem}\", include_str!({:?})),\n",
-                    file.display().to_string()
-                ));
+                entries.push(format!("    (\"{pkg_name}/{kind}/{stem}\", include_str!({:?})),\n", file.display().to_string()));
                 println!("cargo:rerun-if-changed={}", file.display());
             }
         }
@@ -35,10 +32,7 @@ fn main() {
 }
 
 fn sorted_dir(dir: &Path) -> Vec<std::path::PathBuf> {
-    let mut v: Vec<_> = fs::read_dir(dir)
-        .unwrap_or_else(|e| panic!("read {}: {e}", dir.display()))
-        .map(|e| e.expect("dir entry").path())
-        .collect();
+    let mut v: Vec<_> = fs::read_dir(dir).unwrap_or_else(|e| panic!("read {}: {e}", dir.display())).map(|e| e.expect("dir entry").path()).collect();
     v.sort();
     v
 }

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The test command: setup if needed, build, then every Rust and Python test. Tests that start
+# The test command: setup if needed, format and lint checks (cargo fmt, clippy -D warnings), build, then every Rust and Python test. Tests that start
 # DDS participants run inside a private loopback-only network namespace (scripts/netns.sh).
 # Exits non-zero on any failure.
 set -euo pipefail
@@ -8,6 +8,9 @@ cd "$root"
 scripts/setup.sh --no-build
 # shellcheck source=/dev/null
 source .local/env.sh
+echo "test: cargo fmt --check (rustfmt.toml), cargo clippy -D warnings"
+cargo fmt --check
+cargo clippy --release --workspace --all-targets --locked --quiet -- -D warnings
 echo "test: building (release)"
 cargo build --release --workspace --locked --quiet
 cargo test --release --workspace --locked --no-run --quiet

@@ -19,10 +19,7 @@ impl Time {
     /// From nanoseconds; saturates at the i32 seconds range.
     pub fn from_nanos(ns: i64) -> Time {
         let sec = ns.div_euclid(1_000_000_000);
-        Time {
-            sec: sec.clamp(i32::MIN as i64, i32::MAX as i64) as i32,
-            nanosec: ns.rem_euclid(1_000_000_000) as u32,
-        }
+        Time { sec: sec.clamp(i32::MIN as i64, i32::MAX as i64) as i32, nanosec: ns.rem_euclid(1_000_000_000) as u32 }
     }
     pub fn as_nanos(&self) -> i64 {
         self.sec as i64 * 1_000_000_000 + self.nanosec as i64

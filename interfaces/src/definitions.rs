@@ -15,10 +15,8 @@ pub enum DefinitionError {
 }
 
 /// Primitive field types of the ROS 2 interface language.
-pub const PRIMITIVES: &[&str] = &[
-    "bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32",
-    "uint32", "int64", "uint64", "string", "wstring",
-];
+pub const PRIMITIVES: &[&str] =
+    &["bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32", "int64", "uint64", "string", "wstring"];
 
 /// One field of a message definition (constants are not fields).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -71,11 +69,7 @@ pub fn parse_fields(type_name: &str, text: &str) -> Result<Vec<Field>, Definitio
         if line.is_empty() {
             continue;
         }
-        let err = |reason: &str| DefinitionError::Parse {
-            type_name: type_name.to_owned(),
-            line: i + 1,
-            reason: reason.to_owned(),
-        };
+        let err = |reason: &str| DefinitionError::Parse { type_name: type_name.to_owned(), line: i + 1, reason: reason.to_owned() };
         let mut tokens = line.split_whitespace();
         let ty = tokens.next().ok_or_else(|| err("empty line"))?;
         let rest: Vec<&str> = tokens.collect();

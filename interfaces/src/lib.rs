@@ -49,8 +49,7 @@ pub trait RosMessage: ros2_client::Message + Clone + std::fmt::Debug + Send + 's
 
     /// The definition with its dependencies, as MCAP `ros2msg` schemas carry it.
     fn full_definition() -> String {
-        definitions::full_definition(Self::TYPE_NAME)
-            .unwrap_or_else(|e| unreachable!("definitions are checked by tests: {e}"))
+        definitions::full_definition(Self::TYPE_NAME).unwrap_or_else(|e| unreachable!("definitions are checked by tests: {e}"))
     }
 }
 
@@ -72,11 +71,7 @@ pub trait RosService: Send + 'static {
 /// The DDS type name ROS 2 uses on the wire: `std_msgs/msg/Header` → `std_msgs::msg::dds_::Header_`.
 pub fn dds_type_name(type_name: &str) -> String {
     let mut parts = type_name.splitn(3, '/');
-    let (pkg, kind, name) = (
-        parts.next().unwrap_or_default(),
-        parts.next().unwrap_or_default(),
-        parts.next().unwrap_or_default(),
-    );
+    let (pkg, kind, name) = (parts.next().unwrap_or_default(), parts.next().unwrap_or_default(), parts.next().unwrap_or_default());
     format!("{pkg}::{kind}::dds_::{name}_")
 }
 

@@ -76,7 +76,9 @@ impl ParamFiles {
     pub fn scenario_file(&self, path: &Path) -> Result<Scenario, ConfigError> {
         let (origin, values) = file_layer(path, SIM_NODE)?;
         if values.is_empty() {
-            return Err(ConfigError(format!("{origin}: no parameters for {SIM_NODE} (expected a '/**/plume_sim: ros__parameters:' section with scenario and wind, as in params/scenarios)")));
+            return Err(ConfigError(format!(
+                "{origin}: no parameters for {SIM_NODE} (expected a '/**/plume_sim: ros__parameters:' section with scenario and wind, as in params/scenarios)"
+            )));
         }
         let scenario = Scenario { name: String::new(), path: origin, values };
         let p = self.sim_params(&scenario, &[])?;

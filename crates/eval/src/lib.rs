@@ -27,8 +27,15 @@ use smoke_perception::onnx::{environment, library_path, Threads, YoloModel};
 pub enum PerceptionChoice {
     /// This model file (a YOLOv8 segmentation export); `library` is the ONNX Runtime library
     /// parameter (`""`: `ORT_DYLIB_PATH`).
-    Model { path: String, library: String, decode: DecodeParams, min_area_px: usize },
-    Ideal { min_area_px: usize },
+    Model {
+        path: String,
+        library: String,
+        decode: DecodeParams,
+        min_area_px: usize,
+    },
+    Ideal {
+        min_area_px: usize,
+    },
 }
 
 /// One cell of the matrix: a setup and the seeds to run it on.
@@ -55,13 +62,15 @@ pub fn run_all(jobs: &[Job], perception: &PerceptionChoice, workers: usize, prog
         for _ in 0..workers.max(1).min(jobs.len().max(1)) {
             scope.spawn(|| {
                 let mut model = match (perception, &env) {
-                    (PerceptionChoice::Model { path, .. }, Some(env)) => match YoloModel::load(env, std::path::Path::new(path), Threads { intra: 1, spinning: false }) {
-                        Ok(m) => Some(m),
-                        Err(e) => {
-                            *failure.lock().unwrap_or_else(|p| p.into_inner()) = Some(anyhow::anyhow!("segmentation model: {e}"));
-                            return;
+                    (PerceptionChoice::Model { path, .. }, Some(env)) => {
+                        match YoloModel::load(env, std::path::Path::new(path), Threads { intra: 1, spinning: false }) {
+                            Ok(m) => Some(m),
+                            Err(e) => {
+                                *failure.lock().unwrap_or_else(|p| p.into_inner()) = Some(anyhow::anyhow!("segmentation model: {e}"));
+                                return;
+                            }
                         }
-                    },
+                    }
                     _ => None,
                 };
                 loop {
@@ -71,7 +80,9 @@ pub fn run_all(jobs: &[Job], perception: &PerceptionChoice, workers: usize, prog
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(job) = jobs.get(i) else { return };
                     let p = match (perception, model.as_mut()) {
-                        (PerceptionChoice::Model { decode, min_area_px, .. }, Some(m)) => Perception::Model { model: m, decode: *decode, min_area_px: *min_area_px },
+                        (PerceptionChoice::Model { decode, min_area_px, .. }, Some(m)) => {
+                            Perception::Model { model: m, decode: *decode, min_area_px: *min_area_px }
+                        }
                         (&PerceptionChoice::Ideal { min_area_px }, _) => Perception::Ideal { min_area_px },
                         // the model was loaded above or the worker returned
                         (PerceptionChoice::Model { .. }, None) => return,

@@ -125,7 +125,8 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
 
 fn scenarios(a: &Args, files: &ParamFiles) -> anyhow::Result<Vec<Scenario>> {
     let mut out = Vec::new();
-    let names: Vec<String> = if a.scenarios.is_empty() && a.scenario_files.is_empty() { ["S", "UL", "UH", "U3D"].map(String::from).to_vec() } else { a.scenarios.clone() };
+    let names: Vec<String> =
+        if a.scenarios.is_empty() && a.scenario_files.is_empty() { ["S", "UL", "UH", "U3D"].map(String::from).to_vec() } else { a.scenarios.clone() };
     for n in &names {
         out.push(files.named_scenario(n)?);
     }
@@ -299,6 +300,10 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
         pct(total.inference_s),
         pct(total.rest_s)
     );
-    println!("wrote {}/results.json, runs.csv, table.md, timing.json, runs/*/observer.{{png,json}} (scripts/plot_eval.py matrix {} draws the figures)", out.display(), out.display());
+    println!(
+        "wrote {}/results.json, runs.csv, table.md, timing.json, runs/*/observer.{{png,json}} (scripts/plot_eval.py matrix {} draws the figures)",
+        out.display(),
+        out.display()
+    );
     Ok(())
 }

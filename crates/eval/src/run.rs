@@ -36,8 +36,8 @@ use plume_sim::sim::{FrameSchedule, SimCore};
 use plume_sim::world::DrawnStart;
 use serde::Serialize;
 use smoke_perception::decode::{DecodeParams, Mask};
-use smoke_perception::pipeline::segment_frame;
 use smoke_perception::onnx::YoloModel;
+use smoke_perception::pipeline::segment_frame;
 use smoke_perception::segment::{segment_msg, Chosen};
 
 /// MAVLink ids the harness's "bridge" uses: MAVROS's companion defaults (system 1, component 191).
@@ -225,7 +225,14 @@ fn observer_summary(m: &plume_sim::metrics::MetricsRun) -> ObserverSummary {
 }
 
 fn photo_summary(p: &plume_sim::metrics::PhotoRun) -> ObserverSummary {
-    ObserverSummary { method: "photo", label: "photo".into(), threshold_kgpm2: None, optical_depth: None, otsu_threshold_grey: p.mean_threshold(), summary: p.run.summary() }
+    ObserverSummary {
+        method: "photo",
+        label: "photo".into(),
+        threshold_kgpm2: None,
+        optical_depth: None,
+        otsu_threshold_grey: p.mean_threshold(),
+        summary: p.run.summary(),
+    }
 }
 
 /// The controller and the supervisor, and what the harness records of what passes between them

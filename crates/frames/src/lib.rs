@@ -82,12 +82,7 @@ impl Quat {
         let (sr, cr) = (roll_rad * 0.5).sin_cos();
         let (sp, cp) = (pitch_rad * 0.5).sin_cos();
         let (sy, cy) = (yaw_rad * 0.5).sin_cos();
-        Quat::new(
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy,
-        )
+        Quat::new(sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy, cr * cp * cy + sr * sp * sy)
     }
 
     /// A rotation about z by `yaw_rad` (level).

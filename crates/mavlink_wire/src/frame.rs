@@ -99,9 +99,7 @@ fn candidate(b: &[u8]) -> Candidate {
         },
         STX_V2 => match (b.get(1), b.get(2)) {
             (Some(_), Some(&iflags)) if iflags & !IFLAG_SIGNED != 0 => return Candidate::Invalid,
-            (Some(&n), Some(&iflags)) => {
-                (MavlinkVersion::V2, V2_OVERHEAD + n as usize + if iflags & IFLAG_SIGNED != 0 { SIGNATURE_LEN } else { 0 })
-            }
+            (Some(&n), Some(&iflags)) => (MavlinkVersion::V2, V2_OVERHEAD + n as usize + if iflags & IFLAG_SIGNED != 0 { SIGNATURE_LEN } else { 0 }),
             _ => return Candidate::Incomplete,
         },
         _ => return Candidate::Invalid,
@@ -283,7 +281,13 @@ pub fn encode_message(version: MavlinkVersion, header: MavHeader, msg: &MavMessa
 /// COMMAND_ACK framed by hand: `command` may be any u16 (ArduPilot's SET_MODE ack uses 11).
 /// Only the base fields (command, result) are sent: the crate is built without MAVLink 2
 /// extensions, and ArduPilot fills the extension fields with zeros here anyway.
-pub fn encode_command_ack(version: MavlinkVersion, header: MavHeader, command: u16, result: MavResult, signer: Option<(&mut Signer, u64)>) -> Result<Vec<u8>, EncodeError> {
+pub fn encode_command_ack(
+    version: MavlinkVersion,
+    header: MavHeader,
+    command: u16,
+    result: MavResult,
+    signer: Option<(&mut Signer, u64)>,
+) -> Result<Vec<u8>, EncodeError> {
     let c = command.to_le_bytes();
     frame_payload(version, header, MSG_COMMAND_ACK, &[c[0], c[1], result as u8], CRC_EXTRA_COMMAND_ACK, signer)
 }
@@ -308,7 +312,15 @@ mod tests {
 
     #[test]
     fn encoder_matches_the_crate() {
-        let sp = MavMessage::SET_POSITION_TARGET_LOCAL_NED(apm::SET_POSITION_TARGET_LOCAL_NED_DATA { vx: 1.5, vy: -2.0, type_mask: apm::PositionTargetTypemask::from_bits_truncate(0x5C7), target_system: 1, target_component: 1, coordinate_frame: apm::MavFrame::MAV_FRAME_LOCAL_NED, ..Default::default() });
+        let sp = MavMessage::SET_POSITION_TARGET_LOCAL_NED(apm::SET_POSITION_TARGET_LOCAL_NED_DATA {
+            vx: 1.5,
+            vy: -2.0,
+            type_mask: apm::PositionTargetTypemask::from_bits_truncate(0x5C7),
+            target_system: 1,
+            target_component: 1,
+            coordinate_frame: apm::MavFrame::MAV_FRAME_LOCAL_NED,
+            ..Default::default()
+        });
         for v in [MavlinkVersion::V1, MavlinkVersion::V2] {
             for m in [heartbeat(), sp.clone()] {
                 assert_eq!(encode_message(v, H, &m, None).unwrap(), bytes(v, &m), "{v:?} {m:?}");

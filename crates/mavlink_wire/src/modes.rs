@@ -154,39 +154,17 @@ pub const PX4_MODES: &[(u32, &str)] = &[
     (px4_custom_mode(px4_main::OFFBOARD, 0), "OFFBOARD"),
     (px4_custom_mode(px4_main::STABILIZED, 0), "STABILIZED"),
     (px4_custom_mode(px4_main::RATTITUDE, 0), "RATTITUDE"),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::MISSION),
-        "AUTO.MISSION",
-    ),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::LOITER),
-        "AUTO.LOITER",
-    ),
+    (px4_custom_mode(px4_main::AUTO, px4_auto::MISSION), "AUTO.MISSION"),
+    (px4_custom_mode(px4_main::AUTO, px4_auto::LOITER), "AUTO.LOITER"),
     (px4_custom_mode(px4_main::AUTO, px4_auto::RTL), "AUTO.RTL"),
     (px4_custom_mode(px4_main::AUTO, px4_auto::LAND), "AUTO.LAND"),
     (px4_custom_mode(px4_main::AUTO, px4_auto::RTGS), "AUTO.RTGS"),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::READY),
-        "AUTO.READY",
-    ),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::TAKEOFF),
-        "AUTO.TAKEOFF",
-    ),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::FOLLOW_TARGET),
-        "AUTO.FOLLOW_TARGET",
-    ),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::PRECLAND),
-        "AUTO.PRECLAND",
-    ),
-    (
-        px4_custom_mode(px4_main::AUTO, px4_auto::VTOL_TAKEOFF),
-        "AUTO.VTOL_TAKEOFF",
-    ),
+    (px4_custom_mode(px4_main::AUTO, px4_auto::READY), "AUTO.READY"),
+    (px4_custom_mode(px4_main::AUTO, px4_auto::TAKEOFF), "AUTO.TAKEOFF"),
+    (px4_custom_mode(px4_main::AUTO, px4_auto::FOLLOW_TARGET), "AUTO.FOLLOW_TARGET"),
+    (px4_custom_mode(px4_main::AUTO, px4_auto::PRECLAND), "AUTO.PRECLAND"),
+    (px4_custom_mode(px4_main::AUTO, px4_auto::VTOL_TAKEOFF), "AUTO.VTOL_TAKEOFF"),
 ];
-
 
 /// Which MAVLink version a link sends.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -148,8 +148,7 @@ impl RosArgs {
                 "-p" | "--param" => {
                     let v = value(&arg)?;
                     let (node, name, raw) = split_assignment(&arg, &v)?;
-                    let value = ParamValue::parse_cli(&raw)
-                        .map_err(|reason| ArgsError::Bad { flag: arg.clone(), value: v.clone(), reason })?;
+                    let value = ParamValue::parse_cli(&raw).map_err(|reason| ArgsError::Bad { flag: arg.clone(), value: v.clone(), reason })?;
                     out.params.push(ParamOverride { node, name, value });
                 }
                 "--params-file" => out.params_files.push(PathBuf::from(value(&arg)?)),
@@ -192,32 +191,23 @@ impl RosArgs {
 
     /// The namespace after `__ns:=` (always absolute; `/` when none).
     pub fn namespace(&self, node_name: &str) -> String {
-        let ns = self
-            .remaps
-            .iter()
-            .rev()
-            .find(|r| r.from == "__ns" && Self::applies(&r.node, node_name))
-            .map_or("/", |r| r.to.as_str());
+        let ns = self.remaps.iter().rev().find(|r| r.from == "__ns" && Self::applies(&r.node, node_name)).map_or("/", |r| r.to.as_str());
         let ns = if ns.starts_with('/') { ns.to_owned() } else { format!("/{ns}") };
-        if ns.len() > 1 { ns.trim_end_matches('/').to_owned() } else { ns }
+        if ns.len() > 1 {
+            ns.trim_end_matches('/').to_owned()
+        } else {
+            ns
+        }
     }
 
     /// Topic/service remaps that apply to `node_name` (`__node`/`__ns` excluded), in order.
     pub fn name_remaps(&self, node_name: &str) -> Vec<(String, String)> {
-        self.remaps
-            .iter()
-            .filter(|r| !r.from.starts_with("__") && Self::applies(&r.node, node_name))
-            .map(|r| (r.from.clone(), r.to.clone()))
-            .collect()
+        self.remaps.iter().filter(|r| !r.from.starts_with("__") && Self::applies(&r.node, node_name)).map(|r| (r.from.clone(), r.to.clone())).collect()
     }
 
     /// `-p` overrides that apply to `node_name`, in order.
     pub fn param_overrides(&self, node_name: &str) -> Vec<(String, ParamValue)> {
-        self.params
-            .iter()
-            .filter(|p| Self::applies(&p.node, node_name))
-            .map(|p| (p.name.clone(), p.value.clone()))
-            .collect()
+        self.params.iter().filter(|p| Self::applies(&p.node, node_name)).map(|p| (p.name.clone(), p.value.clone())).collect()
     }
 
     /// The default log level (the last `--log-level LEVEL` without a logger name), if any.
@@ -255,7 +245,8 @@ mod tests {
 
     #[test]
     fn node_specific_remaps_and_params() {
-        let a = p(&["--ros-args", "-r", "talker:__node:=t2", "-r", "listener:chatter:=c2", "-p", "talker:rate_hz:=2.0", "-p", "listener:rate_hz:=9.0"]).unwrap();
+        let a =
+            p(&["--ros-args", "-r", "talker:__node:=t2", "-r", "listener:chatter:=c2", "-p", "talker:rate_hz:=2.0", "-p", "listener:rate_hz:=9.0"]).unwrap();
         assert_eq!(a.node_name("talker"), "t2");
         assert_eq!(a.node_name("listener"), "listener");
         assert!(a.name_remaps("talker").is_empty());
@@ -265,20 +256,66 @@ mod tests {
 
     #[test]
     fn params_are_yaml_typed() {
-        let a = p(&["--ros-args", "-p", "i:=3", "-p", "d:=3.5", "-p", "b:=true", "-p", "s:=hello", "-p", "q:='7'",
-            "-p", "ia:=[1, 2]", "-p", "da:=[1.0, 2]", "-p", "sa:=[a, b]", "-p", "ba:=[true, false]", "-p", "neg:=-4"]).unwrap();
+        let a = p(&[
+            "--ros-args",
+            "-p",
+            "i:=3",
+            "-p",
+            "d:=3.5",
+            "-p",
+            "b:=true",
+            "-p",
+            "s:=hello",
+            "-p",
+            "q:='7'",
+            "-p",
+            "ia:=[1, 2]",
+            "-p",
+            "da:=[1.0, 2]",
+            "-p",
+            "sa:=[a, b]",
+            "-p",
+            "ba:=[true, false]",
+            "-p",
+            "neg:=-4",
+        ])
+        .unwrap();
         let v: Vec<_> = a.params.iter().map(|p| p.value.clone()).collect();
-        assert_eq!(v, [
-            ParamValue::Integer(3), ParamValue::Double(3.5), ParamValue::Bool(true), ParamValue::String("hello".into()),
-            ParamValue::String("7".into()), ParamValue::IntegerArray(vec![1, 2]), ParamValue::DoubleArray(vec![1.0, 2.0]),
-            ParamValue::StringArray(vec!["a".into(), "b".into()]), ParamValue::BoolArray(vec![true, false]), ParamValue::Integer(-4),
-        ]);
+        assert_eq!(
+            v,
+            [
+                ParamValue::Integer(3),
+                ParamValue::Double(3.5),
+                ParamValue::Bool(true),
+                ParamValue::String("hello".into()),
+                ParamValue::String("7".into()),
+                ParamValue::IntegerArray(vec![1, 2]),
+                ParamValue::DoubleArray(vec![1.0, 2.0]),
+                ParamValue::StringArray(vec!["a".into(), "b".into()]),
+                ParamValue::BoolArray(vec![true, false]),
+                ParamValue::Integer(-4),
+            ]
+        );
     }
 
     #[test]
     fn params_files_and_log_levels() {
-        let a = p(&["--ros-args", "--params-file", "a.yaml", "--params-file", "b.yaml", "--log-level", "DEBUG",
-            "--log-level", "rcl:=warn", "-e", "/enc", "--disable-rosout-logs", "--disable-stdout-logs"]).unwrap();
+        let a = p(&[
+            "--ros-args",
+            "--params-file",
+            "a.yaml",
+            "--params-file",
+            "b.yaml",
+            "--log-level",
+            "DEBUG",
+            "--log-level",
+            "rcl:=warn",
+            "-e",
+            "/enc",
+            "--disable-rosout-logs",
+            "--disable-stdout-logs",
+        ])
+        .unwrap();
         assert_eq!(a.params_files, [PathBuf::from("a.yaml"), PathBuf::from("b.yaml")]);
         assert_eq!(a.log_level(), Some(LogLevel::Debug));
         assert_eq!(a.log_levels[1], (Some("rcl".into()), LogLevel::Warn));
@@ -295,15 +332,19 @@ mod tests {
 
     #[test]
     fn errors_name_what_was_wrong() {
-        assert_eq!(p(&["--ros-args", "--bogus"]).unwrap_err().to_string(),
-            "unknown ROS argument \"--bogus\" (see --ros-args usage: -r, -p, --params-file, --log-level, -e)");
+        assert_eq!(
+            p(&["--ros-args", "--bogus"]).unwrap_err().to_string(),
+            "unknown ROS argument \"--bogus\" (see --ros-args usage: -r, -p, --params-file, --log-level, -e)"
+        );
         assert_eq!(p(&["--ros-args", "-p"]).unwrap_err(), ArgsError::MissingValue("-p".into()));
         assert_eq!(p(&["--ros-args", "--params-file"]).unwrap_err().to_string(), "ROS argument --params-file needs a value");
         assert_eq!(p(&["--ros-args", "-p", "x=1"]).unwrap_err().to_string(), "bad -p value \"x=1\": expected NAME:=VALUE");
         assert_eq!(p(&["--ros-args", "-r", "a:="]).unwrap_err().to_string(), "bad -r value \"a:=\": empty remap target");
         assert_eq!(p(&["--ros-args", "-r", ":=b"]).unwrap_err().to_string(), "bad -r value \":=b\": empty name before ':='");
-        assert_eq!(p(&["--ros-args", "--log-level", "loud"]).unwrap_err().to_string(),
-            "bad --log-level value \"loud\": expected debug, info, warn, error or fatal");
+        assert_eq!(
+            p(&["--ros-args", "--log-level", "loud"]).unwrap_err().to_string(),
+            "bad --log-level value \"loud\": expected debug, info, warn, error or fatal"
+        );
         let e = p(&["--ros-args", "-p", "x:=[1, a]"]).unwrap_err().to_string();
         assert!(e.starts_with("bad -p value \"x:=[1, a]\": "), "{e}");
     }

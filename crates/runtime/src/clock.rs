@@ -64,9 +64,7 @@ impl Clock {
 
     pub fn now_nanos(&self) -> i64 {
         match &self.source {
-            Source::Wall => SystemTime::now()
-                .duration_since(UNIX_EPOCH)
-                .map_or(0, |d| d.as_nanos().min(i64::MAX as u128) as i64),
+            Source::Wall => SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_nanos().min(i64::MAX as u128) as i64),
             Source::Set(a) => a.load(Ordering::Acquire),
         }
     }

@@ -24,14 +24,7 @@ impl RateMonitor {
     /// `name` is the status name (`talker: chatter rate`); rates outside
     /// `[min_hz, max_hz]` warn, none at all in the window is an error.
     pub fn new(name: impl Into<String>, min_hz: f64, max_hz: f64, window_s: f64) -> RateMonitor {
-        RateMonitor {
-            name: name.into(),
-            min_hz,
-            max_hz,
-            window_ns: (window_s * 1e9) as i64,
-            stamps: VecDeque::new(),
-            total: 0,
-        }
+        RateMonitor { name: name.into(), min_hz, max_hz, window_ns: (window_s * 1e9) as i64, stamps: VecDeque::new(), total: 0 }
     }
 
     pub fn tick(&mut self, now_ns: i64) {

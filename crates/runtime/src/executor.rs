@@ -45,15 +45,7 @@ use plume_interfaces::{
 use ros2_client::{Publisher, RmwRequestId, Server, Subscription};
 use rustdds::mio1::{self, unix::SourceFd, Events, Interest, Poll, Token, Waker};
 
-use crate::{
-    clock::Clock,
-    diagnostics,
-    logging::Throttle,
-    names,
-    node::ParamWatch,
-    params::NodeParams,
-    RosNode,
-};
+use crate::{clock::Clock, diagnostics, logging::Throttle, names, node::ParamWatch, params::NodeParams, RosNode};
 
 /// Token of the waker (parameter changes, `/clock` messages, shutdown requests).
 const WAKER: Token = Token(usize::MAX);
@@ -266,6 +258,9 @@ struct IoSource<A> {
 }
 
 type TimerHandler<A> = Box<dyn FnMut(&mut A, &mut Ctx)>;
+type ParamsHandler<A, P> = Box<dyn FnMut(&mut A, P, &mut Ctx)>;
+/// A server a handler answers through, filled in once the server exists.
+type ServerSlot<S> = Rc<RefCell<Option<Rc<Server<<S as RosService>::Request, <S as RosService>::Response>>>>>;
 
 struct Timer<A> {
     base: TimeBase,
@@ -300,7 +295,7 @@ pub struct Executor<A, P: NodeParams> {
     inputs: Vec<Box<dyn Input<A>>>,
     io: Vec<IoSource<A>>,
     timers: Vec<Timer<A>>,
-    on_params: Option<Box<dyn FnMut(&mut A, P, &mut Ctx)>>,
+    on_params: Option<ParamsHandler<A, P>>,
     after_inputs: Option<TimerHandler<A>>,
     diagnostics: Option<Diagnostics<A>>,
     params: ParamWatch<P>,
@@ -380,7 +375,12 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
         Ok(())
     }
 
-    fn add_server<S: RosService>(&mut self, node: &mut RosNode<P>, service: &str, handler: RequestHandler<A, S::Request>) -> anyhow::Result<Rc<Server<S::Request, S::Response>>> {
+    fn add_server<S: RosService>(
+        &mut self,
+        node: &mut RosNode<P>,
+        service: &str,
+        handler: RequestHandler<A, S::Request>,
+    ) -> anyhow::Result<Rc<Server<S::Request, S::Response>>> {
         let mut server = node.server::<S>(service)?;
         let token = self.token(Target::Input(self.inputs.len()));
         self.poll.registry().register(&mut server, token, Interest::READABLE).with_context(|| format!("cannot wait on {service}"))?;
@@ -395,7 +395,7 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
         S: RosService,
         F: FnMut(&mut A, S::Request, &mut Ctx) -> S::Response + 'static,
     {
-        let slot: Rc<RefCell<Option<Rc<Server<S::Request, S::Response>>>>> = Rc::new(RefCell::new(None));
+        let slot: ServerSlot<S> = Rc::new(RefCell::new(None));
         let s = slot.clone();
         let name = service.to_owned();
         let server = self.add_server::<S>(
@@ -455,7 +455,12 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
     /// Publishes `/diagnostics` every `period_s` of wall time: the statuses `build` gives, then
     /// one `<node>: subscriptions` status with every input's counts.
     /// Its period can change like any timer's through the returned id.
-    pub fn diagnostics(&mut self, node: &mut RosNode<P>, period_s: f64, build: impl FnMut(&mut A, &mut Ctx) -> Vec<DiagnosticStatus> + 'static) -> anyhow::Result<TimerId> {
+    pub fn diagnostics(
+        &mut self,
+        node: &mut RosNode<P>,
+        period_s: f64,
+        build: impl FnMut(&mut A, &mut Ctx) -> Vec<DiagnosticStatus> + 'static,
+    ) -> anyhow::Result<TimerId> {
         if !(period_s.is_finite() && period_s > 0.0) {
             return Err(anyhow!("diagnostics period {period_s} s: expected a positive number"));
         }

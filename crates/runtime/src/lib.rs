@@ -24,5 +24,5 @@ pub mod qos;
 
 pub use executor::{Ctx, Delivery, Executor, TimeBase, TimerId};
 pub use node::{publish, run_main, RosNode};
-pub use ros2_client::Publisher;
 pub use params::{NodeParams, ParamSpec};
+pub use ros2_client::Publisher;

@@ -74,13 +74,7 @@ impl Log for RosLogger {
 /// Installs the logger once per process. `logger_name` is the node's fully qualified name
 /// with dots (`drone1.talker`), as rcl names node loggers.
 pub fn init(logger_name: &str, level: LevelFilter, stdout: bool, clock: Clock) {
-    let logger = LOGGER.get_or_init(|| RosLogger {
-        logger_name: logger_name.to_owned(),
-        level,
-        stdout,
-        clock,
-        rosout: Mutex::new(None),
-    });
+    let logger = LOGGER.get_or_init(|| RosLogger { logger_name: logger_name.to_owned(), level, stdout, clock, rosout: Mutex::new(None) });
     if log::set_logger(logger).is_ok() {
         log::set_max_level(level);
     }

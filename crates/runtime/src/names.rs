@@ -55,14 +55,8 @@ pub const SRV_SUPERVISOR_ABORT: &str = "supervisor/abort";
 pub const SRV_CONTROLLER_SELECT: &str = "controller/select";
 
 /// The parameter services every node serves, under `~/` (the node's own name).
-pub const PARAMETER_SERVICES: [&str; 6] = [
-    "describe_parameters",
-    "get_parameter_types",
-    "get_parameters",
-    "list_parameters",
-    "set_parameters",
-    "set_parameters_atomically",
-];
+pub const PARAMETER_SERVICES: [&str; 6] =
+    ["describe_parameters", "get_parameter_types", "get_parameters", "list_parameters", "set_parameters", "set_parameters_atomically"];
 
 /// Expands `name` for the node `node_name` in `namespace` (rcl rules): `/abs` stays, `~` and
 /// `~/x` are the node's private names, anything else is relative to the namespace.
@@ -83,10 +77,7 @@ pub fn expand(name: &str, namespace: &str, node_name: &str) -> String {
 /// (expanded) left side equals it; the rule's right side is expanded too.
 pub fn resolve(name: &str, namespace: &str, node_name: &str, remaps: &[(String, String)]) -> String {
     let full = expand(name, namespace, node_name);
-    remaps
-        .iter()
-        .find(|(from, _)| expand(from, namespace, node_name) == full)
-        .map_or(full, |(_, to)| expand(to, namespace, node_name))
+    remaps.iter().find(|(from, _)| expand(from, namespace, node_name) == full).map_or(full, |(_, to)| expand(to, namespace, node_name))
 }
 
 #[cfg(test)]

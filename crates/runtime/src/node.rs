@@ -21,18 +21,14 @@ use plume_interfaces::{
     rosgraph_msgs::Clock as ClockMsg,
     RosMessage, RosService,
 };
-use ros2_client::{
-    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, Server, ServiceMapping, ServiceTypeName,
-    Subscription,
-};
+use ros2_client::{Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, Server, ServiceMapping, ServiceTypeName, Subscription};
 
 use rustdds::mio1::Waker;
 
 use crate::{
     args::RosArgs,
     clock::{Clock, ClockHandle},
-    logging, names,
-    param_services as ps,
+    logging, names, param_services as ps,
     params::{load_params_file, NodeParams, ParamSet, ParamValue},
     qos,
 };

@@ -11,11 +11,8 @@ const ORIGIN: &str = "set_parameters";
 pub fn list<P: NodeParams>(set: &ParamSet<P>, req: &rcl::ListParametersRequest) -> rcl::ListParametersResponse {
     let mut result = rcl::ListParametersResult::default();
     for name in set.values().keys() {
-        let matched = if req.prefixes.is_empty() {
-            Some("")
-        } else {
-            req.prefixes.iter().map(String::as_str).find(|p| name == p || name.starts_with(&format!("{p}.")))
-        };
+        let matched =
+            if req.prefixes.is_empty() { Some("") } else { req.prefixes.iter().map(String::as_str).find(|p| name == p || name.starts_with(&format!("{p}."))) };
         let Some(prefix) = matched else { continue };
         let rest = name.strip_prefix(prefix).unwrap_or(name).trim_start_matches('.');
         let depth = rest.matches('.').count() as u64 + 1;
@@ -33,15 +30,11 @@ pub fn list<P: NodeParams>(set: &ParamSet<P>, req: &rcl::ListParametersRequest) 
 }
 
 pub fn get<P: NodeParams>(set: &ParamSet<P>, req: &rcl::GetParametersRequest) -> rcl::GetParametersResponse {
-    rcl::GetParametersResponse {
-        values: req.names.iter().map(|n| set.get(n).map(ParamValue::to_msg).unwrap_or_default()).collect(),
-    }
+    rcl::GetParametersResponse { values: req.names.iter().map(|n| set.get(n).map(ParamValue::to_msg).unwrap_or_default()).collect() }
 }
 
 pub fn get_types<P: NodeParams>(set: &ParamSet<P>, req: &rcl::GetParameterTypesRequest) -> rcl::GetParameterTypesResponse {
-    rcl::GetParameterTypesResponse {
-        types: req.names.iter().map(|n| set.get(n).map_or(pt::NOT_SET, ParamValue::type_id)).collect(),
-    }
+    rcl::GetParameterTypesResponse { types: req.names.iter().map(|n| set.get(n).map_or(pt::NOT_SET, ParamValue::type_id)).collect() }
 }
 
 pub fn describe<P: NodeParams>(set: &ParamSet<P>, req: &rcl::DescribeParametersRequest) -> rcl::DescribeParametersResponse {
@@ -91,10 +84,9 @@ pub fn set_atomically<P: NodeParams>(
     let decoded: Result<Vec<_>, String> = req.parameters.iter().map(decode).collect();
     let outcome = decoded.and_then(|values| set.set_all(ORIGIN, &values).map_err(|e| e.to_string()));
     match outcome {
-        Ok(()) => (
-            rcl::SetParametersAtomicallyResponse { result: rcl::SetParametersResult { successful: true, reason: String::new() } },
-            req.parameters.clone(),
-        ),
+        Ok(()) => {
+            (rcl::SetParametersAtomicallyResponse { result: rcl::SetParametersResult { successful: true, reason: String::new() } }, req.parameters.clone())
+        }
         Err(reason) => (rcl::SetParametersAtomicallyResponse { result: failure(reason) }, vec![]),
     }
 }
@@ -180,15 +172,13 @@ mod tests {
     #[test]
     fn atomic_set_is_all_or_nothing() {
         let mut s = ParamSet::<P>::defaults();
-        let bad = rcl::SetParametersAtomicallyRequest {
-            parameters: vec![param("gains.kh", ParamValue::Double(1.0)), param("rate_hz", ParamValue::Double(0.0))],
-        };
+        let bad =
+            rcl::SetParametersAtomicallyRequest { parameters: vec![param("gains.kh", ParamValue::Double(1.0)), param("rate_hz", ParamValue::Double(0.0))] };
         let (r, changed) = set_atomically(&mut s, &bad);
         assert!(!r.result.successful && changed.is_empty());
         assert_eq!(s.typed().gains.kh, 3.0);
-        let good = rcl::SetParametersAtomicallyRequest {
-            parameters: vec![param("gains.kh", ParamValue::Integer(1)), param("rate_hz", ParamValue::Double(2.0))],
-        };
+        let good =
+            rcl::SetParametersAtomicallyRequest { parameters: vec![param("gains.kh", ParamValue::Integer(1)), param("rate_hz", ParamValue::Double(2.0))] };
         assert!(set_atomically(&mut s, &good).0.result.successful);
         assert_eq!((s.typed().gains.kh, s.typed().rate_hz), (1.0, 2.0));
     }

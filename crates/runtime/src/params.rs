@@ -368,10 +368,8 @@ fn flatten(origin: &str, node_key: &str, m: &serde_yaml::Mapping, prefix: &str, 
         match v {
             serde_yaml::Value::Mapping(sub) => flatten(origin, node_key, sub, &name, out)?,
             v => {
-                let pv = ParamValue::from_yaml(v).map_err(|reason| FileError {
-                    path: origin.into(),
-                    reason: format!("parameter '{name}' (under {node_key}): {reason}"),
-                })?;
+                let pv = ParamValue::from_yaml(v)
+                    .map_err(|reason| FileError { path: origin.into(), reason: format!("parameter '{name}' (under {node_key}): {reason}") })?;
                 out.push((name, pv));
             }
         }
@@ -427,11 +425,7 @@ fn unflatten(values: &BTreeMap<String, ParamValue>) -> Value {
             if parts.peek().is_none() {
                 node.insert(part.to_owned(), v.to_json());
             } else {
-                node = node
-                    .entry(part.to_owned())
-                    .or_insert_with(|| Value::Object(Default::default()))
-                    .as_object_mut()
-                    .expect("parameter names form a tree");
+                node = node.entry(part.to_owned()).or_insert_with(|| Value::Object(Default::default())).as_object_mut().expect("parameter names form a tree");
             }
         }
     }
@@ -703,7 +697,10 @@ drone1:
         let e = parse_params_yaml("bad.yaml", "talker: 3\n", "/talker").unwrap_err();
         assert_eq!(e.to_string(), "bad.yaml: key 'talker': expected 'ros__parameters:' or a nested node name under it");
         let e = parse_params_yaml("bad.yaml", "talker:\n  ros__parameters:\n    x: [1, a]\n", "/talker").unwrap_err();
-        assert_eq!(e.to_string(), "bad.yaml: parameter 'x' (under /talker.ros__parameters): a list must hold values of one type (bools, integers, doubles or strings)");
+        assert_eq!(
+            e.to_string(),
+            "bad.yaml: parameter 'x' (under /talker.ros__parameters): a list must hold values of one type (bools, integers, doubles or strings)"
+        );
         let e = parse_params_yaml("bad.yaml", "- 1\n", "/talker").unwrap_err();
         assert_eq!(e.to_string(), "bad.yaml: expected a mapping of node names to 'ros__parameters'");
         assert!(load_params_file(Path::new("/nonexistent/p.yaml"), "/t").unwrap_err().to_string().starts_with("/nonexistent/p.yaml: cannot read"));
@@ -723,9 +720,17 @@ drone1:
 
     #[test]
     fn msg_round_trip_and_descriptors() {
-        for v in [ParamValue::Bool(true), ParamValue::Integer(-3), ParamValue::Double(2.5), ParamValue::String("x".into()),
-            ParamValue::ByteArray(vec![1, 2]), ParamValue::BoolArray(vec![true]), ParamValue::IntegerArray(vec![4]),
-            ParamValue::DoubleArray(vec![0.5]), ParamValue::StringArray(vec!["q".into()])] {
+        for v in [
+            ParamValue::Bool(true),
+            ParamValue::Integer(-3),
+            ParamValue::Double(2.5),
+            ParamValue::String("x".into()),
+            ParamValue::ByteArray(vec![1, 2]),
+            ParamValue::BoolArray(vec![true]),
+            ParamValue::IntegerArray(vec![4]),
+            ParamValue::DoubleArray(vec![0.5]),
+            ParamValue::StringArray(vec!["q".into()]),
+        ] {
             assert_eq!(ParamValue::from_msg(&v.to_msg()).unwrap(), Some(v));
         }
         assert_eq!(ParamValue::from_msg(&rcl::ParameterValue::default()).unwrap(), None);

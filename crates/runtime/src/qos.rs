@@ -4,10 +4,7 @@ use std::time::Duration;
 pub use ros2_client::qos::{Durability, History, QosProfile, Reliability, WhenFull};
 
 const fn base(reliability: Reliability, durability: Durability, depth: usize) -> QosProfile {
-    QosProfile::subscription_default()
-        .reliability(reliability)
-        .durability(durability)
-        .history(History::KeepLast { depth })
+    QosProfile::subscription_default().reliability(reliability).durability(durability).history(History::KeepLast { depth })
 }
 
 const RELIABLE_: Reliability = Reliability::Reliable { when_full: WhenFull::DEFAULT };

@@ -51,11 +51,7 @@ where
     smol::block_on(async {
         client.wait_for_service(node).await;
         for _ in 0..4 {
-            let attempt = futures::future::select(
-                Box::pin(client.async_call_service(req.clone())),
-                Box::pin(smol::Timer::after(Duration::from_secs(5))),
-            )
-            .await;
+            let attempt = futures::future::select(Box::pin(client.async_call_service(req.clone())), Box::pin(smol::Timer::after(Duration::from_secs(5)))).await;
             if let futures::future::Either::Left((resp, _)) = attempt {
                 return resp.expect("service call");
             }
@@ -86,9 +82,7 @@ fn enhanced_client_gets_and_sets() {
     assert_eq!(got.values[0].double_value, 4.0);
     assert_eq!(got.values[1].type_, pt::NOT_SET);
 
-    let set = |v: f64| rcl::SetParametersRequest {
-        parameters: vec![rcl::Parameter { name: "rate_hz".into(), value: ParamValue::Double(v).to_msg() }],
-    };
+    let set = |v: f64| rcl::SetParametersRequest { parameters: vec![rcl::Parameter { name: "rate_hz".into(), value: ParamValue::Double(v).to_msg() }] };
     let ok: rcl::SetParametersResponse = call(&mut client_node, "/t/probe/set_parameters", "SetParameters", set(9.0));
     assert!(ok.results[0].successful, "{:?}", ok.results);
     let rejected: rcl::SetParametersResponse = call(&mut client_node, "/t/probe/set_parameters", "SetParameters", set(-1.0));

@@ -34,7 +34,15 @@ impl App {
         match load(&self.files[self.index]) {
             Ok(f) => {
                 let header = Header::new(plume_interfaces::builtin_interfaces::Time::from_nanos(stamp_ns), self.p.frame_id.clone());
-                let img = Image { header: header.clone(), height: f.height, width: f.width, encoding: "rgb8".into(), is_bigendian: 0, step: f.width * 3, data: f.rgb };
+                let img = Image {
+                    header: header.clone(),
+                    height: f.height,
+                    width: f.width,
+                    encoding: "rgb8".into(),
+                    is_bigendian: 0,
+                    step: f.width * 3,
+                    data: f.rgb,
+                };
                 publish(&self.image, img, "camera/image_raw");
                 publish(&self.info, self.p.camera_info(header, f.width, f.height), "camera/camera_info");
                 self.published += 1;

@@ -404,9 +404,7 @@ fn time_s(t: Time) -> f64 {
 
 #[cfg(test)]
 mod tests {
-    use mavlink::dialects::ardupilotmega::{
-        MavAutopilot, MavModeFlag, MavResult, MavState, MavType, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA,
-    };
+    use mavlink::dialects::ardupilotmega::{MavAutopilot, MavModeFlag, MavResult, MavState, MavType, GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA};
     use mavlink::{MavHeader, MavlinkVersion};
     use mavlink_wire::frame::{decode_datagram, encode_command_ack, encode_message};
     use mavlink_wire::modes::{px4_custom_mode, MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4};

@@ -92,12 +92,7 @@ pub struct CommandConfig {
 
 impl Default for CommandConfig {
     fn default() -> Self {
-        CommandConfig {
-            timeout_s: DEFAULT_COMMAND_ACK_TIMEOUT_S,
-            use_comp_id_system_control: false,
-            tgt_system: 1,
-            tgt_component: 1,
-        }
+        CommandConfig { timeout_s: DEFAULT_COMMAND_ACK_TIMEOUT_S, use_comp_id_system_control: false, tgt_system: 1, tgt_component: 1 }
     }
 }
 
@@ -115,11 +110,7 @@ pub struct FcuLink {
 impl FcuLink {
     /// From the `sys_status` state: `is_connected`, `autopilot`, `last_base_mode`.
     pub fn from_system(sys: &SystemState) -> Self {
-        FcuLink {
-            connected: sys.is_connected(),
-            autopilot: sys.autopilot(),
-            base_mode: sys.last_base_mode(),
-        }
+        FcuLink { connected: sys.is_connected(), autopilot: sys.autopilot(), base_mode: sys.last_base_mode() }
     }
 }
 
@@ -226,15 +217,8 @@ impl CommandTracker {
         if !(config.timeout_s.is_finite() && config.timeout_s > 0.0) {
             return Err(CommandError::BadTimeout(config.timeout_s.to_string()));
         }
-        let timeout_ns = (config.timeout_s * NANOS_PER_S)
-            .round()
-            .min(i64::MAX as f64) as i64;
-        Ok(CommandTracker {
-            config,
-            timeout_ns,
-            next_id: 1,
-            pending: Vec::new(),
-        })
+        let timeout_ns = (config.timeout_s * NANOS_PER_S).round().min(i64::MAX as f64) as i64;
+        Ok(CommandTracker { config, timeout_ns, next_id: 1, pending: Vec::new() })
     }
 
     /// The settings.
@@ -248,22 +232,9 @@ impl CommandTracker {
     }
 
     /// `/mavros/cmd/arming`: COMPONENT_ARM_DISARM, confirmation 1, p1 = 1 (arm) or 0.
-    pub fn arming(
-        &mut self,
-        fcu: FcuLink,
-        value: bool,
-        now: Time,
-    ) -> Result<Submitted, CommandError> {
+    pub fn arming(&mut self, fcu: FcuLink, value: bool, now: Time) -> Result<Submitted, CommandError> {
         let p1 = if value { 1.0 } else { 0.0 };
-        self.send(
-            fcu,
-            false,
-            MAV_CMD_COMPONENT_ARM_DISARM,
-            1,
-            [p1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
-            false,
-            now,
-        )
+        self.send(fcu, false, MAV_CMD_COMPONENT_ARM_DISARM, 1, [p1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0], false, now)
     }
 
     /// `/mavros/cmd/takeoff` (CommandTOL): NAV_TAKEOFF, p1 = min_pitch, p4 = yaw, p5..p7 =
@@ -279,37 +250,13 @@ impl CommandTracker {
         altitude: f32,
         now: Time,
     ) -> Result<Submitted, CommandError> {
-        self.send(
-            fcu,
-            false,
-            MAV_CMD_NAV_TAKEOFF,
-            1,
-            [min_pitch, 0.0, 0.0, yaw, latitude, longitude, altitude],
-            false,
-            now,
-        )
+        self.send(fcu, false, MAV_CMD_NAV_TAKEOFF, 1, [min_pitch, 0.0, 0.0, yaw, latitude, longitude, altitude], false, now)
     }
 
     /// `/mavros/cmd/land` (CommandTOL): NAV_LAND, p4 = yaw, p5..p7 = latitude, longitude,
     /// altitude (min_pitch unused, as in MAVROS).
-    pub fn land(
-        &mut self,
-        fcu: FcuLink,
-        yaw: f32,
-        latitude: f32,
-        longitude: f32,
-        altitude: f32,
-        now: Time,
-    ) -> Result<Submitted, CommandError> {
-        self.send(
-            fcu,
-            false,
-            MAV_CMD_NAV_LAND,
-            1,
-            [0.0, 0.0, 0.0, yaw, latitude, longitude, altitude],
-            false,
-            now,
-        )
+    pub fn land(&mut self, fcu: FcuLink, yaw: f32, latitude: f32, longitude: f32, altitude: f32, now: Time) -> Result<Submitted, CommandError> {
+        self.send(fcu, false, MAV_CMD_NAV_LAND, 1, [0.0, 0.0, 0.0, yaw, latitude, longitude, altitude], false, now)
     }
 
     /// `/mavros/cmd/command` (CommandLong).
@@ -326,20 +273,11 @@ impl CommandTracker {
     }
 
     /// `/mavros/set_mode` as DO_SET_MODE (see the module doc); completes on an ack of 176 or 11.
-    pub fn set_mode(
-        &mut self,
-        fcu: FcuLink,
-        base_mode: u8,
-        custom_mode: &str,
-        now: Time,
-    ) -> Result<Submitted, CommandError> {
+    pub fn set_mode(&mut self, fcu: FcuLink, base_mode: u8, custom_mode: &str, now: Time) -> Result<Submitted, CommandError> {
         if !fcu.connected {
-            return Err(CommandError::NotConnected {
-                command: MAV_CMD_DO_SET_MODE,
-            });
+            return Err(CommandError::NotConnected { command: MAV_CMD_DO_SET_MODE });
         }
-        let fields =
-            modes::parse_mode_request(fcu.autopilot, custom_mode, base_mode, fcu.base_mode)?;
+        let fields = modes::parse_mode_request(fcu.autopilot, custom_mode, base_mode, fcu.base_mode)?;
         let params = do_set_mode_params(fcu.autopilot, fields)?;
         self.send(fcu, false, MAV_CMD_DO_SET_MODE, 0, params, true, now)
     }
@@ -358,83 +296,43 @@ impl CommandTracker {
         if !fcu.connected {
             return Err(CommandError::NotConnected { command });
         }
-        let ack_required = (confirmation != 0
-            || matches!(fcu.autopilot, Autopilot::ArduPilot | Autopilot::Px4))
-            && !broadcast;
+        let ack_required = (confirmation != 0 || matches!(fcu.autopilot, Autopilot::ArduPilot | Autopilot::Px4)) && !broadcast;
         if ack_required && self.pending.iter().any(|p| p.command == command) {
             return Err(CommandError::InProgress { command });
         }
         let (tgt_sys, tgt_comp, conf) = if broadcast {
             (0, 0, 0)
         } else if self.config.use_comp_id_system_control {
-            (
-                self.config.tgt_system,
-                MAV_COMP_ID_SYSTEM_CONTROL,
-                confirmation,
-            )
+            (self.config.tgt_system, MAV_COMP_ID_SYSTEM_CONTROL, confirmation)
         } else {
-            (
-                self.config.tgt_system,
-                self.config.tgt_component,
-                confirmation,
-            )
+            (self.config.tgt_system, self.config.tgt_component, confirmation)
         };
         let message = command_long_message(command, tgt_sys, tgt_comp, conf, params)?;
         let id = self.next_id;
         self.next_id = self.next_id.wrapping_add(1);
         let completed = if ack_required {
-            self.pending.push(Pending {
-                id,
-                command,
-                set_mode,
-                sent_ns: now.as_nanos(),
-            });
+            self.pending.push(Pending { id, command, set_mode, sent_ns: now.as_nanos() });
             None
         } else {
-            Some(Completed {
-                id,
-                command,
-                success: true,
-                result: MAV_RESULT_ACCEPTED,
-                failure: None,
-            })
+            Some(Completed { id, command, success: true, result: MAV_RESULT_ACCEPTED, failure: None })
         };
-        Ok(Submitted {
-            id,
-            message,
-            completed,
-        })
+        Ok(Submitted { id, message, completed })
     }
 
     /// A COMMAND_ACK, as raw numbers (so acks the dialect cannot decode, like 11, get here).
     /// Ignored (None) when from another system or when nothing awaits that command. An ack
     /// that comes at or after the deadline completes the request as a timeout, as MAVROS
     /// would have stopped waiting.
-    pub fn on_command_ack(
-        &mut self,
-        command: u16,
-        result: u8,
-        from_sys: u8,
-        _from_comp: u8,
-        now: Time,
-    ) -> Option<Completed> {
+    pub fn on_command_ack(&mut self, command: u16, result: u8, from_sys: u8, _from_comp: u8, now: Time) -> Option<Completed> {
         if from_sys != self.config.tgt_system {
             return None;
         }
-        let idx = self.pending.iter().position(|p| {
-            p.command == command || (p.set_mode && command == SET_MODE_ACK_COMMAND)
-        })?;
+        let idx = self.pending.iter().position(|p| p.command == command || (p.set_mode && command == SET_MODE_ACK_COMMAND))?;
         let p = self.pending.remove(idx);
         if self.overdue(&p, now) {
             return Some(Self::failed(&p, Failure::Timeout));
         }
-        Some(Completed {
-            id: p.id,
-            command: p.command,
-            success: result == MAV_RESULT_ACCEPTED,
-            result,
-            failure: None,
-        })
+        Some(Completed { id: p.id, command: p.command, success: result == MAV_RESULT_ACCEPTED, result, failure: None })
     }
 
     /// Requests whose ack did not come within the timeout, each completed once.
@@ -454,10 +352,7 @@ impl CommandTracker {
 
     /// The FCU link was lost: every pending request fails.
     pub fn on_disconnect(&mut self) -> Vec<Completed> {
-        self.pending
-            .drain(..)
-            .map(|p| Self::failed(&p, Failure::Disconnected))
-            .collect()
+        self.pending.drain(..).map(|p| Self::failed(&p, Failure::Disconnected)).collect()
     }
 
     fn overdue(&self, p: &Pending, now: Time) -> bool {
@@ -465,28 +360,16 @@ impl CommandTracker {
     }
 
     fn failed(p: &Pending, failure: Failure) -> Completed {
-        Completed {
-            id: p.id,
-            command: p.command,
-            success: false,
-            result: 0,
-            failure: Some(failure),
-        }
+        Completed { id: p.id, command: p.command, success: false, result: 0, failure: Some(failure) }
     }
 }
 
 /// DO_SET_MODE params for resolved SET_MODE fields (see the module doc).
-pub fn do_set_mode_params(
-    autopilot: Autopilot,
-    fields: modes::SetModeFields,
-) -> Result<[f32; 7], CommandError> {
+pub fn do_set_mode_params(autopilot: Autopilot, fields: modes::SetModeFields) -> Result<[f32; 7], CommandError> {
     let base = f32::from(fields.base_mode);
     let cm = fields.custom_mode;
     let (p2, p3) = match autopilot {
-        Autopilot::Px4 => (
-            f32::from(((cm >> 16) & 0xff) as u8),
-            f32::from(((cm >> 24) & 0xff) as u8),
-        ),
+        Autopilot::Px4 => (f32::from(((cm >> 16) & 0xff) as u8), f32::from(((cm >> 24) & 0xff) as u8)),
         _ => {
             let f = cm as f32;
             if f as u32 != cm {
@@ -500,21 +383,14 @@ pub fn do_set_mode_params(
 
 /// A COMMAND_LONG with a raw command number, built through the dialect's parser (the dialect
 /// types the field as `MavCmd`; this rejects numbers it has no variant for).
-pub fn command_long_message(
-    command: u16,
-    target_system: u8,
-    target_component: u8,
-    confirmation: u8,
-    params: [f32; 7],
-) -> Result<MavMessage, CommandError> {
+pub fn command_long_message(command: u16, target_system: u8, target_component: u8, confirmation: u8, params: [f32; 7]) -> Result<MavMessage, CommandError> {
     let mut payload = Vec::with_capacity(33);
     for p in params {
         payload.extend_from_slice(&p.to_le_bytes());
     }
     payload.extend_from_slice(&command.to_le_bytes());
     payload.extend_from_slice(&[target_system, target_component, confirmation]);
-    MavMessage::parse(MavlinkVersion::V2, MSG_ID_COMMAND_LONG, &payload)
-        .map_err(|_| CommandError::UnknownCommand { command })
+    MavMessage::parse(MavlinkVersion::V2, MSG_ID_COMMAND_LONG, &payload).map_err(|_| CommandError::UnknownCommand { command })
 }
 
 #[cfg(test)]
@@ -527,10 +403,7 @@ mod tests {
     }
 
     fn tracker(timeout_s: f64) -> CommandTracker {
-        let cfg = CommandConfig {
-            timeout_s,
-            ..CommandConfig::default()
-        };
+        let cfg = CommandConfig { timeout_s, ..CommandConfig::default() };
         match CommandTracker::new(cfg) {
             Ok(c) => c,
             Err(e) => panic!("{e}"),
@@ -538,19 +411,11 @@ mod tests {
     }
 
     fn apm(armed: bool) -> FcuLink {
-        FcuLink {
-            connected: true,
-            autopilot: Autopilot::ArduPilot,
-            base_mode: if armed { 128 | 1 } else { 1 },
-        }
+        FcuLink { connected: true, autopilot: Autopilot::ArduPilot, base_mode: if armed { 128 | 1 } else { 1 } }
     }
 
     fn px4() -> FcuLink {
-        FcuLink {
-            connected: true,
-            autopilot: Autopilot::Px4,
-            base_mode: 1,
-        }
+        FcuLink { connected: true, autopilot: Autopilot::Px4, base_mode: 1 }
     }
 
     fn cl(s: &Submitted) -> COMMAND_LONG_DATA {
@@ -570,11 +435,7 @@ mod tests {
     #[test]
     fn default_timeout_is_mavros_5s() {
         assert_eq!(CommandConfig::default().timeout_s, 5.0);
-        assert!(CommandTracker::new(CommandConfig {
-            timeout_s: f64::NAN,
-            ..CommandConfig::default()
-        })
-        .is_err());
+        assert!(CommandTracker::new(CommandConfig { timeout_s: f64::NAN, ..CommandConfig::default() }).is_err());
     }
 
     #[test]
@@ -583,10 +444,7 @@ mod tests {
         let s = ok(c.arming(apm(false), true, t(0.0)));
         let d = cl(&s);
         assert_eq!(d.command, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM);
-        assert_eq!(
-            (d.target_system, d.target_component, d.confirmation),
-            (1, 1, 1)
-        );
+        assert_eq!((d.target_system, d.target_component, d.confirmation), (1, 1, 1));
         assert_eq!([d.param1, d.param2, d.param7], [1.0, 0.0, 0.0]);
         assert!(s.completed.is_none());
         let s2 = ok(c.arming(apm(false), false, t(0.0)).or_else(|e| match e {
@@ -601,18 +459,12 @@ mod tests {
 
     #[test]
     fn system_control_and_broadcast_targets() {
-        let mut c = ok(CommandTracker::new(CommandConfig {
-            use_comp_id_system_control: true,
-            ..CommandConfig::default()
-        }));
+        let mut c = ok(CommandTracker::new(CommandConfig { use_comp_id_system_control: true, ..CommandConfig::default() }));
         let s = ok(c.command_long(apm(false), false, 520, 1, [0.0; 7], t(0.0)));
         assert_eq!((cl(&s).target_system, cl(&s).target_component), (1, 250));
         let b = ok(c.command_long(apm(false), true, 511, 1, [1.0; 7], t(0.0)));
         let d = cl(&b);
-        assert_eq!(
-            (d.target_system, d.target_component, d.confirmation),
-            (0, 0, 0)
-        );
+        assert_eq!((d.target_system, d.target_component, d.confirmation), (0, 0, 0));
         assert_eq!(b.completed.map(|x| (x.success, x.result)), Some((true, 0)));
         assert_eq!(c.pending_count(), 1);
     }
@@ -620,26 +472,12 @@ mod tests {
     #[test]
     fn takeoff_and_land_params() {
         let mut c = tracker(3.0);
-        let d = cl(&ok(c.takeoff(
-            apm(true),
-            5.0,
-            90.0,
-            47.0,
-            8.0,
-            10.0,
-            t(0.0),
-        )));
+        let d = cl(&ok(c.takeoff(apm(true), 5.0, 90.0, 47.0, 8.0, 10.0, t(0.0))));
         assert_eq!(d.command, MavCmd::MAV_CMD_NAV_TAKEOFF);
-        assert_eq!(
-            [d.param1, d.param2, d.param3, d.param4, d.param5, d.param6, d.param7],
-            [5.0, 0.0, 0.0, 90.0, 47.0, 8.0, 10.0]
-        );
+        assert_eq!([d.param1, d.param2, d.param3, d.param4, d.param5, d.param6, d.param7], [5.0, 0.0, 0.0, 90.0, 47.0, 8.0, 10.0]);
         let d = cl(&ok(c.land(apm(true), 45.0, 1.0, 2.0, 3.0, t(0.0))));
         assert_eq!(d.command, MavCmd::MAV_CMD_NAV_LAND);
-        assert_eq!(
-            [d.param1, d.param4, d.param5, d.param6, d.param7],
-            [0.0, 45.0, 1.0, 2.0, 3.0]
-        );
+        assert_eq!([d.param1, d.param4, d.param5, d.param6, d.param7], [0.0, 45.0, 1.0, 2.0, 3.0]);
     }
 
     #[test]
@@ -647,22 +485,10 @@ mod tests {
         let mut c = tracker(3.0);
         let s = ok(c.arming(apm(false), true, t(0.0)));
         let done = c.on_command_ack(400, 0, 1, 1, t(0.5));
-        assert_eq!(
-            done,
-            Some(Completed {
-                id: s.id,
-                command: 400,
-                success: true,
-                result: 0,
-                failure: None
-            })
-        );
+        assert_eq!(done, Some(Completed { id: s.id, command: 400, success: true, result: 0, failure: None }));
         let s = ok(c.arming(apm(false), true, t(1.0)));
         let done = c.on_command_ack(400, MAV_RESULT_DENIED, 1, 1, t(1.5));
-        assert_eq!(
-            done.map(|d| (d.id, d.success, d.result)),
-            Some((s.id, false, 2))
-        );
+        assert_eq!(done.map(|d| (d.id, d.success, d.result)), Some((s.id, false, 2)));
         assert_eq!(c.pending_count(), 0);
         assert!(c.on_command_ack(400, 0, 1, 1, t(1.6)).is_none());
     }
@@ -678,10 +504,7 @@ mod tests {
             assert_eq!((d.param2, d.param3), (4.0, 0.0));
             assert_eq!(d.confirmation, 0);
             let done = c.on_command_ack(ack, 0, 1, 1, t(0.2));
-            assert_eq!(
-                done.map(|x| (x.id, x.command, x.success)),
-                Some((s.id, 176, true))
-            );
+            assert_eq!(done.map(|x| (x.id, x.command, x.success)), Some((s.id, 176, true)));
         }
     }
 
@@ -701,36 +524,17 @@ mod tests {
         let _ = c.on_command_ack(176, 0, 1, 1, t(0.1));
         let d = cl(&ok(c.set_mode(px4(), 0, "AUTO.LOITER", t(0.2))));
         assert_eq!((d.param2, d.param3), (4.0, 3.0));
-        assert_eq!(
-            0x0006_0000u32 as f32 as u32, 0x0006_0000,
-            "exact, but PX4 reads p2 as main mode"
-        );
+        assert_eq!(0x0006_0000u32 as f32 as u32, 0x0006_0000, "exact, but PX4 reads p2 as main mode");
     }
 
     #[test]
     fn set_mode_errors() {
         let mut c = tracker(3.0);
-        assert!(matches!(
-            c.set_mode(apm(false), 0, "NOPE", t(0.0)),
-            Err(CommandError::Mode(_))
-        ));
-        let generic = FcuLink {
-            connected: true,
-            autopilot: Autopilot::Other(0),
-            base_mode: 0,
-        };
-        assert!(matches!(
-            c.set_mode(generic, 0, "GUIDED", t(0.0)),
-            Err(CommandError::Mode(_))
-        ));
-        let f = modes::SetModeFields {
-            base_mode: 1,
-            custom_mode: 16_777_217,
-        };
-        assert!(matches!(
-            do_set_mode_params(Autopilot::Other(0), f),
-            Err(CommandError::CustomModeNotExact { .. })
-        ));
+        assert!(matches!(c.set_mode(apm(false), 0, "NOPE", t(0.0)), Err(CommandError::Mode(_))));
+        let generic = FcuLink { connected: true, autopilot: Autopilot::Other(0), base_mode: 0 };
+        assert!(matches!(c.set_mode(generic, 0, "GUIDED", t(0.0)), Err(CommandError::Mode(_))));
+        let f = modes::SetModeFields { base_mode: 1, custom_mode: 16_777_217 };
+        assert!(matches!(do_set_mode_params(Autopilot::Other(0), f), Err(CommandError::CustomModeNotExact { .. })));
         assert_eq!(c.pending_count(), 0);
     }
 
@@ -740,16 +544,7 @@ mod tests {
         let s = ok(c.arming(apm(false), true, t(10.0)));
         assert!(c.tick(t(12.9)).is_empty());
         let done = c.tick(t(13.0));
-        assert_eq!(
-            done,
-            vec![Completed {
-                id: s.id,
-                command: 400,
-                success: false,
-                result: 0,
-                failure: Some(Failure::Timeout)
-            }]
-        );
+        assert_eq!(done, vec![Completed { id: s.id, command: 400, success: false, result: 0, failure: Some(Failure::Timeout) }]);
         assert!(c.tick(t(20.0)).is_empty());
         assert!(c.on_command_ack(400, 0, 1, 1, t(20.1)).is_none());
     }
@@ -759,27 +554,15 @@ mod tests {
         let mut c = tracker(3.0);
         let _ = ok(c.arming(apm(false), true, t(0.0)));
         let done = c.on_command_ack(400, 0, 1, 1, t(3.5));
-        assert_eq!(
-            done.map(|d| (d.success, d.failure)),
-            Some((false, Some(Failure::Timeout)))
-        );
+        assert_eq!(done.map(|d| (d.success, d.failure)), Some((false, Some(Failure::Timeout))));
     }
 
     #[test]
     fn not_connected_fails_fast() {
         let mut c = tracker(3.0);
-        let down = FcuLink {
-            connected: false,
-            ..apm(false)
-        };
-        assert_eq!(
-            c.arming(down, true, t(0.0)),
-            Err(CommandError::NotConnected { command: 400 })
-        );
-        assert_eq!(
-            c.set_mode(down, 0, "GUIDED", t(0.0)),
-            Err(CommandError::NotConnected { command: 176 })
-        );
+        let down = FcuLink { connected: false, ..apm(false) };
+        assert_eq!(c.arming(down, true, t(0.0)), Err(CommandError::NotConnected { command: 400 }));
+        assert_eq!(c.set_mode(down, 0, "GUIDED", t(0.0)), Err(CommandError::NotConnected { command: 176 }));
         assert_eq!(c.pending_count(), 0);
     }
 
@@ -787,10 +570,7 @@ mod tests {
     fn duplicate_refused() {
         let mut c = tracker(3.0);
         let _ = ok(c.arming(apm(false), true, t(0.0)));
-        assert_eq!(
-            c.arming(apm(false), false, t(0.1)),
-            Err(CommandError::InProgress { command: 400 })
-        );
+        assert_eq!(c.arming(apm(false), false, t(0.1)), Err(CommandError::InProgress { command: 400 }));
         let _ = ok(c.takeoff(apm(false), 0.0, 0.0, 0.0, 0.0, 5.0, t(0.1)));
         assert_eq!(c.pending_count(), 2);
     }
@@ -803,25 +583,15 @@ mod tests {
         assert_eq!(c.pending_count(), 1);
         let done = c.on_disconnect();
         assert_eq!(done.len(), 1);
-        assert_eq!(
-            (done[0].id, done[0].success, done[0].failure),
-            (s.id, false, Some(Failure::Disconnected))
-        );
+        assert_eq!((done[0].id, done[0].success, done[0].failure), (s.id, false, Some(Failure::Disconnected)));
         assert_eq!(c.pending_count(), 0);
     }
 
     #[test]
     fn unknown_command_rejected_and_generic_no_ack() {
         let mut c = tracker(3.0);
-        assert_eq!(
-            c.command_long(apm(false), false, 65_000, 0, [0.0; 7], t(0.0)),
-            Err(CommandError::UnknownCommand { command: 65_000 })
-        );
-        let generic = FcuLink {
-            connected: true,
-            autopilot: Autopilot::Other(0),
-            base_mode: 0,
-        };
+        assert_eq!(c.command_long(apm(false), false, 65_000, 0, [0.0; 7], t(0.0)), Err(CommandError::UnknownCommand { command: 65_000 }));
+        let generic = FcuLink { connected: true, autopilot: Autopilot::Other(0), base_mode: 0 };
         let s = ok(c.command_long(generic, false, 400, 0, [1.0; 7], t(0.0)));
         assert_eq!(s.completed.map(|x| x.success), Some(true));
         assert_eq!(c.pending_count(), 0);

@@ -15,12 +15,11 @@
 //! [`attitude_quaternion_to_enu`] reads that order.
 
 use mavlink::dialects::ardupilotmega::{
-    MavFrame, PositionTargetTypemask, ATTITUDE_DATA, ATTITUDE_QUATERNION_DATA,
-    GLOBAL_POSITION_INT_DATA, LOCAL_POSITION_NED_DATA, SET_POSITION_TARGET_LOCAL_NED_DATA,
+    MavFrame, PositionTargetTypemask, ATTITUDE_DATA, ATTITUDE_QUATERNION_DATA, GLOBAL_POSITION_INT_DATA, LOCAL_POSITION_NED_DATA,
+    SET_POSITION_TARGET_LOCAL_NED_DATA,
 };
 use plume_frames::{
-    attitude_ned_frd_to_enu_flu, finite3, vector_enu_to_ned, vector_flu_to_frd, vector_frd_to_flu,
-    vector_ned_to_enu, yaw_rate_enu_to_ned, Quat, Vec3,
+    attitude_ned_frd_to_enu_flu, finite3, vector_enu_to_ned, vector_flu_to_frd, vector_frd_to_flu, vector_ned_to_enu, yaw_rate_enu_to_ned, Quat, Vec3,
 };
 
 /// Type mask MAVROS's setpoint_velocity sends: `(1 << 10) | (7 << 6) | (7 << 0)` — ignore
@@ -35,9 +34,7 @@ pub const HDG_UNKNOWN: u16 = u16::MAX;
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum FrameError {
     /// The `mav_frame` parameter names a frame the velocity setpoint does not support.
-    #[error(
-        "mav_frame {0:?} not supported for velocity setpoints (LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED)"
-    )]
+    #[error("mav_frame {0:?} not supported for velocity setpoints (LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, BODY_OFFSET_NED)")]
     UnsupportedMavFrame(String),
 }
 
@@ -133,19 +130,8 @@ pub fn velocity_setpoint_local_ned(linear_enu: Vec3, angular_z_enu: f64) -> Setp
 /// involved); the others take ENU and send `vector_enu_to_ned(linear)`. Yaw rate is negated in every case.
 /// Callers check [`finite3`] first: non-finite input passes through unchanged.
 pub fn velocity_setpoint(frame: SetpointFrame, linear: Vec3, angular_z: f64) -> SetpointLocalNed {
-    let v = if frame.is_body() {
-        vector_flu_to_frd(linear)
-    } else {
-        vector_enu_to_ned(linear)
-    };
-    SetpointLocalNed {
-        vx: v[0],
-        vy: v[1],
-        vz: v[2],
-        yaw_rate: yaw_rate_enu_to_ned(angular_z),
-        type_mask: VELOCITY_TYPE_MASK,
-        frame: frame.mav_frame_id(),
-    }
+    let v = if frame.is_body() { vector_flu_to_frd(linear) } else { vector_enu_to_ned(linear) };
+    SetpointLocalNed { vx: v[0], vy: v[1], vz: v[2], yaw_rate: yaw_rate_enu_to_ned(angular_z), type_mask: VELOCITY_TYPE_MASK, frame: frame.mav_frame_id() }
 }
 
 impl SetpointLocalNed {
@@ -154,12 +140,7 @@ impl SetpointLocalNed {
     /// `f32` as on the wire: a finite `f64` beyond `f32::MAX` would become ±inf, so callers limit
     /// velocities before this. Returns `None` if the frame number is not one of
     /// [`SetpointFrame`]'s (cannot happen for values built by [`velocity_setpoint`]).
-    pub fn to_mavlink(
-        &self,
-        target_system: u8,
-        target_component: u8,
-        time_boot_ms: u32,
-    ) -> Option<SET_POSITION_TARGET_LOCAL_NED_DATA> {
+    pub fn to_mavlink(&self, target_system: u8, target_component: u8, time_boot_ms: u32) -> Option<SET_POSITION_TARGET_LOCAL_NED_DATA> {
         let frame = match self.frame {
             1 => SetpointFrame::LocalNed,
             7 => SetpointFrame::LocalOffsetNed,
@@ -209,10 +190,7 @@ pub fn local_position_ned_to_enu(m: &LOCAL_POSITION_NED_DATA) -> Option<LocalPos
     if !finite3(p) || !finite3(v) {
         return None;
     }
-    Some(LocalPositionEnu {
-        position_m: vector_ned_to_enu(p),
-        velocity_mps: vector_ned_to_enu(v),
-    })
+    Some(LocalPositionEnu { position_m: vector_ned_to_enu(p), velocity_mps: vector_ned_to_enu(v) })
 }
 
 /// Attitude in ROS conventions, for `imu/data` and `local_position/pose`.
@@ -233,17 +211,8 @@ pub struct AttitudeEnu {
 /// `attitude_ned_frd_to_enu_flu`; rates `transform_frame_aircraft_baselink`). Not normalised, as in MAVROS.
 /// Returns `None` for a non-finite or (near) zero quaternion, or non-finite rates.
 pub fn attitude_quaternion_to_enu(m: &ATTITUDE_QUATERNION_DATA) -> Option<AttitudeEnu> {
-    let q_ned = Quat::from_wxyz([
-        f64::from(m.q1),
-        f64::from(m.q2),
-        f64::from(m.q3),
-        f64::from(m.q4),
-    ]);
-    let rates_frd = [
-        f64::from(m.rollspeed),
-        f64::from(m.pitchspeed),
-        f64::from(m.yawspeed),
-    ];
+    let q_ned = Quat::from_wxyz([f64::from(m.q1), f64::from(m.q2), f64::from(m.q3), f64::from(m.q4)]);
+    let rates_frd = [f64::from(m.rollspeed), f64::from(m.pitchspeed), f64::from(m.yawspeed)];
     attitude_to_enu(q_ned, rates_frd)
 }
 
@@ -256,11 +225,7 @@ pub fn attitude_euler_to_enu(m: &ATTITUDE_DATA) -> Option<AttitudeEnu> {
         return None;
     }
     let q_ned = Quat::from_rpy(rpy[0], rpy[1], rpy[2]);
-    let rates_frd = [
-        f64::from(m.rollspeed),
-        f64::from(m.pitchspeed),
-        f64::from(m.yawspeed),
-    ];
+    let rates_frd = [f64::from(m.rollspeed), f64::from(m.pitchspeed), f64::from(m.yawspeed)];
     attitude_to_enu(q_ned, rates_frd)
 }
 
@@ -268,11 +233,7 @@ fn attitude_to_enu(q_ned: Quat, rates_frd: Vec3) -> Option<AttitudeEnu> {
     if !q_ned.is_finite() || q_ned.norm() < 1e-6 || !finite3(rates_frd) {
         return None;
     }
-    Some(AttitudeEnu {
-        orientation: attitude_ned_frd_to_enu_flu(q_ned),
-        orientation_ned: q_ned,
-        angular_velocity_flu: vector_frd_to_flu(rates_frd),
-    })
+    Some(AttitudeEnu { orientation: attitude_ned_frd_to_enu_flu(q_ned), orientation_ned: q_ned, angular_velocity_flu: vector_frd_to_flu(rates_frd) })
 }
 
 /// GLOBAL_POSITION_INT `hdg` (cdeg, 0..=35999, 65535 = unknown) → `global_position/compass_hdg`
@@ -296,11 +257,7 @@ pub fn rel_alt_m(relative_alt_mm: i32) -> f64 {
 /// GLOBAL_POSITION_INT ground velocity (vx, vy, vz in cm/s, NED) → ENU (m/s), MAVROS
 /// `global_position.cpp` (`gp_vel`: `transform_frame_ned_enu(v * 1e-2)`).
 pub fn global_velocity_enu_mps(m: &GLOBAL_POSITION_INT_DATA) -> Vec3 {
-    vector_ned_to_enu([
-        f64::from(m.vx) / 100.0,
-        f64::from(m.vy) / 100.0,
-        f64::from(m.vz) / 100.0,
-    ])
+    vector_ned_to_enu([f64::from(m.vx) / 100.0, f64::from(m.vy) / 100.0, f64::from(m.vz) / 100.0])
 }
 
 #[cfg(test)]
@@ -322,15 +279,9 @@ mod tests {
         assert_eq!(VELOCITY_TYPE_MASK, 1479);
         let m = PositionTargetTypemask::from_bits_retain(VELOCITY_TYPE_MASK);
         use PositionTargetTypemask as T;
-        assert!(
-            m.contains(T::POSITION_TARGET_TYPEMASK_X_IGNORE | T::POSITION_TARGET_TYPEMASK_Y_IGNORE)
-        );
-        assert!(m.contains(
-            T::POSITION_TARGET_TYPEMASK_Z_IGNORE | T::POSITION_TARGET_TYPEMASK_YAW_IGNORE
-        ));
-        assert!(m.contains(
-            T::POSITION_TARGET_TYPEMASK_AX_IGNORE | T::POSITION_TARGET_TYPEMASK_AY_IGNORE
-        ));
+        assert!(m.contains(T::POSITION_TARGET_TYPEMASK_X_IGNORE | T::POSITION_TARGET_TYPEMASK_Y_IGNORE));
+        assert!(m.contains(T::POSITION_TARGET_TYPEMASK_Z_IGNORE | T::POSITION_TARGET_TYPEMASK_YAW_IGNORE));
+        assert!(m.contains(T::POSITION_TARGET_TYPEMASK_AX_IGNORE | T::POSITION_TARGET_TYPEMASK_AY_IGNORE));
         assert!(m.contains(T::POSITION_TARGET_TYPEMASK_AZ_IGNORE));
         assert!(!m.intersects(
             T::POSITION_TARGET_TYPEMASK_VX_IGNORE
@@ -344,28 +295,12 @@ mod tests {
     #[test]
     fn frames_velocity_setpoint_local_ned() {
         let sp = velocity_setpoint_local_ned([1.0, 0.0, 0.5], 0.2);
-        assert_eq!(
-            sp,
-            SetpointLocalNed {
-                vx: 0.0,
-                vy: 1.0,
-                vz: -0.5,
-                yaw_rate: -0.2,
-                type_mask: 0x5C7,
-                frame: 1
-            }
-        );
+        assert_eq!(sp, SetpointLocalNed { vx: 0.0, vy: 1.0, vz: -0.5, yaw_rate: -0.2, type_mask: 0x5C7, frame: 1 });
         let msg = sp.to_mavlink(1, 1, 1234).expect("valid frame");
         assert_eq!(msg.time_boot_ms, 1234);
         assert_eq!((msg.target_system, msg.target_component), (1, 1));
-        assert_eq!(
-            (msg.vx, msg.vy, msg.vz, msg.yaw_rate),
-            (0.0, 1.0, -0.5, -0.2f32)
-        );
-        assert_eq!(
-            (msg.x, msg.y, msg.z, msg.afx, msg.afy, msg.afz, msg.yaw),
-            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        );
+        assert_eq!((msg.vx, msg.vy, msg.vz, msg.yaw_rate), (0.0, 1.0, -0.5, -0.2f32));
+        assert_eq!((msg.x, msg.y, msg.z, msg.afx, msg.afy, msg.afz, msg.yaw), (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0));
         assert_eq!(msg.type_mask.bits(), 0x5C7);
         assert_eq!(msg.coordinate_frame, MavFrame::MAV_FRAME_LOCAL_NED);
         assert_eq!(msg.coordinate_frame as u8, 1);
@@ -376,17 +311,7 @@ mod tests {
     fn frames_velocity_setpoint_body_ned() {
         let frame = SetpointFrame::from_param("BODY_NED").expect("known frame");
         let sp = velocity_setpoint(frame, [1.0, 0.5, 0.2], 0.3);
-        assert_eq!(
-            sp,
-            SetpointLocalNed {
-                vx: 1.0,
-                vy: -0.5,
-                vz: -0.2,
-                yaw_rate: -0.3,
-                type_mask: 0x5C7,
-                frame: 8
-            }
-        );
+        assert_eq!(sp, SetpointLocalNed { vx: 1.0, vy: -0.5, vz: -0.2, yaw_rate: -0.3, type_mask: 0x5C7, frame: 8 });
         let msg = sp.to_mavlink(1, 1, 0).expect("valid frame");
         assert_eq!(msg.coordinate_frame, MavFrame::MAV_FRAME_BODY_NED);
         assert_eq!(msg.coordinate_frame as u8, 8);
@@ -394,41 +319,18 @@ mod tests {
 
     #[test]
     fn frames_mav_frame_param() {
-        assert_eq!(
-            SetpointFrame::from_param("LOCAL_NED"),
-            Ok(SetpointFrame::LocalNed)
-        );
-        assert_eq!(
-            SetpointFrame::from_param("mav_frame_body_offset_ned"),
-            Ok(SetpointFrame::BodyOffsetNed)
-        );
-        assert_eq!(
-            SetpointFrame::from_param("LOCAL_OFFSET_NED").map(SetpointFrame::mav_frame_id),
-            Ok(7)
-        );
-        assert!(matches!(
-            SetpointFrame::from_param("GLOBAL"),
-            Err(FrameError::UnsupportedMavFrame(_))
-        ));
+        assert_eq!(SetpointFrame::from_param("LOCAL_NED"), Ok(SetpointFrame::LocalNed));
+        assert_eq!(SetpointFrame::from_param("mav_frame_body_offset_ned"), Ok(SetpointFrame::BodyOffsetNed));
+        assert_eq!(SetpointFrame::from_param("LOCAL_OFFSET_NED").map(SetpointFrame::mav_frame_id), Ok(7));
+        assert!(matches!(SetpointFrame::from_param("GLOBAL"), Err(FrameError::UnsupportedMavFrame(_))));
         assert_eq!(SetpointFrame::default(), SetpointFrame::LocalNed);
-        let bad = SetpointLocalNed {
-            frame: 3,
-            ..velocity_setpoint_local_ned([0.0; 3], 0.0)
-        };
+        let bad = SetpointLocalNed { frame: 3, ..velocity_setpoint_local_ned([0.0; 3], 0.0) };
         assert!(bad.to_mavlink(1, 1, 0).is_none());
     }
 
     #[test]
     fn frames_local_position_ned_to_enu() {
-        let m = LOCAL_POSITION_NED_DATA {
-            time_boot_ms: 0,
-            x: 2.0,
-            y: 1.0,
-            z: -3.0,
-            vx: 0.5,
-            vy: -1.0,
-            vz: 0.25,
-        };
+        let m = LOCAL_POSITION_NED_DATA { time_boot_ms: 0, x: 2.0, y: 1.0, z: -3.0, vx: 0.5, vy: -1.0, vz: 0.25 };
         let e = local_position_ned_to_enu(&m).expect("finite");
         assert_eq!(e.position_m, [1.0, 2.0, 3.0]);
         assert_eq!(e.velocity_mps, [-1.0, 0.5, -0.25]);
@@ -440,41 +342,17 @@ mod tests {
     fn frames_attitude_quaternion_wxyz_order() {
         // Facing east, level, in NED: yaw +90° → q = (w cos45, z sin45) in MAVLink order q1..q4.
         let s = FRAC_1_SQRT_2 as f32;
-        let m = ATTITUDE_QUATERNION_DATA {
-            time_boot_ms: 0,
-            q1: s,
-            q2: 0.0,
-            q3: 0.0,
-            q4: s,
-            rollspeed: 0.1,
-            pitchspeed: 0.2,
-            yawspeed: 0.3,
-        };
+        let m = ATTITUDE_QUATERNION_DATA { time_boot_ms: 0, q1: s, q2: 0.0, q3: 0.0, q4: s, rollspeed: 0.1, pitchspeed: 0.2, yawspeed: 0.3 };
         let a = attitude_quaternion_to_enu(&m).expect("valid");
         // ENU yaw 0 (east) → identity rotation, up to sign.
-        assert!(
-            a.orientation.same_rotation(Quat::IDENTITY, 1e-6),
-            "{:?}",
-            a.orientation
-        );
+        assert!(a.orientation.same_rotation(Quat::IDENTITY, 1e-6), "{:?}", a.orientation);
         assert!(close3(a.angular_velocity_flu, [0.1, -0.2, -0.3], 1e-7));
-        assert!(close4(
-            a.orientation_ned,
-            Quat::new(0.0, 0.0, f64::from(s), f64::from(s)),
-            0.0
-        ));
-        let zero = ATTITUDE_QUATERNION_DATA {
-            q1: 0.0,
-            q4: 0.0,
-            ..m
-        };
+        assert!(close4(a.orientation_ned, Quat::new(0.0, 0.0, f64::from(s), f64::from(s)), 0.0));
+        let zero = ATTITUDE_QUATERNION_DATA { q1: 0.0, q4: 0.0, ..m };
         assert!(attitude_quaternion_to_enu(&zero).is_none());
         let nan = ATTITUDE_QUATERNION_DATA { q2: f32::NAN, ..m };
         assert!(attitude_quaternion_to_enu(&nan).is_none());
-        let inf_rate = ATTITUDE_QUATERNION_DATA {
-            yawspeed: f32::INFINITY,
-            ..m
-        };
+        let inf_rate = ATTITUDE_QUATERNION_DATA { yawspeed: f32::INFINITY, ..m };
         assert!(attitude_quaternion_to_enu(&inf_rate).is_none());
     }
 
@@ -482,19 +360,8 @@ mod tests {
     fn frames_attitude_euler_matches_quaternion() {
         let (r, p, y) = (0.1f32, -0.2f32, 1.0f32);
         let q = Quat::from_rpy(f64::from(r), f64::from(p), f64::from(y));
-        let mq = ATTITUDE_QUATERNION_DATA {
-            q1: q.w as f32,
-            q2: q.x as f32,
-            q3: q.y as f32,
-            q4: q.z as f32,
-            ..Default::default()
-        };
-        let me = ATTITUDE_DATA {
-            roll: r,
-            pitch: p,
-            yaw: y,
-            ..Default::default()
-        };
+        let mq = ATTITUDE_QUATERNION_DATA { q1: q.w as f32, q2: q.x as f32, q3: q.y as f32, q4: q.z as f32, ..Default::default() };
+        let me = ATTITUDE_DATA { roll: r, pitch: p, yaw: y, ..Default::default() };
         let a = attitude_quaternion_to_enu(&mq).expect("valid");
         let b = attitude_euler_to_enu(&me).expect("valid");
         assert!(a.orientation.same_rotation(b.orientation, 1e-6));
@@ -510,12 +377,7 @@ mod tests {
         assert_eq!(compass_hdg_deg(36000), None);
         assert_eq!(rel_alt_m(12_345), 12.345);
         assert_eq!(rel_alt_m(-500), -0.5);
-        let g = GLOBAL_POSITION_INT_DATA {
-            vx: 100,
-            vy: -50,
-            vz: 20,
-            ..Default::default()
-        };
+        let g = GLOBAL_POSITION_INT_DATA { vx: 100, vy: -50, vz: 20, ..Default::default() };
         assert_eq!(global_velocity_enu_mps(&g), [-0.5, 1.0, -0.2]);
     }
 }

@@ -15,13 +15,13 @@
 //! arrived and returns.
 use std::io::{ErrorKind, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream, ToSocketAddrs, UdpSocket};
-use std::time::{Duration, Instant};
 use std::os::fd::{AsRawFd, RawFd};
+use std::time::{Duration, Instant};
 
 use mavlink::dialects::ardupilotmega::{MavMessage, MavResult};
 use mavlink::{MavHeader, MavlinkVersion};
-use mavlink_wire::modes::VersionPolicy;
 use mavlink_wire::frame::{decode_datagram, encode_command_ack, encode_message, frame_payload, Decoded, EncodeError, RawFrame, StreamScanner};
+use mavlink_wire::modes::VersionPolicy;
 use mavlink_wire::ratelimit::Limited;
 use mavlink_wire::signing::{timestamp_now, Reject, Signer};
 
@@ -109,8 +109,7 @@ pub struct Link {
 }
 
 fn resolve(hp: &HostPort) -> Result<Vec<SocketAddr>, LinkError> {
-    let addrs: Vec<SocketAddr> =
-        (hp.host.as_str(), hp.port).to_socket_addrs().map_err(|e| LinkError::Resolve(hp.to_string(), e.to_string()))?.collect();
+    let addrs: Vec<SocketAddr> = (hp.host.as_str(), hp.port).to_socket_addrs().map_err(|e| LinkError::Resolve(hp.to_string(), e.to_string()))?.collect();
     if addrs.is_empty() {
         return Err(LinkError::Resolve(hp.to_string(), "no address".into()));
     }
@@ -142,9 +141,7 @@ impl Link {
                 let to = SocketAddr::from(([255, 255, 255, 255], *remote_port));
                 Transport::Udp { sock, remote: None, learn: !permanent, broadcast: Some((to, *permanent)) }
             }
-            Endpoint::TcpClient { server } => {
-                Transport::TcpClient { server: resolve(server)?, stream: None, next_try: Instant::now() }
-            }
+            Endpoint::TcpClient { server } => Transport::TcpClient { server: resolve(server)?, stream: None, next_try: Instant::now() },
             Endpoint::TcpServer { bind } => {
                 let b = resolve(bind)?[0];
                 let listener = TcpListener::bind(b).map_err(|e| LinkError::Bind(bind.to_string(), e))?;
@@ -241,7 +238,11 @@ impl Link {
                 self.counters.bad_reads += 1;
                 self.counters.bad_bytes += d.bad_bytes as u64;
                 if let Some(k) = self.logs.bad.ready() {
-                    log::warn!("{}: {} bytes were not valid MAVLink (garbage, bad CRC, truncated or unknown message; {k} more such reads since the last warning)", self.name, d.bad_bytes);
+                    log::warn!(
+                        "{}: {} bytes were not valid MAVLink (garbage, bad CRC, truncated or unknown message; {k} more such reads since the last warning)",
+                        self.name,
+                        d.bad_bytes
+                    );
                 }
             }
             for f in d.frames {
@@ -258,7 +259,13 @@ impl Link {
                             Reject::Replay => self.counters.rejected_replay += 1,
                         }
                         if let Some(k) = self.logs.signing.ready() {
-                            log::warn!("{}: dropped a frame (message {} from {}/{}): {r:?} ({k} more since the last warning)", self.name, f.msg_id, f.header.system_id, f.header.component_id);
+                            log::warn!(
+                                "{}: dropped a frame (message {} from {}/{}): {r:?} ({k} more since the last warning)",
+                                self.name,
+                                f.msg_id,
+                                f.header.system_id,
+                                f.header.component_id
+                            );
                         }
                         continue;
                     }
@@ -562,12 +569,7 @@ mod serial {
 
     pub fn open(path: &str, baud: u32, flow_control: bool) -> Result<File, String> {
         let sp = speed(baud).ok_or_else(|| format!("baud rate {baud} is not one termios supports (e.g. 57600, 115200, 921600)"))?;
-        let file = OpenOptions::new()
-            .read(true)
-            .write(true)
-            .custom_flags(libc::O_NOCTTY | libc::O_NONBLOCK)
-            .open(path)
-            .map_err(|e| e.to_string())?;
+        let file = OpenOptions::new().read(true).write(true).custom_flags(libc::O_NOCTTY | libc::O_NONBLOCK).open(path).map_err(|e| e.to_string())?;
         let fd = file.as_raw_fd();
         // SAFETY: `fd` is an open descriptor owned by `file`; `t` is a plain C struct that
         // tcgetattr fills before it is read.

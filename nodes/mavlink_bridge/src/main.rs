@@ -18,8 +18,8 @@ use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::diagnostic_msgs::DiagnosticStatus;
 use plume_interfaces::geometry_msgs::{PoseStamped, QuaternionStamped, Twist, TwistStamped};
 use plume_interfaces::mavros_msgs::{
-    CommandBool, CommandBoolResponse, CommandLong, CommandLongResponse, CommandTOL, CommandTOLResponse, ExtendedState, MountControl, SetMode,
-    SetModeResponse, State, StatusText,
+    CommandBool, CommandBoolResponse, CommandLong, CommandLongResponse, CommandTOL, CommandTOLResponse, ExtendedState, MountControl, SetMode, SetModeResponse,
+    State, StatusText,
 };
 use plume_interfaces::sensor_msgs::{BatteryState, Imu, NavSatFix};
 use plume_interfaces::std_msgs::Float64;
@@ -225,11 +225,7 @@ fn run(mut node: RosNode<BridgeParams>) -> anyhow::Result<()> {
             a.request(id, Request::Command { broadcast: r.broadcast, command: r.command, confirmation: r.confirmation, params }, ctx)
         })?,
     };
-    ex.io(
-        "the FCU and GCS links",
-        |a: &App| a.fcu.fds().into_iter().chain(a.gcs.iter().flat_map(Link::fds)).collect(),
-        |a: &mut App, ctx| a.read_links(ctx),
-    );
+    ex.io("the FCU and GCS links", |a: &App| a.fcu.fds().into_iter().chain(a.gcs.iter().flat_map(Link::fds)).collect(), |a: &mut App, ctx| a.read_links(ctx));
     // The stream rate is also the granularity of the heartbeat, timeouts and watchdog; the
     // links are read here too, so a TCP client link reconnects without traffic to wake it.
     let tick = ex.timer(TimeBase::Node, Duration::from_secs_f64(1.0 / cfg.guard.stream_rate_hz), |a: &mut App, ctx| {

@@ -33,9 +33,7 @@
 
 use std::fmt;
 
-use mavlink_wire::modes::{
-    mode_flag, px4_main, ARDUCOPTER_MODES, MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4, PX4_MODES,
-};
+use mavlink_wire::modes::{mode_flag, px4_main, ARDUCOPTER_MODES, MAV_AUTOPILOT_ARDUPILOTMEGA, MAV_AUTOPILOT_PX4, PX4_MODES};
 use thiserror::Error;
 
 /// Which mode table applies, from the FCU's HEARTBEAT.autopilot.
@@ -93,10 +91,7 @@ pub fn mode_name(autopilot: Autopilot, base_mode: u8, custom_mode: u32) -> Strin
     autopilot
         .mode_table()
         .and_then(|table| table.iter().find(|(n, _)| *n == custom_mode))
-        .map_or_else(
-            || format!("CMODE({custom_mode})"),
-            |(_, name)| (*name).to_owned(),
-        )
+        .map_or_else(|| format!("CMODE({custom_mode})"), |(_, name)| (*name).to_owned())
 }
 
 /// MAVROS `str_mode_px4`: clear the reserved low 16 bits, and the sub mode unless main is AUTO.
@@ -113,11 +108,7 @@ fn px4_normalise(custom_mode: u32) -> u32 {
 /// names only — see [`parse_mode_request`] for numbers.
 pub fn custom_mode_of(autopilot: Autopilot, name: &str) -> Option<u32> {
     let upper = name.to_ascii_uppercase();
-    autopilot
-        .mode_table()?
-        .iter()
-        .find(|(_, n)| *n == upper)
-        .map(|(number, _)| *number)
+    autopilot.mode_table()?.iter().find(|(_, n)| *n == upper).map(|(number, _)| *number)
 }
 
 /// The base_mode and custom_mode fields of the SET_MODE message for a request.
@@ -143,9 +134,7 @@ pub enum ModeError {
         known: String,
     },
     /// The FCU's autopilot has no mode table (MAVROS: "MODE: Unsupported FCU").
-    #[error(
-        "cannot set mode '{mode}': {autopilot} has no custom mode table (only ArduPilot and PX4)"
-    )]
+    #[error("cannot set mode '{mode}': {autopilot} has no custom mode table (only ArduPilot and PX4)")]
     UnsupportedAutopilot {
         /// The mode as requested.
         mode: String,
@@ -162,39 +151,20 @@ pub enum ModeError {
 ///   where `stoi` would take `"4abc"` as 4); base_mode = the request's `base_mode`
 ///   | CUSTOM_MODE_ENABLED | the SAFETY_ARMED and HIL_ENABLED bits of `fcu_base_mode`, the
 ///   base_mode of the FCU's latest HEARTBEAT.
-pub fn parse_mode_request(
-    autopilot: Autopilot,
-    custom_mode: &str,
-    base_mode: u8,
-    fcu_base_mode: u8,
-) -> Result<SetModeFields, ModeError> {
+pub fn parse_mode_request(autopilot: Autopilot, custom_mode: &str, base_mode: u8, fcu_base_mode: u8) -> Result<SetModeFields, ModeError> {
     if custom_mode.is_empty() {
-        return Ok(SetModeFields {
-            base_mode,
-            custom_mode: 0,
-        });
+        return Ok(SetModeFields { base_mode, custom_mode: 0 });
     }
     let Some(table) = autopilot.mode_table() else {
-        return Err(ModeError::UnsupportedAutopilot {
-            mode: custom_mode.to_owned(),
-            autopilot,
-        });
+        return Err(ModeError::UnsupportedAutopilot { mode: custom_mode.to_owned(), autopilot });
     };
-    let number = custom_mode_of(autopilot, custom_mode)
-        .or_else(|| parse_c_integer(custom_mode))
-        .ok_or_else(|| ModeError::UnknownMode {
-            mode: custom_mode.to_owned(),
-            autopilot,
-            known: table
-                .iter()
-                .map(|(_, name)| *name)
-                .collect::<Vec<_>>()
-                .join(" "),
-        })?;
+    let number = custom_mode_of(autopilot, custom_mode).or_else(|| parse_c_integer(custom_mode)).ok_or_else(|| ModeError::UnknownMode {
+        mode: custom_mode.to_owned(),
+        autopilot,
+        known: table.iter().map(|(_, name)| *name).collect::<Vec<_>>().join(" "),
+    })?;
     Ok(SetModeFields {
-        base_mode: base_mode
-            | mode_flag::CUSTOM_MODE_ENABLED
-            | (fcu_base_mode & (mode_flag::SAFETY_ARMED | mode_flag::HIL_ENABLED)),
+        base_mode: base_mode | mode_flag::CUSTOM_MODE_ENABLED | (fcu_base_mode & (mode_flag::SAFETY_ARMED | mode_flag::HIL_ENABLED)),
         custom_mode: number,
     })
 }
@@ -229,19 +199,9 @@ mod tests {
             for &(number, name) in table {
                 assert_eq!(mode_name(ap, CUSTOM, number), name, "{ap}");
                 assert_eq!(custom_mode_of(ap, name), Some(number), "{ap} {name}");
-                assert_eq!(
-                    custom_mode_of(ap, &name.to_ascii_lowercase()),
-                    Some(number),
-                    "{ap} {name} lower-case"
-                );
+                assert_eq!(custom_mode_of(ap, &name.to_ascii_lowercase()), Some(number), "{ap} {name} lower-case");
                 let sent = parse_mode_request(ap, name, 0, 0);
-                assert_eq!(
-                    sent,
-                    Ok(SetModeFields {
-                        base_mode: CUSTOM,
-                        custom_mode: number
-                    })
-                );
+                assert_eq!(sent, Ok(SetModeFields { base_mode: CUSTOM, custom_mode: number }));
                 // And by number.
                 let sent = parse_mode_request(ap, &number.to_string(), 0, 0);
                 assert_eq!(sent.map(|s| s.custom_mode), Ok(number));
@@ -274,24 +234,12 @@ mod tests {
         assert_eq!(mode_name(ap, CUSTOM, 0x0103_0000), "POSCTL");
         assert_eq!(mode_name(ap, CUSTOM, 0x0006_1234), "OFFBOARD");
         // An unknown AUTO sub mode keeps its sub mode in CMODE.
-        assert_eq!(
-            mode_name(ap, CUSTOM, 0x0B04_0000),
-            format!("CMODE({})", 0x0B04_0000u32)
-        );
+        assert_eq!(mode_name(ap, CUSTOM, 0x0B04_0000), format!("CMODE({})", 0x0B04_0000u32));
         // Main mode 10 (TERMINATION) has no MAVROS name.
-        assert_eq!(
-            mode_name(ap, CUSTOM, 0x000A_0000),
-            format!("CMODE({})", 0x000A_0000u32)
-        );
+        assert_eq!(mode_name(ap, CUSTOM, 0x000A_0000), format!("CMODE({})", 0x000A_0000u32));
         // Numeric forms as stoi(s, 0, 0): hex and decimal.
-        assert_eq!(
-            parse_mode_request(ap, "0x00060000", 0, 0).map(|s| s.custom_mode),
-            Ok(0x0006_0000)
-        );
-        assert_eq!(
-            parse_mode_request(ap, "393216", 0, 0).map(|s| s.custom_mode),
-            Ok(0x0006_0000)
-        );
+        assert_eq!(parse_mode_request(ap, "0x00060000", 0, 0).map(|s| s.custom_mode), Ok(0x0006_0000));
+        assert_eq!(parse_mode_request(ap, "393216", 0, 0).map(|s| s.custom_mode), Ok(0x0006_0000));
     }
 
     #[test]
@@ -310,80 +258,28 @@ mod tests {
         let ap = Autopilot::ArduPilot;
         // Armed FCU stays armed; HIL carried; other FCU flags (e.g. GUIDED 0x08) not copied.
         let armed_hb = mode_flag::SAFETY_ARMED | 0x08 | CUSTOM;
-        assert_eq!(
-            parse_mode_request(ap, "GUIDED", 0, armed_hb),
-            Ok(SetModeFields {
-                base_mode: 0x81,
-                custom_mode: 4
-            })
-        );
-        assert_eq!(
-            parse_mode_request(ap, "LAND", 0, mode_flag::HIL_ENABLED),
-            Ok(SetModeFields {
-                base_mode: 0x21,
-                custom_mode: 9
-            })
-        );
+        assert_eq!(parse_mode_request(ap, "GUIDED", 0, armed_hb), Ok(SetModeFields { base_mode: 0x81, custom_mode: 4 }));
+        assert_eq!(parse_mode_request(ap, "LAND", 0, mode_flag::HIL_ENABLED), Ok(SetModeFields { base_mode: 0x21, custom_mode: 9 }));
         // The request's base_mode is OR-ed in.
-        assert_eq!(
-            parse_mode_request(ap, "GUIDED", 0x08, 0).map(|s| s.base_mode),
-            Ok(0x09)
-        );
+        assert_eq!(parse_mode_request(ap, "GUIDED", 0x08, 0).map(|s| s.base_mode), Ok(0x09));
         // Empty custom mode: base mode as is, even for an unknown autopilot.
-        assert_eq!(
-            parse_mode_request(Autopilot::Other(0), "", 216, mode_flag::SAFETY_ARMED),
-            Ok(SetModeFields {
-                base_mode: 216,
-                custom_mode: 0
-            })
-        );
+        assert_eq!(parse_mode_request(Autopilot::Other(0), "", 216, mode_flag::SAFETY_ARMED), Ok(SetModeFields { base_mode: 216, custom_mode: 0 }));
         // Octal as stoi base 0 reads it.
-        assert_eq!(
-            parse_mode_request(ap, "010", 0, 0).map(|s| s.custom_mode),
-            Ok(8)
-        );
+        assert_eq!(parse_mode_request(ap, "010", 0, 0).map(|s| s.custom_mode), Ok(8));
     }
 
     #[test]
     fn bad_requests_name_mode_and_autopilot() {
         let e = parse_mode_request(Autopilot::ArduPilot, "OFFBOARD", 0, 0);
-        let msg = e
-            .as_ref()
-            .err()
-            .map(ToString::to_string)
-            .unwrap_or_default();
-        assert!(
-            msg.contains("'OFFBOARD'") && msg.contains("ArduPilot"),
-            "{msg}"
-        );
+        let msg = e.as_ref().err().map(ToString::to_string).unwrap_or_default();
+        assert!(msg.contains("'OFFBOARD'") && msg.contains("ArduPilot"), "{msg}");
         assert!(msg.contains("GUIDED"), "lists known modes: {msg}");
-        let msg = parse_mode_request(Autopilot::Px4, "GUIDED", 0, 0)
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default();
+        let msg = parse_mode_request(Autopilot::Px4, "GUIDED", 0, 0).err().map(|e| e.to_string()).unwrap_or_default();
         assert!(msg.contains("'GUIDED'") && msg.contains("PX4"), "{msg}");
-        for bad in [
-            "4abc",
-            " 4",
-            "-1",
-            "+4",
-            "0x",
-            "09",
-            "99999999999",
-            "CMODE(4)",
-        ] {
-            assert!(
-                matches!(
-                    parse_mode_request(Autopilot::ArduPilot, bad, 0, 0),
-                    Err(ModeError::UnknownMode { .. })
-                ),
-                "{bad}"
-            );
+        for bad in ["4abc", " 4", "-1", "+4", "0x", "09", "99999999999", "CMODE(4)"] {
+            assert!(matches!(parse_mode_request(Autopilot::ArduPilot, bad, 0, 0), Err(ModeError::UnknownMode { .. })), "{bad}");
         }
-        assert!(matches!(
-            parse_mode_request(Autopilot::Other(0), "4", 0, 0),
-            Err(ModeError::UnsupportedAutopilot { .. })
-        ));
+        assert!(matches!(parse_mode_request(Autopilot::Other(0), "4", 0, 0), Err(ModeError::UnsupportedAutopilot { .. })));
     }
 
     #[test]

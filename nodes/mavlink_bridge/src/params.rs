@@ -214,11 +214,8 @@ impl BridgeParams {
     /// The checked configuration; `Err((parameter, what was expected))`.
     pub fn config(&self) -> Result<BridgeConfig, (String, String)> {
         let fcu = ConnectionUrl::parse(&self.fcu_url).map_err(|e| ("fcu_url".to_owned(), e.to_string()))?;
-        let gcs = if self.gcs_url.trim().is_empty() {
-            None
-        } else {
-            Some(ConnectionUrl::parse(&self.gcs_url).map_err(|e| ("gcs_url".to_owned(), e.to_string()))?)
-        };
+        let gcs =
+            if self.gcs_url.trim().is_empty() { None } else { Some(ConnectionUrl::parse(&self.gcs_url).map_err(|e| ("gcs_url".to_owned(), e.to_string()))?) };
         let (mut system_id, mut component_id) = (id("system_id", self.system_id)?, id("component_id", self.component_id)?);
         if let Some(ids) = fcu.ids {
             system_id = ids.system;
@@ -228,7 +225,10 @@ impl BridgeParams {
         let tgt_component = id("tgt_component", self.tgt_component)?;
         let version = VersionPolicy::from_param(self.mavlink_version).map_err(|e| ("mavlink_version".to_owned(), e))?;
         let heartbeat_mav_type = mav_type_from_name(&self.conn.heartbeat_mav_type).ok_or_else(|| {
-            ("conn.heartbeat_mav_type".to_owned(), format!("expected a MAV_TYPE such as ONBOARD_CONTROLLER, GCS, GENERIC; got '{}'", self.conn.heartbeat_mav_type))
+            (
+                "conn.heartbeat_mav_type".to_owned(),
+                format!("expected a MAV_TYPE such as ONBOARD_CONTROLLER, GCS, GENERIC; got '{}'", self.conn.heartbeat_mav_type),
+            )
         })?;
         let system = SystemConfig {
             tgt_system,
@@ -245,13 +245,15 @@ impl BridgeParams {
             tgt_system,
             tgt_component,
         };
-        let setpoint_frame = SetpointFrame::from_param(&self.setpoint_velocity.mav_frame).map_err(|e| ("setpoint_velocity.mav_frame".to_owned(), e.to_string()))?;
+        let setpoint_frame =
+            SetpointFrame::from_param(&self.setpoint_velocity.mav_frame).map_err(|e| ("setpoint_velocity.mav_frame".to_owned(), e.to_string()))?;
         self.safety.validate().map_err(|e| ("safety".to_owned(), e))?;
         let signing = if self.signing.key_file.is_empty() {
             None
         } else {
             let key = SigningKey::from_file(Path::new(&self.signing.key_file)).map_err(|e| ("signing.key_file".to_owned(), e.to_string()))?;
-            let link_id = u8::try_from(self.signing.link_id).map_err(|_| ("signing.link_id".to_owned(), format!("expected 0..=255, got {}", self.signing.link_id)))?;
+            let link_id =
+                u8::try_from(self.signing.link_id).map_err(|_| ("signing.link_id".to_owned(), format!("expected 0..=255, got {}", self.signing.link_id)))?;
             Some((key, link_id))
         };
         if signing.is_some() && version == VersionPolicy::V1 {

@@ -47,8 +47,7 @@
 use std::collections::VecDeque;
 
 use mavlink::dialects::ardupilotmega::{
-    MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, EXTENDED_SYS_STATE_DATA,
-    HEARTBEAT_DATA, STATUSTEXT_DATA, SYS_STATUS_DATA,
+    MavAutopilot, MavMessage, MavModeFlag, MavState, MavType, EXTENDED_SYS_STATE_DATA, HEARTBEAT_DATA, STATUSTEXT_DATA, SYS_STATUS_DATA,
 };
 use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::mavros_msgs::{ExtendedState, State, StatusText};
@@ -167,9 +166,7 @@ pub enum FcuLogLevel {
 /// logs those at WARN as `UNK(n)`, see [`statustext_log_line`]).
 pub fn statustext_log_level(severity: u8) -> Option<FcuLogLevel> {
     match severity {
-        StatusText::EMERGENCY | StatusText::ALERT | StatusText::CRITICAL | StatusText::ERROR => {
-            Some(FcuLogLevel::Error)
-        }
+        StatusText::EMERGENCY | StatusText::ALERT | StatusText::CRITICAL | StatusText::ERROR => Some(FcuLogLevel::Error),
         StatusText::WARNING | StatusText::NOTICE => Some(FcuLogLevel::Warn),
         StatusText::INFO => Some(FcuLogLevel::Info),
         StatusText::DEBUG => Some(FcuLogLevel::Debug),
@@ -262,11 +259,7 @@ impl SystemState {
     pub fn new(config: SystemConfig) -> Result<Self, SystemConfigError> {
         config.validate()?;
         let timeout_ns = seconds_to_nanos(config.conn_timeout_s);
-        let period_ns = if config.heartbeat_rate_hz > 0.0 {
-            Some(seconds_to_nanos(1.0 / config.heartbeat_rate_hz).max(1))
-        } else {
-            None
-        };
+        let period_ns = if config.heartbeat_rate_hz > 0.0 { Some(seconds_to_nanos(1.0 / config.heartbeat_rate_hz).max(1)) } else { None };
         Ok(SystemState {
             config,
             timeout_ns,
@@ -300,39 +293,19 @@ impl SystemState {
 
     /// Any message: dispatches HEARTBEAT, EXTENDED_SYS_STATE, SYS_STATUS and STATUSTEXT; other
     /// messages give `None`. `sysid`/`compid` are the sender's, from the MAVLink header.
-    pub fn handle(
-        &mut self,
-        sysid: u8,
-        compid: u8,
-        msg: &MavMessage,
-        now: Time,
-    ) -> Option<SystemOutput> {
+    pub fn handle(&mut self, sysid: u8, compid: u8, msg: &MavMessage, now: Time) -> Option<SystemOutput> {
         match msg {
-            MavMessage::HEARTBEAT(hb) => self
-                .on_heartbeat(sysid, compid, hb, now)
-                .map(SystemOutput::State),
-            MavMessage::EXTENDED_SYS_STATE(es) => self
-                .on_extended_sys_state(sysid, es, now)
-                .map(SystemOutput::ExtendedState),
-            MavMessage::SYS_STATUS(st) => self
-                .on_sys_status(sysid, compid, st, now)
-                .map(SystemOutput::Battery),
-            MavMessage::STATUSTEXT(t) => self
-                .on_statustext(sysid, t, now)
-                .map(SystemOutput::StatusText),
+            MavMessage::HEARTBEAT(hb) => self.on_heartbeat(sysid, compid, hb, now).map(SystemOutput::State),
+            MavMessage::EXTENDED_SYS_STATE(es) => self.on_extended_sys_state(sysid, es, now).map(SystemOutput::ExtendedState),
+            MavMessage::SYS_STATUS(st) => self.on_sys_status(sysid, compid, st, now).map(SystemOutput::Battery),
+            MavMessage::STATUSTEXT(t) => self.on_statustext(sysid, t, now).map(SystemOutput::StatusText),
             _ => None,
         }
     }
 
     /// A HEARTBEAT: from the target system and component, updates the state and returns the
     /// State to publish (every one, connected); from anyone else, counted and ignored.
-    pub fn on_heartbeat(
-        &mut self,
-        sysid: u8,
-        compid: u8,
-        hb: &HEARTBEAT_DATA,
-        now: Time,
-    ) -> Option<State> {
+    pub fn on_heartbeat(&mut self, sysid: u8, compid: u8, hb: &HEARTBEAT_DATA, now: Time) -> Option<State> {
         self.mark_started(now);
         if sysid != self.config.tgt_system || compid != self.config.tgt_component {
             self.counters.heartbeats_ignored += 1;
@@ -366,31 +339,16 @@ impl SystemState {
     }
 
     /// EXTENDED_SYS_STATE from the target system → `extended_state`.
-    pub fn on_extended_sys_state(
-        &mut self,
-        sysid: u8,
-        es: &EXTENDED_SYS_STATE_DATA,
-        now: Time,
-    ) -> Option<ExtendedState> {
+    pub fn on_extended_sys_state(&mut self, sysid: u8, es: &EXTENDED_SYS_STATE_DATA, now: Time) -> Option<ExtendedState> {
         self.mark_started(now);
         if !self.accept_system(sysid) {
             return None;
         }
-        Some(ExtendedState {
-            header: stamped(now),
-            vtol_state: es.vtol_state as u8,
-            landed_state: es.landed_state as u8,
-        })
+        Some(ExtendedState { header: stamped(now), vtol_state: es.vtol_state as u8, landed_state: es.landed_state as u8 })
     }
 
     /// SYS_STATUS from the target system (not from its gimbal) → `battery`.
-    pub fn on_sys_status(
-        &mut self,
-        sysid: u8,
-        compid: u8,
-        st: &SYS_STATUS_DATA,
-        now: Time,
-    ) -> Option<BatteryState> {
+    pub fn on_sys_status(&mut self, sysid: u8, compid: u8, st: &SYS_STATUS_DATA, now: Time) -> Option<BatteryState> {
         self.mark_started(now);
         if !self.accept_system(sysid) {
             return None;
@@ -411,15 +369,7 @@ impl SystemState {
         let severity = t.severity as u8;
         let text = statustext_text(&t.text[..]);
         let (level, line) = statustext_log_line(severity, &text);
-        Some(FcuText {
-            msg: StatusText {
-                header: stamped(now),
-                severity,
-                text,
-            },
-            level,
-            line,
-        })
+        Some(FcuText { msg: StatusText { header: stamped(now), severity, text }, level, line })
     }
 
     /// Call often (≥ 10 Hz): the connection timeout and the companion heartbeat.
@@ -445,11 +395,7 @@ impl SystemState {
             if due {
                 let next = self.next_hb_ns.map_or(now_ns, |n| n.saturating_add(period));
                 // Late by more than a period, or a jump: no catch-up burst.
-                self.next_hb_ns = Some(if next <= now_ns || next.saturating_sub(now_ns) > period {
-                    now_ns.saturating_add(period)
-                } else {
-                    next
-                });
+                self.next_hb_ns = Some(if next <= now_ns || next.saturating_sub(now_ns) > period { now_ns.saturating_add(period) } else { next });
                 self.counters.heartbeats_sent += 1;
                 out.heartbeat = Some(self.companion_heartbeat());
             }
@@ -518,8 +464,7 @@ impl SystemState {
 
     /// Seconds since the latest target heartbeat, `None` before one.
     pub fn since_last_heartbeat_s(&self, now: Time) -> Option<f64> {
-        self.last_hb_ns
-            .map(|t| now.as_nanos().saturating_sub(t) as f64 / NANOS_PER_S)
+        self.last_hb_ns.map(|t| now.as_nanos().saturating_sub(t) as f64 / NANOS_PER_S)
     }
 
     /// Target heartbeats per second over the last `rate_window_s` (or since the first message
@@ -528,11 +473,7 @@ impl SystemState {
         let now_ns = now.as_nanos();
         let window_ns = seconds_to_nanos(self.config.rate_window_s);
         let from = now_ns.saturating_sub(window_ns);
-        let n = self
-            .hb_times_ns
-            .iter()
-            .filter(|&&t| t > from && t <= now_ns)
-            .count();
+        let n = self.hb_times_ns.iter().filter(|&&t| t > from && t <= now_ns).count();
         let span_ns = match self.started_ns {
             Some(start) => now_ns.saturating_sub(start).min(window_ns),
             None => return 0.0,
@@ -573,34 +514,14 @@ impl SystemState {
 
 /// MAVROS `publish_disconnection`.
 fn disconnected_state(now: Time) -> State {
-    State {
-        header: stamped(now),
-        connected: false,
-        armed: false,
-        guided: false,
-        manual_input: false,
-        mode: String::new(),
-        system_status: MAV_STATE_UNINIT,
-    }
+    State { header: stamped(now), connected: false, armed: false, guided: false, manual_input: false, mode: String::new(), system_status: MAV_STATE_UNINIT }
 }
 
 /// SYS_STATUS → sensor_msgs/BatteryState, MAVROS `handle_sys_status` with NaN for unmeasured.
 pub fn battery_from_sys_status(st: &SYS_STATUS_DATA, now: Time) -> BatteryState {
-    let voltage = if st.voltage_battery == VOLTAGE_UNKNOWN_MV {
-        f32::NAN
-    } else {
-        f32::from(st.voltage_battery) / 1000.0
-    };
-    let current = if st.current_battery == CURRENT_UNKNOWN_CA {
-        f32::NAN
-    } else {
-        -(f32::from(st.current_battery) / 100.0)
-    };
-    let percentage = if st.battery_remaining == REMAINING_UNKNOWN_PCT {
-        f32::NAN
-    } else {
-        f32::from(st.battery_remaining) / 100.0
-    };
+    let voltage = if st.voltage_battery == VOLTAGE_UNKNOWN_MV { f32::NAN } else { f32::from(st.voltage_battery) / 1000.0 };
+    let current = if st.current_battery == CURRENT_UNKNOWN_CA { f32::NAN } else { -(f32::from(st.current_battery) / 100.0) };
+    let percentage = if st.battery_remaining == REMAINING_UNKNOWN_PCT { f32::NAN } else { f32::from(st.battery_remaining) / 100.0 };
     BatteryState {
         header: stamped(now),
         voltage,
@@ -630,10 +551,7 @@ fn statustext_text(bytes: &[u8]) -> String {
 }
 
 fn stamped(now: Time) -> Header {
-    Header {
-        stamp: now,
-        frame_id: String::new(),
-    }
+    Header { stamp: now, frame_id: String::new() }
 }
 
 fn seconds_to_nanos(s: f64) -> i64 {
@@ -644,10 +562,8 @@ fn seconds_to_nanos(s: f64) -> i64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use mavlink::dialects::ardupilotmega::{MavLandedState, MavSeverity, MavSysStatusSensor, MavVtolState};
     use mavlink_wire::modes::{px4_custom_mode, px4_main};
-    use mavlink::dialects::ardupilotmega::{
-        MavLandedState, MavSeverity, MavSysStatusSensor, MavVtolState,
-    };
 
     fn t(s: f64) -> Time {
         Time::from_nanos((s * 1e9).round() as i64)
@@ -660,12 +576,7 @@ mod tests {
         }
     }
 
-    fn hb(
-        autopilot: MavAutopilot,
-        base_mode: u8,
-        custom_mode: u32,
-        status: MavState,
-    ) -> HEARTBEAT_DATA {
+    fn hb(autopilot: MavAutopilot, base_mode: u8, custom_mode: u32, status: MavState) -> HEARTBEAT_DATA {
         HEARTBEAT_DATA {
             custom_mode,
             mavtype: MavType::MAV_TYPE_QUADROTOR,
@@ -678,12 +589,7 @@ mod tests {
 
     fn copter_guided_armed() -> HEARTBEAT_DATA {
         // ArduCopter in GUIDED, armed: CUSTOM_MODE | STABILIZE | GUIDED | SAFETY_ARMED.
-        hb(
-            MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-            0x01 | 0x10 | 0x08 | 0x80,
-            4,
-            MavState::MAV_STATE_ACTIVE,
-        )
+        hb(MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA, 0x01 | 0x10 | 0x08 | 0x80, 4, MavState::MAV_STATE_ACTIVE)
     }
 
     fn sys_status(mv: u16, ca: i16, pct: i8) -> SYS_STATUS_DATA {
@@ -705,10 +611,7 @@ mod tests {
     }
 
     fn text(severity: MavSeverity, s: &str) -> STATUSTEXT_DATA {
-        STATUSTEXT_DATA {
-            severity,
-            text: s.into(),
-        }
+        STATUSTEXT_DATA { severity, text: s.into() }
     }
 
     #[test]
@@ -721,9 +624,7 @@ mod tests {
         for i in 0..5 {
             let now = t(1.0 + f64::from(i));
             let st = s.on_heartbeat(1, 1, &copter_guided_armed(), now);
-            let Some(st) = st else {
-                panic!("no state for heartbeat {i}")
-            };
+            let Some(st) = st else { panic!("no state for heartbeat {i}") };
             assert!(st.connected);
             assert!(st.armed);
             assert!(st.guided);
@@ -743,17 +644,7 @@ mod tests {
         let set = modes::parse_mode_request(s.autopilot(), "LAND", 0, s.last_base_mode());
         assert_eq!(set.map(|f| (f.base_mode, f.custom_mode)), Ok((0x81, 9)));
         // system_status is passed through; manual_input from its flag.
-        let st = s.on_heartbeat(
-            1,
-            1,
-            &hb(
-                MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA,
-                0x01 | 0x40,
-                0,
-                MavState::MAV_STATE_STANDBY,
-            ),
-            t(6.0),
-        );
+        let st = s.on_heartbeat(1, 1, &hb(MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA, 0x01 | 0x40, 0, MavState::MAV_STATE_STANDBY), t(6.0));
         let Some(st) = st else { panic!("no state") };
         assert_eq!((st.armed, st.guided, st.manual_input), (false, false, true));
         assert_eq!(st.mode, "STABILIZE");
@@ -771,22 +662,13 @@ mod tests {
             MavState::MAV_STATE_ACTIVE,
         );
         let out = s.handle(1, 1, &MavMessage::HEARTBEAT(beat), t(0.5));
-        let Some(SystemOutput::State(st)) = out else {
-            panic!("{out:?}")
-        };
+        let Some(SystemOutput::State(st)) = out else { panic!("{out:?}") };
         assert_eq!(st.mode, "OFFBOARD");
         assert!(st.armed && st.guided && st.connected);
         assert_eq!(s.autopilot(), Autopilot::Px4);
         // Disarmed, AUTO.LOITER.
-        let beat = hb(
-            MavAutopilot::MAV_AUTOPILOT_PX4,
-            mode_flag::CUSTOM_MODE_ENABLED,
-            0x0304_0000,
-            MavState::MAV_STATE_STANDBY,
-        );
-        let Some(st) = s.on_heartbeat(1, 1, &beat, t(1.5)) else {
-            panic!()
-        };
+        let beat = hb(MavAutopilot::MAV_AUTOPILOT_PX4, mode_flag::CUSTOM_MODE_ENABLED, 0x0304_0000, MavState::MAV_STATE_STANDBY);
+        let Some(st) = s.on_heartbeat(1, 1, &beat, t(1.5)) else { panic!() };
         assert_eq!(st.mode, "AUTO.LOITER");
         assert!(!st.armed);
     }
@@ -796,10 +678,7 @@ mod tests {
         let mut s = sys();
         // A GCS (255/190), another vehicle (2/1), a camera on the FCU's system (1/100).
         for (sysid, compid) in [(255, 190), (2, 1), (1, 100), (1, 191)] {
-            assert_eq!(
-                s.on_heartbeat(sysid, compid, &copter_guided_armed(), t(1.0)),
-                None
-            );
+            assert_eq!(s.on_heartbeat(sysid, compid, &copter_guided_armed(), t(1.0)), None);
         }
         assert!(!s.is_connected());
         assert_eq!(s.autopilot(), Autopilot::Other(0));
@@ -807,40 +686,17 @@ mod tests {
         assert_eq!(s.counters().heartbeats_ignored, 4);
         assert_eq!(s.counters().heartbeats, 0);
         // Other messages: target system only (any component), SYS_STATUS not from a gimbal.
-        let es = EXTENDED_SYS_STATE_DATA {
-            vtol_state: MavVtolState::MAV_VTOL_STATE_MC,
-            landed_state: MavLandedState::MAV_LANDED_STATE_IN_AIR,
-        };
+        let es = EXTENDED_SYS_STATE_DATA { vtol_state: MavVtolState::MAV_VTOL_STATE_MC, landed_state: MavLandedState::MAV_LANDED_STATE_IN_AIR };
         assert_eq!(s.on_extended_sys_state(2, &es, t(1.0)), None);
-        let Some(e) = s.on_extended_sys_state(1, &es, t(1.0)) else {
-            panic!()
-        };
-        assert_eq!(
-            (e.vtol_state, e.landed_state),
-            (3, ExtendedState::LANDED_STATE_IN_AIR)
-        );
-        assert_eq!(
-            s.on_sys_status(1, MAV_COMP_ID_GIMBAL, &sys_status(12000, 100, 50), t(1.0)),
-            None
-        );
-        assert_eq!(
-            s.on_statustext(3, &text(MavSeverity::MAV_SEVERITY_INFO, "x"), t(1.0)),
-            None
-        );
+        let Some(e) = s.on_extended_sys_state(1, &es, t(1.0)) else { panic!() };
+        assert_eq!((e.vtol_state, e.landed_state), (3, ExtendedState::LANDED_STATE_IN_AIR));
+        assert_eq!(s.on_sys_status(1, MAV_COMP_ID_GIMBAL, &sys_status(12000, 100, 50), t(1.0)), None);
+        assert_eq!(s.on_statustext(3, &text(MavSeverity::MAV_SEVERITY_INFO, "x"), t(1.0)), None);
         assert_eq!(s.counters().messages_ignored, 3);
         // Other ids for the target: configurable.
-        let mut s = SystemState::new(SystemConfig {
-            tgt_system: 2,
-            tgt_component: 1,
-            ..SystemConfig::default()
-        })
-        .unwrap_or_else(|e| panic!("{e}"));
-        assert!(s
-            .on_heartbeat(1, 1, &copter_guided_armed(), t(0.0))
-            .is_none());
-        assert!(s
-            .on_heartbeat(2, 1, &copter_guided_armed(), t(0.0))
-            .is_some());
+        let mut s = SystemState::new(SystemConfig { tgt_system: 2, tgt_component: 1, ..SystemConfig::default() }).unwrap_or_else(|e| panic!("{e}"));
+        assert!(s.on_heartbeat(1, 1, &copter_guided_armed(), t(0.0)).is_none());
+        assert!(s.on_heartbeat(2, 1, &copter_guided_armed(), t(0.0)).is_some());
     }
 
     #[test]
@@ -850,16 +706,12 @@ mod tests {
         for i in 0..30 {
             assert_eq!(s.tick(t(f64::from(i) * 0.5)).state, None);
         }
-        assert!(s
-            .on_heartbeat(1, 1, &copter_guided_armed(), t(20.0))
-            .is_some());
+        assert!(s.on_heartbeat(1, 1, &copter_guided_armed(), t(20.0)).is_some());
         // 9.9 s later: still connected.
         assert_eq!(s.tick(t(29.9)).state, None);
         assert!(s.is_connected());
         // Exactly 10 s: the disconnected State, once.
-        let Some(st) = s.tick(t(30.0)).state else {
-            panic!("no disconnection at 10 s")
-        };
+        let Some(st) = s.tick(t(30.0)).state else { panic!("no disconnection at 10 s") };
         assert!(!st.connected && !st.armed && !st.guided && !st.manual_input);
         assert_eq!(st.mode, "");
         assert_eq!(st.system_status, MAV_STATE_UNINIT);
@@ -874,9 +726,7 @@ mod tests {
         }
         assert_eq!(s.counters().disconnects, 1);
         // Reconnect: a connected State at once, and the timeout runs again.
-        let Some(st) = s.on_heartbeat(1, 1, &copter_guided_armed(), t(50.0)) else {
-            panic!()
-        };
+        let Some(st) = s.on_heartbeat(1, 1, &copter_guided_armed(), t(50.0)) else { panic!() };
         assert!(st.connected);
         assert!(s.is_connected());
         assert_eq!(s.counters().connects, 2);
@@ -890,85 +740,43 @@ mod tests {
         assert_eq!(s.counters().disconnects, 2);
         // A clock that went backwards does not time out.
         let mut s = sys();
-        assert!(s
-            .on_heartbeat(1, 1, &copter_guided_armed(), t(100.0))
-            .is_some());
+        assert!(s.on_heartbeat(1, 1, &copter_guided_armed(), t(100.0)).is_some());
         assert_eq!(s.tick(t(5.0)).state, None);
         assert!(s.is_connected());
     }
 
     #[test]
     fn custom_conn_timeout_and_bad_config() {
-        let mut s = SystemState::new(SystemConfig {
-            conn_timeout_s: 2.5,
-            ..SystemConfig::default()
-        })
-        .unwrap_or_else(|e| panic!("{e}"));
-        assert!(s
-            .on_heartbeat(1, 1, &copter_guided_armed(), t(0.0))
-            .is_some());
+        let mut s = SystemState::new(SystemConfig { conn_timeout_s: 2.5, ..SystemConfig::default() }).unwrap_or_else(|e| panic!("{e}"));
+        assert!(s.on_heartbeat(1, 1, &copter_guided_armed(), t(0.0)).is_some());
         assert!(s.tick(t(2.4)).state.is_none());
         assert!(s.tick(t(2.5)).state.is_some());
         for bad in [0.0, -1.0, f64::NAN, f64::INFINITY] {
-            let cfg = SystemConfig {
-                conn_timeout_s: bad,
-                ..SystemConfig::default()
-            };
-            assert!(matches!(
-                SystemState::new(cfg),
-                Err(SystemConfigError::ConnTimeout(_))
-            ));
+            let cfg = SystemConfig { conn_timeout_s: bad, ..SystemConfig::default() };
+            assert!(matches!(SystemState::new(cfg), Err(SystemConfigError::ConnTimeout(_))));
         }
         for bad in [-1.0, f64::NAN, f64::INFINITY] {
-            let cfg = SystemConfig {
-                heartbeat_rate_hz: bad,
-                ..SystemConfig::default()
-            };
-            assert!(matches!(
-                SystemState::new(cfg),
-                Err(SystemConfigError::HeartbeatRate(_))
-            ));
+            let cfg = SystemConfig { heartbeat_rate_hz: bad, ..SystemConfig::default() };
+            assert!(matches!(SystemState::new(cfg), Err(SystemConfigError::HeartbeatRate(_))));
         }
-        let cfg = SystemConfig {
-            rate_window_s: 0.0,
-            ..SystemConfig::default()
-        };
-        assert!(matches!(
-            SystemState::new(cfg),
-            Err(SystemConfigError::RateWindow(_))
-        ));
+        let cfg = SystemConfig { rate_window_s: 0.0, ..SystemConfig::default() };
+        assert!(matches!(SystemState::new(cfg), Err(SystemConfigError::RateWindow(_))));
     }
 
     #[test]
     fn battery_from_sys_status_conversions() {
         let mut s = sys();
-        let out = s.handle(
-            1,
-            1,
-            &MavMessage::SYS_STATUS(sys_status(12_345, 1_520, 87)),
-            t(3.0),
-        );
-        let Some(SystemOutput::Battery(b)) = out else {
-            panic!("{out:?}")
-        };
+        let out = s.handle(1, 1, &MavMessage::SYS_STATUS(sys_status(12_345, 1_520, 87)), t(3.0));
+        let Some(SystemOutput::Battery(b)) = out else { panic!("{out:?}") };
         assert_eq!(b.voltage, 12.345);
         // 15.2 A drawn: negative (discharging).
         assert_eq!(b.current, -15.2);
         assert_eq!(b.percentage, 0.87);
         assert!(b.charge.is_nan() && b.capacity.is_nan() && b.design_capacity.is_nan());
         assert!(b.temperature.is_nan());
-        assert_eq!(
-            b.power_supply_status,
-            BatteryState::POWER_SUPPLY_STATUS_DISCHARGING
-        );
-        assert_eq!(
-            b.power_supply_health,
-            BatteryState::POWER_SUPPLY_HEALTH_UNKNOWN
-        );
-        assert_eq!(
-            b.power_supply_technology,
-            BatteryState::POWER_SUPPLY_TECHNOLOGY_UNKNOWN
-        );
+        assert_eq!(b.power_supply_status, BatteryState::POWER_SUPPLY_STATUS_DISCHARGING);
+        assert_eq!(b.power_supply_health, BatteryState::POWER_SUPPLY_HEALTH_UNKNOWN);
+        assert_eq!(b.power_supply_technology, BatteryState::POWER_SUPPLY_TECHNOLOGY_UNKNOWN);
         assert!(b.present);
         assert!(b.cell_voltage.is_empty() && b.cell_temperature.is_empty());
         assert_eq!((b.location.as_str(), b.serial_number.as_str()), ("", ""));
@@ -998,15 +806,8 @@ mod tests {
         ];
         let mut s = sys();
         for (sev, level) in cases {
-            let out = s.handle(
-                1,
-                1,
-                &MavMessage::STATUSTEXT(text(sev, "PreArm: GPS")),
-                t(2.0),
-            );
-            let Some(SystemOutput::StatusText(ft)) = out else {
-                panic!("{out:?}")
-            };
+            let out = s.handle(1, 1, &MavMessage::STATUSTEXT(text(sev, "PreArm: GPS")), t(2.0));
+            let Some(SystemOutput::StatusText(ft)) = out else { panic!("{out:?}") };
             assert_eq!(ft.level, level, "{sev:?}");
             assert_eq!(ft.msg.severity, sev as u8);
             assert_eq!(ft.msg.text, "PreArm: GPS");
@@ -1018,35 +819,23 @@ mod tests {
         assert_eq!(MAV_SEVERITY_DEBUG as u8, StatusText::DEBUG);
         // An unknown severity (only reachable as a raw u8): WARN with UNK(n).
         assert_eq!(statustext_log_level(9), None);
-        assert_eq!(
-            statustext_log_line(9, "hi"),
-            (FcuLogLevel::Warn, "FCU: UNK(9): hi".to_owned())
-        );
+        assert_eq!(statustext_log_line(9, "hi"), (FcuLogLevel::Warn, "FCU: UNK(9): hi".to_owned()));
         // A full 50-byte text (no NUL) is kept whole; invalid UTF-8 is replaced, not dropped.
         let full = "x".repeat(50);
-        let Some(ft) = s.on_statustext(1, &text(MAV_SEVERITY_INFO, &full), t(2.0)) else {
-            panic!()
-        };
+        let Some(ft) = s.on_statustext(1, &text(MAV_SEVERITY_INFO, &full), t(2.0)) else { panic!() };
         assert_eq!(ft.msg.text, full);
         let mut raw = [0u8; 50];
         raw[..4].copy_from_slice(&[b'o', 0xFF, b'k', 0]);
         raw[5] = b'z'; // after the NUL: not part of the text
-        let st = STATUSTEXT_DATA {
-            severity: MAV_SEVERITY_INFO,
-            text: raw.into(),
-        };
-        let Some(ft) = s.on_statustext(1, &st, t(2.0)) else {
-            panic!()
-        };
+        let st = STATUSTEXT_DATA { severity: MAV_SEVERITY_INFO, text: raw.into() };
+        let Some(ft) = s.on_statustext(1, &st, t(2.0)) else { panic!() };
         assert_eq!(ft.msg.text, "o\u{FFFD}k");
     }
 
     #[test]
     fn outgoing_heartbeat_fields() {
         let s = sys();
-        let MavMessage::HEARTBEAT(h) = s.companion_heartbeat() else {
-            panic!("not a heartbeat")
-        };
+        let MavMessage::HEARTBEAT(h) = s.companion_heartbeat() else { panic!("not a heartbeat") };
         assert_eq!(h.mavtype, MavType::MAV_TYPE_ONBOARD_CONTROLLER);
         assert_eq!(h.mavtype as u8, 18);
         assert_eq!(h.autopilot, MavAutopilot::MAV_AUTOPILOT_INVALID);
@@ -1060,22 +849,13 @@ mod tests {
         assert_eq!(h.system_status, MavState::MAV_STATE_ACTIVE);
         assert_eq!(h.mavlink_version, 3);
         // base_mode 0 on request.
-        let s = SystemState::new(SystemConfig {
-            heartbeat_base_mode: 0,
-            ..SystemConfig::default()
-        })
-        .unwrap_or_else(|e| panic!("{e}"));
-        let MavMessage::HEARTBEAT(h) = s.companion_heartbeat() else {
-            panic!()
-        };
+        let s = SystemState::new(SystemConfig { heartbeat_base_mode: 0, ..SystemConfig::default() }).unwrap_or_else(|e| panic!("{e}"));
+        let MavMessage::HEARTBEAT(h) = s.companion_heartbeat() else { panic!() };
         assert_eq!(h.base_mode.bits(), 0);
     }
 
     fn sent_at(s: &mut SystemState, times: impl IntoIterator<Item = f64>) -> Vec<f64> {
-        times
-            .into_iter()
-            .filter(|&x| s.tick(t(x)).heartbeat.is_some())
-            .collect()
+        times.into_iter().filter(|&x| s.tick(t(x)).heartbeat.is_some()).collect()
     }
 
     #[test]
@@ -1089,10 +869,7 @@ mod tests {
             assert!((x - k as f64).abs() < 1e-6, "{sent:?}");
         }
         // Jitter does not drift: ticks at 5.03, 6.02, 6.99 (early: not yet), 7.01.
-        assert_eq!(
-            sent_at(&mut s, [5.03, 6.02, 6.99, 7.01]),
-            vec![5.03, 6.02, 7.01]
-        );
+        assert_eq!(sent_at(&mut s, [5.03, 6.02, 6.99, 7.01]), vec![5.03, 6.02, 7.01]);
         // A jump of 60 s: one heartbeat, then a full period later, no catch-up burst.
         let sent = sent_at(&mut s, [67.5, 67.55, 67.6, 68.0, 68.49, 68.5]);
         assert_eq!(sent, vec![67.5, 68.5]);
@@ -1101,22 +878,11 @@ mod tests {
         assert_eq!(sent, vec![1.0, 2.0, 3.0]);
         assert_eq!(s.counters().heartbeats_sent, 5 + 3 + 2 + 3);
         // Rate 0: none.
-        let mut s = SystemState::new(SystemConfig {
-            heartbeat_rate_hz: 0.0,
-            ..SystemConfig::default()
-        })
-        .unwrap_or_else(|e| panic!("{e}"));
+        let mut s = SystemState::new(SystemConfig { heartbeat_rate_hz: 0.0, ..SystemConfig::default() }).unwrap_or_else(|e| panic!("{e}"));
         assert!(sent_at(&mut s, (0..50).map(f64::from)).is_empty());
         // 2 Hz.
-        let mut s = SystemState::new(SystemConfig {
-            heartbeat_rate_hz: 2.0,
-            ..SystemConfig::default()
-        })
-        .unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(
-            sent_at(&mut s, (0..20).map(|i| f64::from(i) * 0.25)).len(),
-            10
-        );
+        let mut s = SystemState::new(SystemConfig { heartbeat_rate_hz: 2.0, ..SystemConfig::default() }).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(sent_at(&mut s, (0..20).map(|i| f64::from(i) * 0.25)).len(), 10);
     }
 
     #[test]

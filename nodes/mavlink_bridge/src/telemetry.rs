@@ -16,9 +16,7 @@ use plume_interfaces::std_msgs::{Float64, Header};
 
 use plume_frames::{vector_frd_to_flu, Quat, Vec3};
 
-use crate::frames::{
-    attitude_euler_to_enu, attitude_quaternion_to_enu, compass_hdg_deg, local_position_ned_to_enu, rel_alt_m, AttitudeEnu,
-};
+use crate::frames::{attitude_euler_to_enu, attitude_quaternion_to_enu, compass_hdg_deg, local_position_ned_to_enu, rel_alt_m, AttitudeEnu};
 
 /// Standard gravity (m/s²): RAW_IMU from ArduPilot is in milli-g.
 const G_MPS2: f64 = 9.80665;
@@ -211,7 +209,14 @@ mod tests {
         let mut tm = Telemetry::new(TelemetryFrames::default());
         // yaw 90° NED (facing east), yawing at 0.1 rad/s (FRD z down = clockwise)
         let q = Quat::from_rpy(0.0, 0.0, FRAC_PI_2);
-        let att = MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA { q1: q.w as f32, q2: q.x as f32, q3: q.y as f32, q4: q.z as f32, yawspeed: 0.1, ..Default::default() });
+        let att = MavMessage::ATTITUDE_QUATERNION(apm::ATTITUDE_QUATERNION_DATA {
+            q1: q.w as f32,
+            q2: q.x as f32,
+            q3: q.y as f32,
+            q4: q.z as f32,
+            yawspeed: 0.1,
+            ..Default::default()
+        });
         let out = tm.handle(&att, true, t());
         let TelemetryOutput::Imu(imu) = &out[0] else { panic!("{out:?}") };
         assert_eq!(imu.header.frame_id, "base_link");
@@ -257,7 +262,14 @@ mod tests {
     #[test]
     fn global_and_mount() {
         let mut tm = Telemetry::new(TelemetryFrames::default());
-        let g = MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA { lat: 447_275_000, lon: -930_975_000, alt: 295_500, relative_alt: 5_500, hdg: 9_000, ..Default::default() });
+        let g = MavMessage::GLOBAL_POSITION_INT(apm::GLOBAL_POSITION_INT_DATA {
+            lat: 447_275_000,
+            lon: -930_975_000,
+            alt: 295_500,
+            relative_alt: 5_500,
+            hdg: 9_000,
+            ..Default::default()
+        });
         let out = tm.handle(&g, true, t());
         assert_eq!(out.len(), 3);
         let TelemetryOutput::Global(f) = &out[0] else { panic!() };

@@ -76,10 +76,7 @@ pub struct HostPort {
 
 impl HostPort {
     fn new(host: impl Into<String>, port: u16) -> Self {
-        Self {
-            host: host.into(),
-            port,
-        }
+        Self { host: host.into(), port }
     }
 
     /// True when the host is `localhost`, an IPv4 address in 127.0.0.0/8 or `::1`.
@@ -147,9 +144,7 @@ impl Endpoint {
     /// a bind on `0.0.0.0`. Tests use it to refuse a URL that could reach outside the machine.
     pub fn is_loopback_only(&self) -> bool {
         match self {
-            Endpoint::Udp { bind, remote } => {
-                bind.is_loopback() && remote.as_ref().is_none_or(HostPort::is_loopback)
-            }
+            Endpoint::Udp { bind, remote } => bind.is_loopback() && remote.as_ref().is_none_or(HostPort::is_loopback),
             Endpoint::UdpBroadcast { .. } | Endpoint::Serial { .. } => false,
             Endpoint::TcpClient { server } => server.is_loopback(),
             Endpoint::TcpServer { bind } => bind.is_loopback(),
@@ -178,10 +173,7 @@ pub struct ConnectionUrl {
 impl ConnectionUrl {
     /// Parses a MAVROS connection URL (see the module docs for the accepted forms).
     pub fn parse(url: &str) -> Result<Self, UrlError> {
-        parse(url).map_err(|problem| UrlError {
-            url: url.to_owned(),
-            problem,
-        })
+        parse(url).map_err(|problem| UrlError { url: url.to_owned(), problem })
     }
 
     /// See [`Endpoint::is_loopback_only`].
@@ -201,21 +193,14 @@ impl FromStr for ConnectionUrl {
 impl fmt::Display for ConnectionUrl {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let slash_for_query = match self.endpoint {
-            Endpoint::Udp {
-                ref bind,
-                ref remote,
-            } => {
+            Endpoint::Udp { ref bind, ref remote } => {
                 write!(f, "udp://{bind}@")?;
                 if let Some(remote) = remote {
                     write!(f, "{remote}")?;
                 }
                 "/"
             }
-            Endpoint::UdpBroadcast {
-                ref bind,
-                remote_port,
-                permanent,
-            } => {
+            Endpoint::UdpBroadcast { ref bind, remote_port, permanent } => {
                 let scheme = if permanent { "udp-pb" } else { "udp-b" };
                 write!(f, "{scheme}://{bind}@:{remote_port}")?;
                 "/"
@@ -228,16 +213,8 @@ impl fmt::Display for ConnectionUrl {
                 write!(f, "tcp-l://{bind}")?;
                 "/"
             }
-            Endpoint::Serial {
-                ref path,
-                baud,
-                flow_control,
-            } => {
-                let scheme = if flow_control {
-                    "serial-hwfc"
-                } else {
-                    "serial"
-                };
+            Endpoint::Serial { ref path, baud, flow_control } => {
+                let scheme = if flow_control { "serial-hwfc" } else { "serial" };
                 write!(f, "{scheme}://{path}:{baud}")?;
                 ""
             }
@@ -275,9 +252,7 @@ pub enum UrlProblem {
     )]
     NotAUrl,
     /// A scheme libmavconn does not know.
-    #[error(
-        "unknown scheme '{0}'; expected udp, udp-b, udp-pb, tcp, tcp-l, serial or serial-hwfc"
-    )]
+    #[error("unknown scheme '{0}'; expected udp, udp-b, udp-pb, tcp, tcp-l, serial or serial-hwfc")]
     UnknownScheme(String),
     /// UDP URL without the `@` between bind and remote side.
     #[error("UDP URL needs '@' between the bind and the remote side (e.g. udp://:14540@localhost:14557)")]
@@ -332,10 +307,7 @@ fn parse(url: &str) -> Result<ConnectionUrl, UrlProblem> {
         if let Some((_, query)) = url.split_once('?') {
             return Err(UrlProblem::MisplacedQuery(query.to_owned()));
         }
-        return Ok(ConnectionUrl {
-            endpoint: parse_serial(url, false)?,
-            ids: None,
-        });
+        return Ok(ConnectionUrl { endpoint: parse_serial(url, false)?, ids: None });
     };
     let scheme = scheme.to_ascii_lowercase();
     // libmavconn: host = up to the first '/', lower-cased; then path up to '?', then query.
@@ -348,10 +320,7 @@ fn parse(url: &str) -> Result<ConnectionUrl, UrlProblem> {
         Some((p, q)) => (p, Some(q)),
         None => (path_and_query, None),
     };
-    let is_network = matches!(
-        scheme.as_str(),
-        "udp" | "udp-b" | "udp-pb" | "tcp" | "tcp-l"
-    );
+    let is_network = matches!(scheme.as_str(), "udp" | "udp-b" | "udp-pb" | "tcp" | "tcp-l");
     if is_network {
         if let Some((_, q)) = host.split_once('?') {
             return Err(UrlProblem::MisplacedQuery(q.to_owned()));
@@ -362,12 +331,8 @@ fn parse(url: &str) -> Result<ConnectionUrl, UrlProblem> {
     }
     let endpoint = match scheme.as_str() {
         "udp" | "udp-b" | "udp-pb" => parse_udp(&host, scheme.as_str())?,
-        "tcp" => Endpoint::TcpClient {
-            server: parse_host(&host, DEFAULT_TCP_SERVER_HOST, DEFAULT_TCP_PORT, false)?,
-        },
-        "tcp-l" => Endpoint::TcpServer {
-            bind: parse_host(&host, DEFAULT_BIND_HOST, DEFAULT_TCP_PORT, true)?,
-        },
+        "tcp" => Endpoint::TcpClient { server: parse_host(&host, DEFAULT_TCP_SERVER_HOST, DEFAULT_TCP_PORT, false)? },
+        "tcp-l" => Endpoint::TcpServer { bind: parse_host(&host, DEFAULT_BIND_HOST, DEFAULT_TCP_PORT, true)? },
         "serial" | "serial-hwfc" => {
             if !host.is_empty() {
                 return Err(UrlProblem::SerialHost(host));
@@ -389,19 +354,12 @@ fn parse_udp(hosts: &str, scheme: &str) -> Result<Endpoint, UrlProblem> {
     let bind = parse_host(bind_pair, DEFAULT_BIND_HOST, DEFAULT_UDP_BIND_PORT, true)?;
     let remote = parse_host(remote_pair, "", DEFAULT_UDP_REMOTE_PORT, false)?;
     Ok(match scheme {
-        "udp" => Endpoint::Udp {
-            bind,
-            remote: (!remote.host.is_empty()).then_some(remote),
-        },
+        "udp" => Endpoint::Udp { bind, remote: (!remote.host.is_empty()).then_some(remote) },
         _ => {
             if !remote.host.is_empty() {
                 return Err(UrlProblem::BroadcastRemoteHost(remote.host));
             }
-            Endpoint::UdpBroadcast {
-                bind,
-                remote_port: remote.port,
-                permanent: scheme == "udp-pb",
-            }
+            Endpoint::UdpBroadcast { bind, remote_port: remote.port, permanent: scheme == "udp-pb" }
         }
     })
 }
@@ -412,11 +370,7 @@ fn parse_serial(path: &str, flow_control: bool) -> Result<Endpoint, UrlProblem> 
         None => (path, None),
         Some((device, baud)) => (device, Some(baud)),
     };
-    let device = if device.is_empty() {
-        DEFAULT_SERIAL_DEVICE
-    } else {
-        device
-    };
+    let device = if device.is_empty() { DEFAULT_SERIAL_DEVICE } else { device };
     let baud = match baud {
         None => DEFAULT_SERIAL_BAUD,
         Some(b) => match parse_digits::<u32>(b) {
@@ -424,26 +378,15 @@ fn parse_serial(path: &str, flow_control: bool) -> Result<Endpoint, UrlProblem> 
             _ => return Err(UrlProblem::BadBaud(b.to_owned())),
         },
     };
-    Ok(Endpoint::Serial {
-        path: device.to_owned(),
-        baud,
-        flow_control,
-    })
+    Ok(Endpoint::Serial { path: device.to_owned(), baud, flow_control })
 }
 
 /// `url_parse_host`: `host`, `host:port`, `:port` or empty; the missing parts take the defaults.
 /// `bind_side` allows port 0 (an ephemeral port).
-fn parse_host(
-    s: &str,
-    def_host: &str,
-    def_port: u16,
-    bind_side: bool,
-) -> Result<HostPort, UrlProblem> {
+fn parse_host(s: &str, def_host: &str, def_port: u16, bind_side: bool) -> Result<HostPort, UrlProblem> {
     // Extension: [v6addr] or [v6addr]:port.
     if let Some(inner) = s.strip_prefix('[') {
-        let (addr, after) = inner
-            .split_once(']')
-            .ok_or_else(|| UrlProblem::BadHost(s.to_owned()))?;
+        let (addr, after) = inner.split_once(']').ok_or_else(|| UrlProblem::BadHost(s.to_owned()))?;
         if addr.parse::<Ipv6Addr>().is_err() {
             return Err(UrlProblem::BadHost(addr.to_owned()));
         }
@@ -466,9 +409,7 @@ fn parse_host(
     if host.bytes().all(|b| b.is_ascii_digit()) {
         return Err(UrlProblem::NumericHost(host.to_owned()));
     }
-    let host_chars_ok = host
-        .bytes()
-        .all(|b| b.is_ascii_alphanumeric() || matches!(b, b'.' | b'-' | b'_'));
+    let host_chars_ok = host.bytes().all(|b| b.is_ascii_alphanumeric() || matches!(b, b'.' | b'-' | b'_'));
     if !host_chars_ok || host.starts_with(['.', '-']) {
         return Err(UrlProblem::BadHost(host.to_owned()));
     }
@@ -501,10 +442,7 @@ fn parse_ids(query: &str) -> Result<LinkIds, UrlProblem> {
         Some(Some(n)) if n > 0 => Ok(n),
         _ => Err(UrlProblem::BadId(s.to_owned())),
     };
-    Ok(LinkIds {
-        system: id(sys)?,
-        component: id(comp)?,
-    })
+    Ok(LinkIds { system: id(sys)?, component: id(comp)? })
 }
 
 fn is_loopback_host(host: &str) -> bool {
@@ -549,263 +487,93 @@ mod tests {
     #[test]
     fn udp_forms_and_defaults() {
         // MAVROS px4.launch default fcu_url.
-        assert_eq!(
-            ok("udp://:14540@localhost:14557").endpoint,
-            udp(hp("0.0.0.0", 14540), Some(hp("localhost", 14557)))
-        );
+        assert_eq!(ok("udp://:14540@localhost:14557").endpoint, udp(hp("0.0.0.0", 14540), Some(hp("localhost", 14557))));
         // MAVROS README: gcs_url:=udp://@ — everything defaulted, remote learnt.
         assert_eq!(ok("udp://@").endpoint, udp(hp("0.0.0.0", 14555), None));
         // The comment in url_parse_udp.
-        assert_eq!(
-            ok("udp://0.0.0.0:14555@:14550").endpoint,
-            udp(hp("0.0.0.0", 14555), None)
-        );
-        assert_eq!(
-            ok("udp://:14550@").endpoint,
-            udp(hp("0.0.0.0", 14550), None)
-        );
-        assert_eq!(
-            ok("udp://@127.0.0.1:14551").endpoint,
-            udp(hp("0.0.0.0", 14555), Some(hp("127.0.0.1", 14551)))
-        );
+        assert_eq!(ok("udp://0.0.0.0:14555@:14550").endpoint, udp(hp("0.0.0.0", 14555), None));
+        assert_eq!(ok("udp://:14550@").endpoint, udp(hp("0.0.0.0", 14550), None));
+        assert_eq!(ok("udp://@127.0.0.1:14551").endpoint, udp(hp("0.0.0.0", 14555), Some(hp("127.0.0.1", 14551))));
         // Remote host without port takes 14550; bind host without port takes 14555.
-        assert_eq!(
-            ok("udp://127.0.0.1@Localhost").endpoint,
-            udp(hp("127.0.0.1", 14555), Some(hp("localhost", 14550)))
-        );
-        assert_eq!(
-            ok("UDP://[::1]:0@[::1]:14557/").endpoint,
-            udp(hp("::1", 0), Some(hp("::1", 14557)))
-        );
+        assert_eq!(ok("udp://127.0.0.1@Localhost").endpoint, udp(hp("127.0.0.1", 14555), Some(hp("localhost", 14550))));
+        assert_eq!(ok("UDP://[::1]:0@[::1]:14557/").endpoint, udp(hp("::1", 0), Some(hp("::1", 14557))));
     }
 
     #[test]
     fn broadcast_forms() {
-        assert_eq!(
-            ok("udp-b://:14555@:14550").endpoint,
-            Endpoint::UdpBroadcast {
-                bind: hp("0.0.0.0", 14555),
-                remote_port: 14550,
-                permanent: false
-            }
-        );
-        assert_eq!(
-            ok("udp-pb://@").endpoint,
-            Endpoint::UdpBroadcast {
-                bind: hp("0.0.0.0", 14555),
-                remote_port: 14550,
-                permanent: true
-            }
-        );
-        assert_eq!(
-            problem("udp-b://:14555@10.0.0.1:14550"),
-            UrlProblem::BroadcastRemoteHost("10.0.0.1".into())
-        );
+        assert_eq!(ok("udp-b://:14555@:14550").endpoint, Endpoint::UdpBroadcast { bind: hp("0.0.0.0", 14555), remote_port: 14550, permanent: false });
+        assert_eq!(ok("udp-pb://@").endpoint, Endpoint::UdpBroadcast { bind: hp("0.0.0.0", 14555), remote_port: 14550, permanent: true });
+        assert_eq!(problem("udp-b://:14555@10.0.0.1:14550"), UrlProblem::BroadcastRemoteHost("10.0.0.1".into()));
     }
 
     #[test]
     fn tcp_forms() {
         // MAVROS README: fcu_url:=tcp://localhost
-        assert_eq!(
-            ok("tcp://localhost").endpoint,
-            Endpoint::TcpClient {
-                server: hp("localhost", 5760)
-            }
-        );
-        assert_eq!(
-            ok("tcp://").endpoint,
-            Endpoint::TcpClient {
-                server: hp("localhost", 5760)
-            }
-        );
-        assert_eq!(
-            ok("tcp://127.0.0.1:5762").endpoint,
-            Endpoint::TcpClient {
-                server: hp("127.0.0.1", 5762)
-            }
-        );
-        assert_eq!(
-            ok("tcp-l://:5760").endpoint,
-            Endpoint::TcpServer {
-                bind: hp("0.0.0.0", 5760)
-            }
-        );
-        assert_eq!(
-            ok("tcp-l://").endpoint,
-            Endpoint::TcpServer {
-                bind: hp("0.0.0.0", 5760)
-            }
-        );
-        assert_eq!(
-            ok("tcp-l://127.0.0.1:0").endpoint,
-            Endpoint::TcpServer {
-                bind: hp("127.0.0.1", 0)
-            }
-        );
+        assert_eq!(ok("tcp://localhost").endpoint, Endpoint::TcpClient { server: hp("localhost", 5760) });
+        assert_eq!(ok("tcp://").endpoint, Endpoint::TcpClient { server: hp("localhost", 5760) });
+        assert_eq!(ok("tcp://127.0.0.1:5762").endpoint, Endpoint::TcpClient { server: hp("127.0.0.1", 5762) });
+        assert_eq!(ok("tcp-l://:5760").endpoint, Endpoint::TcpServer { bind: hp("0.0.0.0", 5760) });
+        assert_eq!(ok("tcp-l://").endpoint, Endpoint::TcpServer { bind: hp("0.0.0.0", 5760) });
+        assert_eq!(ok("tcp-l://127.0.0.1:0").endpoint, Endpoint::TcpServer { bind: hp("127.0.0.1", 0) });
     }
 
     #[test]
     fn serial_forms() {
-        let serial = |path: &str, baud, flow_control| Endpoint::Serial {
-            path: path.into(),
-            baud,
-            flow_control,
-        };
-        assert_eq!(
-            ok("serial:///dev/ttyUSB0:921600").endpoint,
-            serial("/dev/ttyUSB0", 921600, false)
-        );
-        assert_eq!(
-            ok("serial:///dev/ttyUSB0").endpoint,
-            serial("/dev/ttyUSB0", 57600, false)
-        );
-        assert_eq!(
-            ok("serial://").endpoint,
-            serial("/dev/ttyACM0", 57600, false)
-        );
-        assert_eq!(
-            ok("serial-hwfc:///dev/ttyTHS1:115200").endpoint,
-            serial("/dev/ttyTHS1", 115200, true)
-        );
+        let serial = |path: &str, baud, flow_control| Endpoint::Serial { path: path.into(), baud, flow_control };
+        assert_eq!(ok("serial:///dev/ttyUSB0:921600").endpoint, serial("/dev/ttyUSB0", 921600, false));
+        assert_eq!(ok("serial:///dev/ttyUSB0").endpoint, serial("/dev/ttyUSB0", 57600, false));
+        assert_eq!(ok("serial://").endpoint, serial("/dev/ttyACM0", 57600, false));
+        assert_eq!(ok("serial-hwfc:///dev/ttyTHS1:115200").endpoint, serial("/dev/ttyTHS1", 115200, true));
         // Bare path: case kept, default baud.
-        assert_eq!(
-            ok("/dev/ttyACM0:57600").endpoint,
-            serial("/dev/ttyACM0", 57600, false)
-        );
-        assert_eq!(
-            ok("/dev/ttyAMA0").endpoint,
-            serial("/dev/ttyAMA0", 57600, false)
-        );
-        assert_eq!(
-            problem("/dev/ttyACM0:fast"),
-            UrlProblem::BadBaud("fast".into())
-        );
+        assert_eq!(ok("/dev/ttyACM0:57600").endpoint, serial("/dev/ttyACM0", 57600, false));
+        assert_eq!(ok("/dev/ttyAMA0").endpoint, serial("/dev/ttyAMA0", 57600, false));
+        assert_eq!(problem("/dev/ttyACM0:fast"), UrlProblem::BadBaud("fast".into()));
         assert_eq!(problem("/dev/ttyACM0:0"), UrlProblem::BadBaud("0".into()));
-        assert_eq!(
-            problem("serial://dev/ttyUSB0"),
-            UrlProblem::SerialHost("dev".into())
-        );
+        assert_eq!(problem("serial://dev/ttyUSB0"), UrlProblem::SerialHost("dev".into()));
     }
 
     #[test]
     fn ids_query() {
         let u = ok("udp://:14540@localhost:14557/?ids=1,191");
-        assert_eq!(
-            u.ids,
-            Some(LinkIds {
-                system: 1,
-                component: 191
-            })
-        );
-        assert_eq!(
-            u.endpoint,
-            udp(hp("0.0.0.0", 14540), Some(hp("localhost", 14557)))
-        );
+        assert_eq!(u.ids, Some(LinkIds { system: 1, component: 191 }));
+        assert_eq!(u.endpoint, udp(hp("0.0.0.0", 14540), Some(hp("localhost", 14557))));
         let u = ok("serial:///dev/ttyUSB0:921600?ids=2,240");
-        assert_eq!(
-            u.ids,
-            Some(LinkIds {
-                system: 2,
-                component: 240
-            })
-        );
-        assert_eq!(
-            ok("tcp://localhost/?ids=255,1").ids,
-            Some(LinkIds {
-                system: 255,
-                component: 1
-            })
-        );
+        assert_eq!(u.ids, Some(LinkIds { system: 2, component: 240 }));
+        assert_eq!(ok("tcp://localhost/?ids=255,1").ids, Some(LinkIds { system: 255, component: 1 }));
         assert_eq!(ok("tcp://localhost").ids, None);
         // Without the '/', libmavconn would ignore the ids: refused.
-        assert_eq!(
-            problem("udp://:14540@:14557?ids=1,191"),
-            UrlProblem::MisplacedQuery("ids=1,191".into())
-        );
-        assert_eq!(
-            problem("/dev/ttyACM0:57600?ids=1,2"),
-            UrlProblem::MisplacedQuery("ids=1,2".into())
-        );
-        assert_eq!(
-            problem("tcp://localhost/?ids=1"),
-            UrlProblem::UnknownQuery("ids=1".into())
-        );
-        assert_eq!(
-            problem("tcp://localhost/?foo=1"),
-            UrlProblem::UnknownQuery("foo=1".into())
-        );
-        assert_eq!(
-            problem("tcp://localhost/?ids=256,1"),
-            UrlProblem::BadId("256".into())
-        );
-        assert_eq!(
-            problem("tcp://localhost/?ids=1,0"),
-            UrlProblem::BadId("0".into())
-        );
-        assert_eq!(
-            problem("tcp://localhost/?ids=a,1"),
-            UrlProblem::BadId("a".into())
-        );
+        assert_eq!(problem("udp://:14540@:14557?ids=1,191"), UrlProblem::MisplacedQuery("ids=1,191".into()));
+        assert_eq!(problem("/dev/ttyACM0:57600?ids=1,2"), UrlProblem::MisplacedQuery("ids=1,2".into()));
+        assert_eq!(problem("tcp://localhost/?ids=1"), UrlProblem::UnknownQuery("ids=1".into()));
+        assert_eq!(problem("tcp://localhost/?foo=1"), UrlProblem::UnknownQuery("foo=1".into()));
+        assert_eq!(problem("tcp://localhost/?ids=256,1"), UrlProblem::BadId("256".into()));
+        assert_eq!(problem("tcp://localhost/?ids=1,0"), UrlProblem::BadId("0".into()));
+        assert_eq!(problem("tcp://localhost/?ids=a,1"), UrlProblem::BadId("a".into()));
     }
 
     #[test]
     fn bad_input() {
         assert_eq!(problem(""), UrlProblem::Empty);
         assert_eq!(problem("udp:// :14540@"), UrlProblem::Whitespace);
-        assert_eq!(
-            problem("http://localhost"),
-            UrlProblem::UnknownScheme("http".into())
-        );
+        assert_eq!(problem("http://localhost"), UrlProblem::UnknownScheme("http".into()));
         assert_eq!(problem("localhost:14550"), UrlProblem::NotAUrl);
         assert_eq!(problem("udp://:14540"), UrlProblem::MissingAt);
         assert_eq!(problem("udp://:abc@"), UrlProblem::BadPort("abc".into()));
-        assert_eq!(
-            problem("udp://:14540@host:"),
-            UrlProblem::BadPort("".into())
-        );
-        assert_eq!(
-            problem("udp://:14540@host:+5"),
-            UrlProblem::BadPort("+5".into())
-        );
-        assert_eq!(
-            problem("udp://:14557x@"),
-            UrlProblem::BadPort("14557x".into())
-        );
-        assert_eq!(
-            problem("tcp://host:70000"),
-            UrlProblem::PortOutOfRange("70000".into())
-        );
-        assert_eq!(
-            problem("tcp://host:0"),
-            UrlProblem::PortOutOfRange("0".into())
-        );
-        assert_eq!(
-            problem("udp://@host:0"),
-            UrlProblem::PortOutOfRange("0".into())
-        );
+        assert_eq!(problem("udp://:14540@host:"), UrlProblem::BadPort("".into()));
+        assert_eq!(problem("udp://:14540@host:+5"), UrlProblem::BadPort("+5".into()));
+        assert_eq!(problem("udp://:14557x@"), UrlProblem::BadPort("14557x".into()));
+        assert_eq!(problem("tcp://host:70000"), UrlProblem::PortOutOfRange("70000".into()));
+        assert_eq!(problem("tcp://host:0"), UrlProblem::PortOutOfRange("0".into()));
+        assert_eq!(problem("udp://@host:0"), UrlProblem::PortOutOfRange("0".into()));
         // libmavconn would take "14555" as a host name here.
-        assert_eq!(
-            problem("udp://127.0.0.1:14551@14555"),
-            UrlProblem::NumericHost("14555".into())
-        );
+        assert_eq!(problem("udp://127.0.0.1:14551@14555"), UrlProblem::NumericHost("14555".into()));
         assert_eq!(problem("udp://a@b@c"), UrlProblem::BadHost("b@c".into()));
         assert_eq!(problem("tcp://[::1"), UrlProblem::BadHost("[::1".into()));
-        assert_eq!(
-            problem("tcp://[nope]:5760"),
-            UrlProblem::BadHost("nope".into())
-        );
-        assert_eq!(
-            problem("tcp://localhost/x"),
-            UrlProblem::UnexpectedPath("/x".into())
-        );
+        assert_eq!(problem("tcp://[nope]:5760"), UrlProblem::BadHost("nope".into()));
+        assert_eq!(problem("tcp://localhost/x"), UrlProblem::UnexpectedPath("/x".into()));
         // The message names the URL and the problem.
-        let e = ConnectionUrl::parse("udp://:abc@")
-            .err()
-            .map(|e| e.to_string());
-        assert_eq!(
-            e.as_deref(),
-            Some("udp://:abc@: port 'abc' is not a number")
-        );
+        let e = ConnectionUrl::parse("udp://:abc@").err().map(|e| e.to_string());
+        assert_eq!(e.as_deref(), Some("udp://:abc@: port 'abc' is not a number"));
     }
 
     #[test]
@@ -841,9 +609,6 @@ mod tests {
             let canonical = parsed.to_string();
             assert_eq!(ok(&canonical), parsed, "{url} -> {canonical}");
         }
-        assert_eq!(
-            ok("udp://:14540@localhost:14557").to_string(),
-            "udp://0.0.0.0:14540@localhost:14557"
-        );
+        assert_eq!(ok("udp://:14540@localhost:14557").to_string(), "udp://0.0.0.0:14540@localhost:14557");
     }
 }

@@ -95,13 +95,7 @@ pub struct GuardParams {
 
 impl Default for GuardParams {
     fn default() -> Self {
-        GuardParams {
-            timeout_s: 0.5,
-            max_horizontal_mps: 2.5,
-            max_vertical_mps: 4.0,
-            max_yaw_rate_radps: 0.3,
-            stream_rate_hz: 20.0,
-        }
+        GuardParams { timeout_s: 0.5, max_horizontal_mps: 2.5, max_vertical_mps: 4.0, max_yaw_rate_radps: 0.3, stream_rate_hz: 20.0 }
     }
 }
 
@@ -112,46 +106,14 @@ impl GuardParams {
             if v.is_finite() && v > lo_excl && v <= hi_incl {
                 Ok(())
             } else {
-                Err(format!(
-                    "{name} = {v}: must be in ({lo_excl}, {hi_incl}] ({why})"
-                ))
+                Err(format!("{name} = {v}: must be in ({lo_excl}, {hi_incl}] ({why})"))
             }
         }
-        range(
-            "timeout_s",
-            self.timeout_s,
-            0.0,
-            3.0,
-            "below ArduCopter GUID_TIMEOUT, 3 s",
-        )?;
-        range(
-            "max_horizontal_mps",
-            self.max_horizontal_mps,
-            0.0,
-            ABSURD_SPEED_MPS,
-            "speeds above it are rejected as absurd",
-        )?;
-        range(
-            "max_vertical_mps",
-            self.max_vertical_mps,
-            0.0,
-            ABSURD_SPEED_MPS,
-            "speeds above it are rejected as absurd",
-        )?;
-        range(
-            "max_yaw_rate_radps",
-            self.max_yaw_rate_radps,
-            0.0,
-            ABSURD_YAW_RATE_RADPS,
-            "yaw rates above it are rejected as absurd",
-        )?;
-        range(
-            "stream_rate_hz",
-            self.stream_rate_hz,
-            2.0,
-            100.0,
-            "PX4 needs more than 2 Hz",
-        )?;
+        range("timeout_s", self.timeout_s, 0.0, 3.0, "below ArduCopter GUID_TIMEOUT, 3 s")?;
+        range("max_horizontal_mps", self.max_horizontal_mps, 0.0, ABSURD_SPEED_MPS, "speeds above it are rejected as absurd")?;
+        range("max_vertical_mps", self.max_vertical_mps, 0.0, ABSURD_SPEED_MPS, "speeds above it are rejected as absurd")?;
+        range("max_yaw_rate_radps", self.max_yaw_rate_radps, 0.0, ABSURD_YAW_RATE_RADPS, "yaw rates above it are rejected as absurd")?;
+        range("stream_rate_hz", self.stream_rate_hz, 2.0, 100.0, "PX4 needs more than 2 Hz")?;
         Ok(())
     }
 }
@@ -173,14 +135,8 @@ pub enum RejectKind {
 pub enum Rejected {
     #[error("setpoint {field} = {value} is not finite: dropped, zero velocity sent instead")]
     NonFinite { field: &'static str, value: f64 },
-    #[error(
-        "setpoint {field} = {value} beyond the sanity bound ±{bound}: dropped, zero velocity sent instead"
-    )]
-    Absurd {
-        field: &'static str,
-        value: f64,
-        bound: f64,
-    },
+    #[error("setpoint {field} = {value} beyond the sanity bound ±{bound}: dropped, zero velocity sent instead")]
+    Absurd { field: &'static str, value: f64, bound: f64 },
     #[error("setpoint time {0} is not finite: ignored")]
     BadTime(f64),
 }
@@ -391,12 +347,7 @@ impl SetpointGuard {
     /// One incoming setpoint: `linear` (m/s, ENU or FLU as the frame says) and `angular_z`
     /// (rad/s, about Up). Returns what will be streamed, or why it was rejected (in which case a
     /// zero setpoint is streamed instead, from the next tick on).
-    pub fn on_setpoint(
-        &mut self,
-        now_s: f64,
-        linear: Vec3,
-        angular_z: f64,
-    ) -> Result<Accepted, Rejected> {
+    pub fn on_setpoint(&mut self, now_s: f64, linear: Vec3, angular_z: f64) -> Result<Accepted, Rejected> {
         if !now_s.is_finite() {
             let r = Rejected::BadTime(now_s);
             self.stats.rejected_bad_time += 1;
@@ -430,37 +381,18 @@ impl SetpointGuard {
                     self.stats.clamped_yaw_rate += u64::from(clamped.yaw_rate);
                     let mut which = Vec::new();
                     if clamped.horizontal {
-                        which.push(format!(
-                            "horizontal |v| {:.3} > {} m/s",
-                            linear[0].hypot(linear[1]),
-                            self.params.max_horizontal_mps
-                        ));
+                        which.push(format!("horizontal |v| {:.3} > {} m/s", linear[0].hypot(linear[1]), self.params.max_horizontal_mps));
                     }
                     if clamped.vertical {
-                        which.push(format!(
-                            "vertical {} beyond ±{} m/s",
-                            linear[2], self.params.max_vertical_mps
-                        ));
+                        which.push(format!("vertical {} beyond ±{} m/s", linear[2], self.params.max_vertical_mps));
                     }
                     if clamped.yaw_rate {
-                        which.push(format!(
-                            "yaw rate {} beyond ±{} rad/s",
-                            angular_z, self.params.max_yaw_rate_radps
-                        ));
+                        which.push(format!("yaw rate {} beyond ±{} rad/s", angular_z, self.params.max_yaw_rate_radps));
                     }
-                    self.event(
-                        now_s,
-                        EventKind::Clamped,
-                        format!("setpoint clamped: {}", which.join(", ")),
-                    );
+                    self.event(now_s, EventKind::Clamped, format!("setpoint clamped: {}", which.join(", ")));
                 }
                 self.start_or_refresh(now_s, setpoint);
-                Ok(Accepted {
-                    linear: lim,
-                    angular_z: ang,
-                    clamped,
-                    setpoint,
-                })
+                Ok(Accepted { linear: lim, angular_z: ang, clamped, setpoint })
             }
         }
     }
@@ -490,13 +422,7 @@ impl SetpointGuard {
                         self.params.timeout_s
                     ),
                 );
-                return Some(self.send(
-                    now_s,
-                    Output {
-                        setpoint: self.zero(),
-                        kind: OutputKind::WatchdogZero,
-                    },
-                ));
+                return Some(self.send(now_s, Output { setpoint: self.zero(), kind: OutputKind::WatchdogZero }));
             }
             self.stats.stale_stops += 1;
             self.event(
@@ -531,13 +457,7 @@ impl SetpointGuard {
             s.next_due_s = next;
             s.fresh = false;
         }
-        Some(self.send(
-            now_s,
-            Output {
-                setpoint: stream.setpoint,
-                kind: OutputKind::Stream,
-            },
-        ))
+        Some(self.send(now_s, Output { setpoint: stream.setpoint, kind: OutputKind::Stream }))
     }
 
     /// When [`SetpointGuard::tick`] next has something to do (a send or the watchdog), s on the
@@ -631,19 +551,10 @@ impl SetpointGuard {
                 s.fresh = true;
             }
             None => {
-                self.stream = Some(Stream {
-                    setpoint,
-                    received_s: now_s,
-                    next_due_s: now_s,
-                    fresh: true,
-                });
+                self.stream = Some(Stream { setpoint, received_s: now_s, next_due_s: now_s, fresh: true });
                 if self.tripped {
                     self.tripped = false;
-                    self.event(
-                        now_s,
-                        EventKind::Resumed,
-                        "setpoints again after a watchdog trip: streaming resumed".to_string(),
-                    );
+                    self.event(now_s, EventKind::Resumed, "setpoints again after a watchdog trip: streaming resumed".to_string());
                 }
             }
         }
@@ -664,14 +575,7 @@ impl SetpointGuard {
                     }
                 }
                 self.latest_now_s = Some(now_s);
-                self.event(
-                    now_s,
-                    EventKind::ClockBackwards,
-                    format!(
-                        "clock went backwards by {:.3} s: stream schedule restarted",
-                        prev - now_s
-                    ),
-                );
+                self.event(now_s, EventKind::ClockBackwards, format!("clock went backwards by {:.3} s: stream schedule restarted", prev - now_s));
                 return;
             }
         }
@@ -704,21 +608,13 @@ impl SetpointGuard {
                 return;
             }
         }
-        let text = if l.suppressed > 0 {
-            format!("{text} ({} more since last)", l.suppressed)
-        } else {
-            text
-        };
+        let text = if l.suppressed > 0 { format!("{text} ({} more since last)", l.suppressed) } else { text };
         l.last_s = Some(now_s);
         l.suppressed = 0;
         if self.events.len() >= MAX_PENDING_EVENTS {
             self.events.pop_front();
         }
-        self.events.push_back(GuardEvent {
-            t_s: now_s,
-            kind,
-            text,
-        });
+        self.events.push_back(GuardEvent { t_s: now_s, kind, text });
     }
 }
 
@@ -735,11 +631,7 @@ fn check(linear: Vec3, angular_z: f64) -> Result<(), Rejected> {
         return Err(Rejected::NonFinite { field, value });
     }
     if let Some(&(field, value, bound)) = fields.iter().find(|f| f.1.abs() > f.2) {
-        return Err(Rejected::Absurd {
-            field,
-            value,
-            bound,
-        });
+        return Err(Rejected::Absurd { field, value, bound });
     }
     Ok(())
 }
@@ -756,13 +648,7 @@ mod tests {
 
     /// Ticks at 100 Hz over [from_ms, to_ms), integer milliseconds so the times are exact enough.
     /// `feed_every_ms` > 0 also feeds `sp` at that interval (before the tick of the same time).
-    fn run(
-        g: &mut SetpointGuard,
-        from_ms: u32,
-        to_ms: u32,
-        guided: bool,
-        feed: Option<(u32, Vec3, f64)>,
-    ) -> Vec<(f64, Output)> {
+    fn run(g: &mut SetpointGuard, from_ms: u32, to_ms: u32, guided: bool, feed: Option<(u32, Vec3, f64)>) -> Vec<(f64, Output)> {
         let mut out = Vec::new();
         let mut ms = from_ms;
         while ms < to_ms {
@@ -787,31 +673,16 @@ mod tests {
     #[test]
     fn watchdog_params_defaults_validate_and_deny_unknown() {
         let p = GuardParams::default();
-        assert_eq!(
-            (p.timeout_s, p.max_horizontal_mps, p.max_vertical_mps),
-            (0.5, 2.5, 4.0)
-        );
+        assert_eq!((p.timeout_s, p.max_horizontal_mps, p.max_vertical_mps), (0.5, 2.5, 4.0));
         assert_eq!((p.max_yaw_rate_radps, p.stream_rate_hz), (0.3, 20.0));
         assert_eq!(p.validate(), Ok(()));
-        let bad = GuardParams {
-            max_vertical_mps: f64::NAN,
-            ..p.clone()
-        };
-        assert!(bad
-            .validate()
-            .is_err_and(|e| e.contains("max_vertical_mps")));
-        let slow = GuardParams {
-            stream_rate_hz: 1.0,
-            ..p.clone()
-        };
+        let bad = GuardParams { max_vertical_mps: f64::NAN, ..p.clone() };
+        assert!(bad.validate().is_err_and(|e| e.contains("max_vertical_mps")));
+        let slow = GuardParams { stream_rate_hz: 1.0, ..p.clone() };
         assert!(slow.validate().is_err_and(|e| e.contains("stream_rate_hz")));
-        let zero_timeout = GuardParams {
-            timeout_s: 0.0,
-            ..p.clone()
-        };
+        let zero_timeout = GuardParams { timeout_s: 0.0, ..p.clone() };
         assert!(SetpointGuard::new(zero_timeout, SetpointFrame::LocalNed).is_err());
-        let parsed: GuardParams =
-            serde_json::from_str(r#"{"timeout_s": 0.3}"#).expect("known field");
+        let parsed: GuardParams = serde_json::from_str(r#"{"timeout_s": 0.3}"#).expect("known field");
         assert_eq!(parsed.timeout_s, 0.3);
         assert_eq!(parsed.stream_rate_hz, 20.0);
         let typo = serde_json::from_str::<GuardParams>(r#"{"timeout": 0.3}"#);
@@ -825,19 +696,11 @@ mod tests {
         let out = run(&mut g, 0, 2000, true, Some((50, [1.0, 0.5, 0.2], 0.1)));
         assert_eq!(out.len(), 40);
         for w in out.windows(2) {
-            assert!(
-                (w[1].0 - w[0].0 - 0.05).abs() < 1e-9,
-                "{} {}",
-                w[0].0,
-                w[1].0
-            );
+            assert!((w[1].0 - w[0].0 - 0.05).abs() < 1e-9, "{} {}", w[0].0, w[1].0);
         }
         assert!(out.iter().all(|(_, o)| o.kind == OutputKind::Stream));
         let sp = out[0].1.setpoint;
-        assert_eq!(
-            sp,
-            velocity_setpoint(SetpointFrame::LocalNed, [1.0, 0.5, 0.2], 0.1)
-        );
+        assert_eq!(sp, velocity_setpoint(SetpointFrame::LocalNed, [1.0, 0.5, 0.2], 0.1));
         assert_eq!((sp.vx, sp.vy, sp.vz, sp.yaw_rate), (0.5, 1.0, -0.2, -0.1));
         assert_eq!(out[0].0, 0.0); // the first setpoint goes out at once
         assert_eq!(g.stream_rate_hz(1.99), 20.0);
@@ -861,18 +724,11 @@ mod tests {
         let mut g = guard();
         assert!(g.on_setpoint(1.0, [0.5, 0.0, 0.0], 0.0).is_ok());
         let out = run(&mut g, 1000, 3000, true, None);
-        let stream: Vec<f64> = out
-            .iter()
-            .filter(|(_, o)| o.kind == OutputKind::Stream)
-            .map(|(t, _)| *t)
-            .collect();
+        let stream: Vec<f64> = out.iter().filter(|(_, o)| o.kind == OutputKind::Stream).map(|(t, _)| *t).collect();
         // 1.00, 1.05, …, 1.45: ten re-sends of the last setpoint while it is fresh.
         assert_eq!(stream.len(), 10);
         assert!(stream.iter().all(|&t| t < 1.5));
-        let zeros: Vec<&(f64, Output)> = out
-            .iter()
-            .filter(|(_, o)| o.kind == OutputKind::WatchdogZero)
-            .collect();
+        let zeros: Vec<&(f64, Output)> = out.iter().filter(|(_, o)| o.kind == OutputKind::WatchdogZero).collect();
         assert_eq!(zeros.len(), 1, "exactly one zero");
         let (tz, z) = zeros[0];
         assert!(*tz >= 1.5 - EPS && *tz < 1.5 + 0.011, "zero at {tz}");
@@ -884,9 +740,7 @@ mod tests {
         assert!(!g.is_streaming());
         assert_eq!(g.stats().watchdog_trips, 1);
         let ev = g.events();
-        assert!(ev.iter().any(|e| e.kind == EventKind::WatchdogTrip
-            && e.text.contains("watchdog")
-            && e.kind.is_warning()));
+        assert!(ev.iter().any(|e| e.kind == EventKind::WatchdogTrip && e.text.contains("watchdog") && e.kind.is_warning()));
 
         // A new setpoint resumes streaming at once; the trip count stays.
         assert!(g.on_setpoint(4.0, [0.0, 1.0, 0.0], 0.0).is_ok());
@@ -908,16 +762,11 @@ mod tests {
         assert_eq!(out.len(), 20);
         // Then they stop: no zero, streaming stops after the timeout.
         let out = run(&mut g, 1000, 3000, false, None);
-        assert!(out
-            .iter()
-            .all(|(t, o)| o.kind == OutputKind::Stream && *t < 0.95 + 0.5));
+        assert!(out.iter().all(|(t, o)| o.kind == OutputKind::Stream && *t < 0.95 + 0.5));
         assert!(!g.is_streaming());
         assert_eq!(g.stats().watchdog_trips, 0);
         assert_eq!(g.stats().stale_stops, 1);
-        assert!(g
-            .events()
-            .iter()
-            .any(|e| e.kind == EventKind::StreamStopped));
+        assert!(g.events().iter().any(|e| e.kind == EventKind::StreamStopped));
         // Switching to GUIDED later does not produce a late zero.
         assert!(run(&mut g, 3000, 4000, true, None).is_empty());
     }
@@ -930,47 +779,27 @@ mod tests {
         assert!((a.linear[0] - 1.5).abs() < EPS && (a.linear[1] - 2.0).abs() < EPS);
         assert!((a.linear[0].hypot(a.linear[1]) - 2.5).abs() < EPS);
         assert_eq!(a.linear[2], 0.0);
-        assert_eq!(
-            a.clamped,
-            Clamped {
-                horizontal: true,
-                vertical: false,
-                yaw_rate: false
-            }
-        );
+        assert_eq!(a.clamped, Clamped { horizontal: true, vertical: false, yaw_rate: false });
         assert!((a.setpoint.vx - 2.0).abs() < EPS && (a.setpoint.vy - 1.5).abs() < EPS);
         // Vertical and yaw rate per component, sign kept.
-        let b = g
-            .on_setpoint(0.01, [0.0, 0.0, 6.0], -1.0)
-            .expect("accepted");
+        let b = g.on_setpoint(0.01, [0.0, 0.0, 6.0], -1.0).expect("accepted");
         assert_eq!(b.linear, [0.0, 0.0, 4.0]);
         assert_eq!(b.angular_z, -0.3);
         assert_eq!((b.setpoint.vz, b.setpoint.yaw_rate), (-4.0, 0.3));
         assert!(b.clamped.vertical && b.clamped.yaw_rate && !b.clamped.horizontal);
-        let c = g
-            .on_setpoint(0.02, [0.0, 0.0, -6.0], 1.0)
-            .expect("accepted");
+        let c = g.on_setpoint(0.02, [0.0, 0.0, -6.0], 1.0).expect("accepted");
         assert_eq!((c.linear[2], c.angular_z), (-4.0, 0.3));
         // Within limits: untouched, not counted.
-        let d = g
-            .on_setpoint(0.03, [1.0, -2.0, 3.9], 0.29)
-            .expect("accepted");
+        let d = g.on_setpoint(0.03, [1.0, -2.0, 3.9], 0.29).expect("accepted");
         assert_eq!((d.linear, d.angular_z), ([1.0, -2.0, 3.9], 0.29));
         assert!(!d.clamped.any());
         let s = g.stats();
         assert_eq!((s.accepted, s.clamped), (4, 3));
-        assert_eq!(
-            (s.clamped_horizontal, s.clamped_vertical, s.clamped_yaw_rate),
-            (1, 2, 2)
-        );
+        assert_eq!((s.clamped_horizontal, s.clamped_vertical, s.clamped_yaw_rate), (1, 2, 2));
         // What is streamed is the limited setpoint.
         assert_eq!(g.tick(0.03, true).map(|o| o.setpoint), Some(d.setpoint));
         // One clamp event for the three clamps within 1 s, naming the limit.
-        let ev: Vec<GuardEvent> = g
-            .events()
-            .into_iter()
-            .filter(|e| e.kind == EventKind::Clamped)
-            .collect();
+        let ev: Vec<GuardEvent> = g.events().into_iter().filter(|e| e.kind == EventKind::Clamped).collect();
         assert_eq!(ev.len(), 1);
         assert!(ev[0].text.contains("horizontal"), "{}", ev[0].text);
     }
@@ -1042,28 +871,11 @@ mod tests {
         }
         // Absurd but finite.
         let mut g = guard();
-        let r = g
-            .on_setpoint(0.0, [0.0, 60.0, 0.0], 0.0)
-            .expect_err("absurd");
-        assert_eq!(
-            r,
-            Rejected::Absurd {
-                field: "linear.y",
-                value: 60.0,
-                bound: ABSURD_SPEED_MPS
-            }
-        );
+        let r = g.on_setpoint(0.0, [0.0, 60.0, 0.0], 0.0).expect_err("absurd");
+        assert_eq!(r, Rejected::Absurd { field: "linear.y", value: 60.0, bound: ABSURD_SPEED_MPS });
         assert!(r.to_string().contains("linear.y") && r.to_string().contains("60"));
-        let r = g
-            .on_setpoint(0.01, [0.0, 0.0, 0.0], -25.0)
-            .expect_err("absurd");
-        assert!(matches!(
-            r,
-            Rejected::Absurd {
-                field: "angular.z",
-                ..
-            }
-        ));
+        let r = g.on_setpoint(0.01, [0.0, 0.0, 0.0], -25.0).expect_err("absurd");
+        assert!(matches!(r, Rejected::Absurd { field: "angular.z", .. }));
         assert_eq!(g.stats().rejected_absurd, 2);
         assert!(g.tick(0.01, true).is_some_and(|o| is_zero(&o.setpoint)));
         // 50 m/s exactly is not absurd (clamped instead).
@@ -1073,46 +885,25 @@ mod tests {
         assert!(g.on_setpoint(0.0, [f64::NAN, 0.0, 0.0], 0.0).is_err());
         let out = run(&mut g, 0, 1000, true, None);
         assert!(out.iter().all(|(_, o)| is_zero(&o.setpoint)));
-        assert_eq!(
-            out.iter()
-                .filter(|(_, o)| o.kind == OutputKind::WatchdogZero)
-                .count(),
-            1
-        );
+        assert_eq!(out.iter().filter(|(_, o)| o.kind == OutputKind::WatchdogZero).count(), 1);
     }
 
     #[test]
     fn watchdog_time_jumps() {
         // Backwards: no panic, no burst, the stale setpoint does not live longer than timeout_s.
         let mut g = guard();
-        let out = run(
-            &mut g,
-            10_000,
-            10_200,
-            true,
-            Some((50, [1.0, 0.0, 0.0], 0.0)),
-        );
+        let out = run(&mut g, 10_000, 10_200, true, Some((50, [1.0, 0.0, 0.0], 0.0)));
         assert_eq!(out.len(), 4);
         let out = run(&mut g, 5_000, 7_000, true, None);
-        assert!(
-            !out.is_empty() && out[0].0 == 5.0,
-            "schedule restarted at once"
-        );
+        assert!(!out.is_empty() && out[0].0 == 5.0, "schedule restarted at once");
         for w in out.windows(2) {
             assert!(w[1].0 - w[0].0 >= 0.05 - 1e-9, "no burst");
         }
-        let zero_at: Vec<f64> = out
-            .iter()
-            .filter(|(_, o)| o.kind == OutputKind::WatchdogZero)
-            .map(|(t, _)| *t)
-            .collect();
+        let zero_at: Vec<f64> = out.iter().filter(|(_, o)| o.kind == OutputKind::WatchdogZero).map(|(t, _)| *t).collect();
         assert_eq!(zero_at.len(), 1);
         assert!(zero_at[0] <= 5.5 + 1e-9, "{zero_at:?}");
         assert_eq!(g.stats().clock_backwards, 1);
-        assert!(g
-            .events()
-            .iter()
-            .any(|e| e.kind == EventKind::ClockBackwards));
+        assert!(g.events().iter().any(|e| e.kind == EventKind::ClockBackwards));
 
         // Forward jump within the timeout: one output, then the schedule goes on from there.
         let mut g = guard();
@@ -1129,10 +920,7 @@ mod tests {
 
         // Non-finite times: refused, nothing changes, no panic.
         let mut g = guard();
-        assert_eq!(
-            g.on_setpoint(f64::NAN, [0.0; 3], 0.0).map_err(|r| r.kind()),
-            Err(RejectKind::BadTime)
-        );
+        assert_eq!(g.on_setpoint(f64::NAN, [0.0; 3], 0.0).map_err(|r| r.kind()), Err(RejectKind::BadTime));
         assert!(g.tick(f64::INFINITY, true).is_none());
         assert!(!g.is_streaming());
         assert_eq!(g.stats().rejected_bad_time, 1);
@@ -1160,27 +948,19 @@ mod tests {
         let ev = g.events();
         assert_eq!(ev.len(), 1);
         assert_eq!(ev[0].kind, EventKind::Rejected(RejectKind::NonFinite));
-        assert!(
-            ev[0].text.contains("(10 more since last)"),
-            "{}",
-            ev[0].text
-        );
+        assert!(ev[0].text.contains("(10 more since last)"), "{}", ev[0].text);
         assert!(ev[0].text.contains("linear.x") && ev[0].text.contains("NaN"));
         assert_eq!(ev[0].t_s, 1.0);
     }
 
     #[test]
     fn watchdog_body_ned_frame_and_diagnostics() {
-        let mut g =
-            SetpointGuard::new(GuardParams::default(), SetpointFrame::BodyNed).expect("valid");
+        let mut g = SetpointGuard::new(GuardParams::default(), SetpointFrame::BodyNed).expect("valid");
         assert_eq!(g.frame(), SetpointFrame::BodyNed);
         // FLU forward 3, left 4 → norm-clamped (1.5, 2.0), FRD (1.5, −2.0), frame 8.
         let a = g.on_setpoint(0.0, [3.0, 4.0, 1.0], 0.2).expect("accepted");
         assert!((a.setpoint.vx - 1.5).abs() < EPS && (a.setpoint.vy + 2.0).abs() < EPS);
-        assert_eq!(
-            (a.setpoint.vz, a.setpoint.yaw_rate, a.setpoint.frame),
-            (-1.0, -0.2, 8)
-        );
+        assert_eq!((a.setpoint.vz, a.setpoint.yaw_rate, a.setpoint.frame), (-1.0, -0.2, 8));
         let out = run(&mut g, 0, 1000, true, None);
         let z = out.last().expect("zero").1;
         assert_eq!(z.kind, OutputKind::WatchdogZero);

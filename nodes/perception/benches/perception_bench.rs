@@ -15,8 +15,8 @@ use std::path::{Path, PathBuf};
 use plume_interfaces::sensor_msgs::Image;
 use plume_interfaces::std_msgs::Header;
 use smoke_perception::decode::DecodeParams;
-use smoke_perception::pipeline::{detect_frame, segment_frame, Timings};
 use smoke_perception::onnx::{environment, library_path, Threads, YoloModel, ORT_DYLIB_PATH};
+use smoke_perception::pipeline::{detect_frame, segment_frame, Timings};
 
 const WARMUP: usize = 10;
 const FRAMES: usize = 200;

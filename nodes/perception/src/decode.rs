@@ -281,12 +281,12 @@ mod tests {
     fn filter_and_per_class_nms() {
         // two classes; anchors: (cx, cy, w, h, s0, s1)
         let a = vec![
-            vec![50.0, 50.0, 20.0, 20.0, 0.9, 0.1], // kept
-            vec![52.0, 50.0, 20.0, 20.0, 0.8, 0.1], // IoU 0.82 with the first, same class: suppressed
-            vec![52.0, 50.0, 20.0, 20.0, 0.1, 0.7], // same place, other class: kept
-            vec![150.0, 50.0, 20.0, 20.0, 0.3, 0.0], // below confidence 0.4
+            vec![50.0, 50.0, 20.0, 20.0, 0.9, 0.1],    // kept
+            vec![52.0, 50.0, 20.0, 20.0, 0.8, 0.1],    // IoU 0.82 with the first, same class: suppressed
+            vec![52.0, 50.0, 20.0, 20.0, 0.1, 0.7],    // same place, other class: kept
+            vec![150.0, 50.0, 20.0, 20.0, 0.3, 0.0],   // below confidence 0.4
             vec![10.0, 10.0, 4.0, 4.0, f32::NAN, 0.0], // NaN score
-            vec![100.0, 100.0, 10.0, 10.0, 0.5, 0.0], // kept
+            vec![100.0, 100.0, 10.0, 10.0, 0.5, 0.0],  // kept
         ];
         let l = OutputLayout::new(&[1, 6, a.len()], None).unwrap();
         let p = DecodeParams { confidence: 0.4, iou: 0.45, max_detections: 300 };

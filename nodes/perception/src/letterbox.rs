@@ -63,12 +63,7 @@ impl Letterbox {
         let g = self.gain as f32;
         let (px, py) = (self.pad_left as f32, self.pad_top as f32);
         let (w, h) = (self.image_w as f32, self.image_h as f32);
-        [
-            ((b[0] - px) / g).clamp(0.0, w),
-            ((b[1] - py) / g).clamp(0.0, h),
-            ((b[2] - px) / g).clamp(0.0, w),
-            ((b[3] - py) / g).clamp(0.0, h),
-        ]
+        [((b[0] - px) / g).clamp(0.0, w), ((b[1] - py) / g).clamp(0.0, h), ((b[2] - px) / g).clamp(0.0, w), ((b[3] - py) / g).clamp(0.0, h)]
     }
 
     /// The model input for `img`: 3 x input_h x input_w floats, RGB, in [0, 1].

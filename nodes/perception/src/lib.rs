@@ -27,7 +27,7 @@ pub mod decode;
 pub mod image;
 pub mod letterbox;
 pub mod node;
+pub mod onnx;
 pub mod params;
 pub mod pipeline;
-pub mod onnx;
 pub mod segment;

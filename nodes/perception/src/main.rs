@@ -11,8 +11,8 @@ use plume_interfaces::sensor_msgs::Image;
 use plume_interfaces::vision_msgs::Detection2DArray;
 use plume_runtime::{executor::WARN_EVERY, logging::Throttle, names, publish, Ctx, Delivery, Executor, Publisher, RosNode};
 use smoke_perception::node::{Output, Perception};
-use smoke_perception::params::PerceptionParams;
 use smoke_perception::onnx::{environment, library_path, Task, Threads, YoloModel};
+use smoke_perception::params::PerceptionParams;
 
 struct App {
     logic: Perception,

@@ -16,9 +16,9 @@ use plume_interfaces::vision_msgs::Detection2DArray;
 use plume_runtime::diagnostics::{kv, RateMonitor};
 
 use crate::decode::DecodeParams;
+use crate::onnx::YoloModel;
 use crate::params::{Mode, PerceptionParams};
 use crate::pipeline::{detect_frame, segment_frame, FrameError, Timings};
-use crate::onnx::YoloModel;
 
 /// Frames whose stage timings make up the `/diagnostics` medians.
 const TIMING_WINDOW: usize = 100;
@@ -208,7 +208,15 @@ mod tests {
     const MS: i64 = 1_000_000;
 
     fn frame(t_ns: i64) -> Image {
-        Image { header: Header::new(Time::from_nanos(t_ns), "camera"), height: 2, width: 2, encoding: "rgb8".into(), step: 6, data: vec![0; 12], ..Default::default() }
+        Image {
+            header: Header::new(Time::from_nanos(t_ns), "camera"),
+            height: 2,
+            width: 2,
+            encoding: "rgb8".into(),
+            step: 6,
+            data: vec![0; 12],
+            ..Default::default()
+        }
     }
 
     fn params(mode: &str) -> PerceptionParams {

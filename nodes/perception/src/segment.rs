@@ -104,11 +104,7 @@ mod tests {
     #[test]
     fn largest_valid_segment_and_its_errors() {
         // 100x100: a 10x10 (100 px, under the threshold), a 20x30 (600 px) upper right, a 15x15 (225 px)
-        let masks = [
-            (rect(100, 100, 0, 0, 10, 10), 0.9),
-            (rect(100, 100, 70, 10, 90, 40), 0.6),
-            (rect(100, 100, 40, 60, 55, 75), 0.8),
-        ];
+        let masks = [(rect(100, 100, 0, 0, 10, 10), 0.9), (rect(100, 100, 70, 10, 90, 40), 0.6), (rect(100, 100, 40, 60, 55, 75), 0.8)];
         let areas: Vec<usize> = masks.iter().map(|(m, _)| m.count()).collect();
         let i = choose(&areas, DEFAULT_MIN_AREA_PX).unwrap();
         assert_eq!(i, 1);

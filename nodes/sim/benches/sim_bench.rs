@@ -10,8 +10,8 @@
 //! The plume: default parameters, seed 7, 60 s of spin-up (past the lifetime of 50 s, so it is
 //! steady) in the paper's S wind, 4.5 m/s along +y from the source at [0, 0, 2].
 
-use plume_sim::camera::{CameraParams, CameraPose, Intrinsics};
 use plume_sim::appearance::Look;
+use plume_sim::camera::{CameraParams, CameraPose, Intrinsics};
 use plume_sim::plume::{Plume, PlumeParams};
 use plume_sim::render::{Renderer, DEFAULT_MASK_THRESHOLD_KGPM2};
 use std::f64::consts::FRAC_PI_2;

@@ -6,8 +6,8 @@
 //! a randomised look, and its ground-truth masks at the suggested threshold.
 
 use anyhow::{Context, Result};
-use plume_sim::camera::{CameraParams, CameraPose};
 use plume_sim::appearance::Look;
+use plume_sim::camera::{CameraParams, CameraPose};
 use plume_sim::plume::{Plume, PlumeParams};
 use plume_sim::render::{write_png, Renderer, DEFAULT_MASK_THRESHOLD_KGPM2};
 use plume_sim::rng::Rng;

@@ -38,8 +38,8 @@
 //! them the simulator's default look, the one its runs use. Deterministic in SEED.
 
 use anyhow::{bail, Context, Result};
-use plume_sim::camera::{CameraParams, CameraPose};
 use plume_sim::appearance::Look;
+use plume_sim::camera::{CameraParams, CameraPose};
 use plume_sim::plume::{Plume, PlumeParams};
 use plume_sim::render::{write_png, Renderer};
 use plume_sim::rng::Rng;
@@ -158,7 +158,7 @@ fn view(rng: &mut Rng, e: &Episode, look: &Look) -> (&'static str, CameraPose) {
         let pitch = rng.range(-90.0, -60.0);
         let yaw = rng.range(0.0, TAU);
         // Step back along the heading so that the tilted camera still looks at the plume.
-        let back = z / (-pitch as f64).to_radians().tan();
+        let back = z / (-pitch).to_radians().tan();
         let pos = [t[0] - back * yaw.cos() + rng.range(-20.0, 20.0), t[1] - back * yaw.sin() + rng.range(-20.0, 20.0), z];
         ("top_down", CameraPose::looking(pos, yaw, pitch))
     } else if u < 0.7 {

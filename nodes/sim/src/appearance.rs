@@ -179,7 +179,13 @@ impl Look {
         let ground_scale = rng.range(0.7, 1.5);
         let noise_sigma = rng.range(0.0, 4.0);
         let b = rng.uniform();
-        let blur_radius_px = if b < 0.5 { 0 } else if b < 0.85 { 1 } else { 2 };
+        let blur_radius_px = if b < 0.5 {
+            0
+        } else if b < 0.85 {
+            1
+        } else {
+            2
+        };
         Look {
             sun_azimuth_deg,
             sun_elevation_deg,
@@ -241,7 +247,9 @@ mod tests {
                     (x - y).abs() <= 1e-12 * x.abs().max(1.0)
                 }
                 (serde_json::Value::Array(x), serde_json::Value::Array(y)) => x.len() == y.len() && x.iter().zip(y).all(|(p, q)| close(p, q)),
-                (serde_json::Value::Object(x), serde_json::Value::Object(y)) => x.len() == y.len() && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| close(v, w))),
+                (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
+                    x.len() == y.len() && x.iter().all(|(k, v)| y.get(k).is_some_and(|w| close(v, w)))
+                }
                 _ => a == b,
             }
         }

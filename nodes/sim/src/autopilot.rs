@@ -115,8 +115,8 @@
 use std::collections::VecDeque;
 
 use mavlink::dialects::ardupilotmega::{
-    self as apm, MavAutopilot, MavCmd, MavDataStream, MavFrame, MavLandedState, MavMessage, MavModeFlag, MavProtocolCapability,
-    MavResult, MavSeverity, MavState, MavSysStatusSensor, MavType, MavVtolState,
+    self as apm, MavAutopilot, MavCmd, MavDataStream, MavFrame, MavLandedState, MavMessage, MavModeFlag, MavProtocolCapability, MavResult, MavSeverity,
+    MavState, MavSysStatusSensor, MavType, MavVtolState,
 };
 use mavlink::{MavHeader, Message};
 use mavlink_wire::modes::{arducopter, mode_flag, px4_auto, px4_custom_mode, px4_main, VersionPolicy};
@@ -309,7 +309,12 @@ impl AutopilotParams {
         if !self.airborne_mode.is_empty() {
             match mode_by_name(self.flavour, &self.airborne_mode) {
                 Some(m) if matches!(m.behaviour, Behaviour::Hold | Behaviour::Guided) => {}
-                Some(_) => return Err(format!("autopilot.airborne_mode {}: not a mode that holds the vehicle (e.g. GUIDED, LOITER, BRAKE; PX4: AUTO.LOITER, POSCTL)", self.airborne_mode)),
+                Some(_) => {
+                    return Err(format!(
+                        "autopilot.airborne_mode {}: not a mode that holds the vehicle (e.g. GUIDED, LOITER, BRAKE; PX4: AUTO.LOITER, POSCTL)",
+                        self.airborne_mode
+                    ))
+                }
                 None => return Err(format!("autopilot.airborne_mode {}: no such {} mode", self.airborne_mode, self.flavour)),
             }
         }
@@ -578,13 +583,7 @@ fn f3(v: [f32; 3]) -> [f64; 3] {
 }
 
 /// Builds the setpoint from a position already converted to ENU (or `None` if ignored).
-fn finish_setpoint(
-    raw: &RawSetpoint,
-    pos_enu: Option<[f64; 3]>,
-    body_frame: bool,
-    state: &VehicleState,
-    max_speed: f64,
-) -> Result<Setpoint, SetpointError> {
+fn finish_setpoint(raw: &RawSetpoint, pos_enu: Option<[f64; 3]>, body_frame: bool, state: &VehicleState, max_speed: f64) -> Result<Setpoint, SetpointError> {
     let m = raw.mask;
     let vel_used = m & MASK_VEL != MASK_VEL;
     let yaw_ned_now = yaw_enu_to_ned(state.yaw);
@@ -639,11 +638,7 @@ fn finish_setpoint(
 }
 
 /// SET_POSITION_TARGET_LOCAL_NED → ENU setpoint, with ArduCopter's frame and type_mask rules.
-pub fn local_ned_setpoint(
-    m: &apm::SET_POSITION_TARGET_LOCAL_NED_DATA,
-    state: &VehicleState,
-    max_speed_mps: f64,
-) -> Result<Setpoint, SetpointError> {
+pub fn local_ned_setpoint(m: &apm::SET_POSITION_TARGET_LOCAL_NED_DATA, state: &VehicleState, max_speed_mps: f64) -> Result<Setpoint, SetpointError> {
     let frame = m.coordinate_frame as u8;
     let (offset, body) = match m.coordinate_frame {
         MavFrame::MAV_FRAME_LOCAL_NED => (false, false),
@@ -816,8 +811,15 @@ fn interval_of(rate_hz: f64) -> Option<f64> {
 enum GuidedTarget {
     /// Hold `hold` (GUIDED entry, stop, after takeoff).
     None,
-    Velocity { vel: [f64; 3], yaw: YawCmd, rx_s: f64 },
-    Position { pos: [f64; 3], yaw: YawCmd },
+    Velocity {
+        vel: [f64; 3],
+        yaw: YawCmd,
+        rx_s: f64,
+    },
+    Position {
+        pos: [f64; 3],
+        yaw: YawCmd,
+    },
     /// Velocity target timed out: zero velocity.
     TimedOut,
 }
@@ -958,7 +960,12 @@ impl Autopilot {
         }
         self.last_tick_s = Some(now_s);
         self.apply(now_s, vehicle);
-        self.event(now_s, MavSeverity::MAV_SEVERITY_INFO, format!("SIM: autopilot ready, {} {}", self.mode.name, if self.armed { "armed" } else { "disarmed" }), false);
+        self.event(
+            now_s,
+            MavSeverity::MAV_SEVERITY_INFO,
+            format!("SIM: autopilot ready, {} {}", self.mode.name, if self.armed { "armed" } else { "disarmed" }),
+            false,
+        );
     }
 
     fn ensure_init(&mut self, now_s: f64, vehicle: &mut Vehicle) {
@@ -1546,7 +1553,11 @@ impl Autopilot {
                         self.guided = GuidedTarget::TimedOut;
                         self.hold_yaw = s.yaw;
                         self.counters.guided_timeouts += 1;
-                        self.say(now_s, MavSeverity::MAV_SEVERITY_WARNING, format!("SIM: guided velocity timeout ({:.1} s), stopping", self.p.guided_timeout_s));
+                        self.say(
+                            now_s,
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            format!("SIM: guided velocity timeout ({:.1} s), stopping", self.p.guided_timeout_s),
+                        );
                     }
                 }
             }
@@ -1845,12 +1856,9 @@ impl Autopilot {
                     yawspeed: (-s.yaw_rate) as f32,
                 })
             }
-            StreamId::MountOrientation => MavMessage::MOUNT_ORIENTATION(apm::MOUNT_ORIENTATION_DATA {
-                time_boot_ms: t,
-                roll: 0.0,
-                pitch: s.gimbal_pitch_deg as f32,
-                yaw: 0.0,
-            }),
+            StreamId::MountOrientation => {
+                MavMessage::MOUNT_ORIENTATION(apm::MOUNT_ORIENTATION_DATA { time_boot_ms: t, roll: 0.0, pitch: s.gimbal_pitch_deg as f32, yaw: 0.0 })
+            }
         }
     }
 
@@ -1909,12 +1917,7 @@ pub fn quaternion_from_euler(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
     let (sr, cr) = (roll / 2.0).sin_cos();
     let (sp, cp) = (pitch / 2.0).sin_cos();
     let (sy, cy) = (yaw / 2.0).sin_cos();
-    [
-        cr * cp * cy + sr * sp * sy,
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-    ]
+    [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy]
 }
 
 #[cfg(test)]
@@ -2474,7 +2477,8 @@ mod tests {
         c.target_system = 1;
         c.target_component = 191;
         assert!(sim.send(MavMessage::COMMAND_LONG(c.clone())).is_empty());
-        let out = sim.send(MavMessage::SET_MODE(apm::SET_MODE_DATA { custom_mode: 4, target_system: 7, base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED }));
+        let out =
+            sim.send(MavMessage::SET_MODE(apm::SET_MODE_DATA { custom_mode: 4, target_system: 7, base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED }));
         assert!(out.is_empty());
         assert_eq!(sim.ap.counters().ignored_wrong_target, 3);
         assert!(!sim.ap.armed());
@@ -2618,7 +2622,10 @@ mod tests {
             ..Default::default()
         }));
         assert!((sim.v.gimbal_target_deg() + 30.0).abs() < 1e-4);
-        assert_eq!(acked(&sim.send(long(MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, [-60.0, 10.0, f32::NAN, f32::NAN, 0., 0., 0.])), 1000), MavResult::MAV_RESULT_ACCEPTED);
+        assert_eq!(
+            acked(&sim.send(long(MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, [-60.0, 10.0, f32::NAN, f32::NAN, 0., 0., 0.])), 1000),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
         assert_eq!(sim.v.gimbal_target_deg(), -60.0);
         sim.run(2.0);
         let Some(Outgoing::Message(MavMessage::MOUNT_ORIENTATION(m))) = sim.out.iter().rev().find(|o| o.message_id() == 265).cloned() else { panic!() };

@@ -395,7 +395,7 @@ impl TrackingEnv {
             world,
             renderer,
             obs_k,
-            rng: Rng::derive(seed, 0x454e_56),
+            rng: Rng::derive(seed, 0x0045_4e56),
             scenario: String::new(),
             frames: VecDeque::new(),
             mask: vec![],
@@ -427,7 +427,7 @@ impl TrackingEnv {
     /// Starts a new episode (a new world); `seed` makes it reproducible.
     pub fn reset(&mut self, seed: Option<u64>) -> Result<Vec<u8>, EnvError> {
         if let Some(s) = seed {
-            self.rng = Rng::derive(s, 0x454e_56);
+            self.rng = Rng::derive(s, 0x0045_4e56);
         }
         self.episodes += 1;
         let pick = (self.rng.uniform() * self.p.scenarios.len() as f64) as usize;
@@ -450,7 +450,11 @@ impl TrackingEnv {
         let speed = (mean[0] * mean[0] + mean[1] * mean[1]).sqrt().max(1e-6);
         let dir = [mean[0] / speed, mean[1] / speed];
         let (down, height, off) = if self.p.randomise {
-            (self.rng.range(START_DOWNWIND_M.0, START_DOWNWIND_M.1), self.rng.range(START_HEIGHT_M.0, START_HEIGHT_M.1), START_CROSSWIND_SD_M * self.rng.normal())
+            (
+                self.rng.range(START_DOWNWIND_M.0, START_DOWNWIND_M.1),
+                self.rng.range(START_HEIGHT_M.0, START_HEIGHT_M.1),
+                START_CROSSWIND_SD_M * self.rng.normal(),
+            )
         } else {
             (40.0, 4.0, 0.0)
         };
@@ -542,12 +546,8 @@ impl TrackingEnv {
             scenario: self.scenario.clone(),
             end,
         };
-        let result = StepResult {
-            reward,
-            terminated: matches!(end, EndReason::SmokeLost | EndReason::SourceReached),
-            truncated: end == EndReason::TimeLimit,
-            info,
-        };
+        let result =
+            StepResult { reward, terminated: matches!(end, EndReason::SmokeLost | EndReason::SourceReached), truncated: end == EndReason::TimeLimit, info };
         Ok((self.observation(), result))
     }
 }

@@ -20,6 +20,11 @@
 //! Parameters: `params::SimParams` (every one, with defaults and comments, in `params/sim.yaml`;
 //! the table is in docs/nodes.md).
 
+// `!(x > 0.0)` is how this crate rejects NaN along with the out-of-range values: the lint's
+// `partial_cmp` rewrite would hide that. Index loops over several same-length arrays (RGB
+// channels, vector components) read clearer than zipped iterators in the renderer and vehicle.
+#![allow(clippy::neg_cmp_op_on_partial_ord, clippy::needless_range_loop)]
+
 pub mod appearance;
 pub mod autopilot;
 pub mod camera;

@@ -19,8 +19,8 @@ use std::os::fd::{AsRawFd, RawFd};
 
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion};
-pub use mavlink_wire::frame::{decode_datagram, encode_command_ack, encode_message, parse_command_ack, parse_frame, Decoded, EncodeError, RawFrame};
 use mavlink_wire::frame::parse_command_fields;
+pub use mavlink_wire::frame::{decode_datagram, encode_command_ack, encode_message, parse_command_ack, parse_frame, Decoded, EncodeError, RawFrame};
 use mavlink_wire::modes::VersionPolicy;
 use mavlink_wire::ratelimit::Limited;
 

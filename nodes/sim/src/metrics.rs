@@ -171,8 +171,20 @@ pub struct PhotoRun {
 impl MetricsRun {
     /// A run with the default observer and no comparison observers.
     pub fn new(scenario: &str, controller: &str) -> MetricsRun {
-        let params = ObserverParams { compare_thresholds_kgpm2: Vec::new(), photo: PhotoParams { enabled: false, ..PhotoParams::default() }, ..ObserverParams::default() };
-        MetricsRun { scenario: scenario.to_string(), controller: controller.to_string(), params, samples: Vec::new(), next_due_s: None, compare: Vec::new(), photo: None }
+        let params = ObserverParams {
+            compare_thresholds_kgpm2: Vec::new(),
+            photo: PhotoParams { enabled: false, ..PhotoParams::default() },
+            ..ObserverParams::default()
+        };
+        MetricsRun {
+            scenario: scenario.to_string(),
+            controller: controller.to_string(),
+            params,
+            samples: Vec::new(),
+            next_due_s: None,
+            compare: Vec::new(),
+            photo: None,
+        }
     }
 
     pub fn with_params(scenario: &str, controller: &str, params: ObserverParams) -> Result<MetricsRun, ObserverError> {
@@ -180,11 +192,24 @@ impl MetricsRun {
         let compare = params
             .compare_thresholds_kgpm2
             .iter()
-            .map(|&t| MetricsRun { params: ObserverParams { threshold_kgpm2: t, compare_thresholds_kgpm2: Vec::new(), photo: PhotoParams { enabled: false, ..params.photo.clone() }, ..params.clone() }, ..MetricsRun::new(scenario, controller) })
+            .map(|&t| MetricsRun {
+                params: ObserverParams {
+                    threshold_kgpm2: t,
+                    compare_thresholds_kgpm2: Vec::new(),
+                    photo: PhotoParams { enabled: false, ..params.photo.clone() },
+                    ..params.clone()
+                },
+                ..MetricsRun::new(scenario, controller)
+            })
             .collect();
         let photo = params.photo.enabled.then(|| {
             let run = MetricsRun {
-                params: ObserverParams { rate_hz: params.photo.rate_hz, compare_thresholds_kgpm2: Vec::new(), photo: PhotoParams { enabled: false, ..params.photo.clone() }, ..params.clone() },
+                params: ObserverParams {
+                    rate_hz: params.photo.rate_hz,
+                    compare_thresholds_kgpm2: Vec::new(),
+                    photo: PhotoParams { enabled: false, ..params.photo.clone() },
+                    ..params.clone()
+                },
                 ..MetricsRun::new(scenario, controller)
             };
             Box::new(PhotoRun { observer: None, run, thresholds: Vec::new(), last: None })
@@ -640,7 +665,8 @@ mod tests {
         assert_eq!(lines[3], "0.400,0.000,40.000,3.000,40.000,0.000,0,0,,,,,");
         assert!(lines.iter().all(|l| l.split(',').count() == 13));
         let dir = std::env::temp_dir();
-        let (csv_path, json_path) = (dir.join(format!("plume_metrics_{}.csv", std::process::id())), dir.join(format!("plume_metrics_{}.json", std::process::id())));
+        let (csv_path, json_path) =
+            (dir.join(format!("plume_metrics_{}.csv", std::process::id())), dir.join(format!("plume_metrics_{}.json", std::process::id())));
         run.write_csv(&csv_path).unwrap();
         run.write_report(&json_path).unwrap();
         assert_eq!(std::fs::read_to_string(&csv_path).unwrap(), csv);

@@ -453,7 +453,8 @@ impl PlumeShape {
         }
         let first = row_sum.iter().position(|r| r.1 > 0)?;
         let last = row_sum.iter().rposition(|r| r.1 > 0)?;
-        let row_means_m: Vec<[f64; 2]> = (first..=last).filter(|&i| row_sum[i].1 > 0).map(|i| [g.row_station_m(i), row_sum[i].0 / row_sum[i].1 as f64]).collect();
+        let row_means_m: Vec<[f64; 2]> =
+            (first..=last).filter(|&i| row_sum[i].1 > 0).map(|i| [g.row_station_m(i), row_sum[i].0 / row_sum[i].1 as f64]).collect();
         let y: Vec<f64> = (first..=last).map(|i| if row_sum[i].1 > 0 { row_sum[i].0 / row_sum[i].1 as f64 } else { 0.0 }).collect();
         let w: Vec<f64> = (first..=last).map(|i| if row_sum[i].1 > 0 { 1.0 } else { 0.0 }).collect();
         let lambda = (mean_line_smoothing_m / (std::f64::consts::TAU * g.cell_m)).powi(4);
@@ -812,9 +813,8 @@ pub fn render_topdown(image: &TopDown, shape: Option<&PlumeShape>, trajectory: &
             }
         }
     }
-    let px = |sc: [f64; 2]| -> [f64; 2] {
-        [(sc[1] - g.cross0_m) / g.cell_m * k as f64, (g.station0_m + g.rows as f64 * g.cell_m - sc[0]) / g.cell_m * k as f64]
-    };
+    let px =
+        |sc: [f64; 2]| -> [f64; 2] { [(sc[1] - g.cross0_m) / g.cell_m * k as f64, (g.station0_m + g.rows as f64 * g.cell_m - sc[0]) / g.cell_m * k as f64] };
     let r = k as f64 * 0.5;
     if let Some(shape) = shape {
         for c in &shape.contour_m {
@@ -869,7 +869,8 @@ pub fn plot_png(path: &Path, plume: &Plume, mean_wind_mps: [f64; 3], trajectory:
 pub fn write_snapshot(dir: &Path, image: &TopDown, photo: Option<&crate::photo::Photo>, p: &ObserverParams) -> Result<(), ObserverError> {
     let g = image.geom;
     let shape = PlumeShape::from_image(image, p);
-    let grey: Vec<u8> = image.column_kgpm2.iter().map(|&n| (255.0 * (1.0 - (-SMOKE_MASS_EXTINCTION_M2PKG * n).exp())).round().clamp(0.0, 255.0) as u8).collect();
+    let grey: Vec<u8> =
+        image.column_kgpm2.iter().map(|&n| (255.0 * (1.0 - (-SMOKE_MASS_EXTINCTION_M2PKG * n).exp())).round().clamp(0.0, 255.0) as u8).collect();
     crate::render::write_png(&dir.join("observer.png"), g.cols as u32, g.rows as u32, &grey, 1)?;
     let photo_json = match photo {
         Some(ph) => {
@@ -898,7 +899,8 @@ pub fn write_snapshot(dir: &Path, image: &TopDown, photo: Option<&crate::photo::
         "mean_line_m": shape.as_ref().map_or(Vec::new(), |s| s.mean_line_m.clone()),
     });
     let path = dir.join("observer.json");
-    std::fs::write(&path, serde_json::to_string(&json).unwrap_or_default() + "\n").map_err(|source| ObserverError::Io { path: path.display().to_string(), source })
+    std::fs::write(&path, serde_json::to_string(&json).unwrap_or_default() + "\n")
+        .map_err(|source| ObserverError::Io { path: path.display().to_string(), source })
 }
 
 #[cfg(test)]

@@ -12,18 +12,12 @@ use crate::world::{StartParams, WorldConfig};
 use plume_runtime::{NodeParams, ParamSpec};
 use serde::{Deserialize, Serialize};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ClockParams {
     /// Publish `/clock` (rosgraph_msgs/Clock) and stamp everything with simulated time; the other
     /// nodes then run with `use_sim_time:=true`.
     pub publish: bool,
-}
-
-impl Default for ClockParams {
-    fn default() -> Self {
-        ClockParams { publish: false }
-    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -55,12 +49,7 @@ pub struct RenderParams {
 
 impl Default for RenderParams {
     fn default() -> Self {
-        RenderParams {
-            enabled: true,
-            look_seed: 0,
-            mask_threshold_kgpm2: crate::render::DEFAULT_MASK_THRESHOLD_KGPM2,
-            frame_id: "camera_optical_frame".into(),
-        }
+        RenderParams { enabled: true, look_seed: 0, mask_threshold_kgpm2: crate::render::DEFAULT_MASK_THRESHOLD_KGPM2, frame_id: "camera_optical_frame".into() }
     }
 }
 
@@ -189,7 +178,10 @@ impl NodeParams for SimParams {
 
     fn validate(&self) -> Result<(), (String, String)> {
         if self.real_time_factor == 0.0 && !self.clock.publish {
-            return Err(("real_time_factor".into(), "0 (as fast as possible) needs clock.publish:=true, or the other nodes' time runs away from the simulation".into()));
+            return Err((
+                "real_time_factor".into(),
+                "0 (as fast as possible) needs clock.publish:=true, or the other nodes' time runs away from the simulation".into(),
+            ));
         }
         loopback("mavlink.bind", &self.mavlink.bind, false)?;
         loopback("mavlink.remote", &self.mavlink.remote, true)?;
@@ -249,7 +241,8 @@ impl SimParams {
             ParamSpec::new("start.yaw_rad", "start heading, ENU rad").read_only(),
             ParamSpec::new("start.gimbal_pitch_deg", "start gimbal pitch, deg (0 forward, -90 down)").double_range(-90.0, 0.0).read_only(),
             ParamSpec::new("start.airborne", "start hovering, armed, in GUIDED (else disarmed on the ground)").read_only(),
-            ParamSpec::new("autopilot.airborne_mode", "mode of an airborne start: empty = GUIDED (PX4: AUTO.LOITER), or a hold mode such as LOITER").read_only(),
+            ParamSpec::new("autopilot.airborne_mode", "mode of an airborne start: empty = GUIDED (PX4: AUTO.LOITER), or a hold mode such as LOITER")
+                .read_only(),
             ParamSpec::new("mavlink.bind", "UDP address of the autopilot endpoint (loopback)").read_only(),
             ParamSpec::new("mavlink.remote", "UDP address to send to before a peer speaks (empty: none)").read_only(),
             ParamSpec::new("render.enabled", "publish camera/image_raw and camera_info").read_only(),
@@ -259,4 +252,3 @@ impl SimParams {
         ]
     }
 }
-

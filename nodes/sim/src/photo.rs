@@ -102,8 +102,8 @@
 //!   `PlumeShape` of its 307 200 cells adds ≈ 4 ms.
 //! - The drone is a point projected into the photo; it is not drawn, and never hides smoke.
 
-use crate::camera::{CameraPose, Intrinsics};
 use crate::appearance::Look;
+use crate::camera::{CameraPose, Intrinsics};
 use crate::observer::{AxisFrame, GridGeom, Mask, PlumeShape, MAX_GRID_CELLS};
 use crate::plume::Plume;
 use crate::render::Renderer;
@@ -465,7 +465,8 @@ mod tests {
     #[test]
     fn otsu_splits_two_levels_in_the_gap() {
         let mut rng = Rng::new(3);
-        let grey: Vec<u8> = (0..10_000).map(|i| if i % 10 < 7 { 60.0 + rng.range(-4.0, 4.0) } else { 200.0 + rng.range(-4.0, 4.0) }).map(|v: f64| v.round() as u8).collect();
+        let grey: Vec<u8> =
+            (0..10_000).map(|i| if i % 10 < 7 { 60.0 + rng.range(-4.0, 4.0) } else { 200.0 + rng.range(-4.0, 4.0) }).map(|v: f64| v.round() as u8).collect();
         let low_max = grey.iter().copied().filter(|&g| g < 128).max().unwrap();
         let high_min = grey.iter().copied().filter(|&g| g >= 128).min().unwrap();
         let t = otsu_threshold(&grey);
@@ -689,8 +690,13 @@ mod tests {
         // where the Otsu outline lies: the optical depth along the rays of its contour pixels
         let k_ext = Look::default().extinction_m2pkg;
         let column = Renderer::new(*obs.intrinsics()).column_image(&plume, obs.pose(), obs.intrinsics()).to_vec();
-        let mut tau: Vec<f64> =
-            shape.contour_m.iter().filter(|q| (5.0..110.0).contains(&q[0])).filter_map(|q| g.cell_of(*q)).map(|(i, j)| k_ext * column[(g.rows - 1 - i) * g.cols + j] as f64).collect();
+        let mut tau: Vec<f64> = shape
+            .contour_m
+            .iter()
+            .filter(|q| (5.0..110.0).contains(&q[0]))
+            .filter_map(|q| g.cell_of(*q))
+            .map(|(i, j)| k_ext * column[(g.rows - 1 - i) * g.cols + j] as f64)
+            .collect();
         tau.sort_by(f64::total_cmp);
         let quartile = |q: usize| tau[q * (tau.len() - 1) / 4];
         eprintln!("optical depth on the photo's contour: quartiles {:.2} {:.2} {:.2}", quartile(1), quartile(2), quartile(3));
@@ -709,7 +715,8 @@ mod tests {
     fn real_plume_is_not_mirrored() {
         // the frame's origin 10 m west of the source: the plume runs along c = +10 in the photo
         let wind = [0.0, 4.5, 0.0];
-        let mut plume = Plume::new(&PlumeParams { meander: crate::plume::Turbulence { sigma_mps: vec![0.0; 3], tau_s: 10.0 }, ..PlumeParams::default() }, 7).unwrap();
+        let mut plume =
+            Plume::new(&PlumeParams { meander: crate::plume::Turbulence { sigma_mps: vec![0.0; 3], tau_s: 10.0 }, ..PlumeParams::default() }, 7).unwrap();
         for _ in 0..400 {
             plume.step(0.1, wind);
         }

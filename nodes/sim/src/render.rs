@@ -94,8 +94,8 @@
 //! objects, a flat-colour sun glow rather than a sky model, no motion blur of moving smoke, rays
 //! from a camera below 1 cm are treated as from 1 cm.
 
-use crate::camera::{cross, dot, CameraPose, Intrinsics};
 use crate::appearance::{GroundKind, Look, MAX_BLUR_RADIUS_PX};
+use crate::camera::{cross, dot, CameraPose, Intrinsics};
 use crate::plume::{erf, Plume, Puff};
 use std::f64::consts::{FRAC_1_SQRT_2, LOG2_E, SQRT_2, TAU};
 use std::path::Path;
@@ -693,7 +693,11 @@ fn axis_range(a: f64, z: f64, rad: f64, lo: f64, hi: f64) -> Option<(f64, f64)> 
     if qa > 0.0 {
         // between the roots
         let (l, h) = (r1.max(lo), r2.min(hi));
-        if l <= h { Some((l, h)) } else { None }
+        if l <= h {
+            Some((l, h))
+        } else {
+            None
+        }
     } else {
         // outside the roots: (−∞, r1] ∪ [r2, ∞)
         let left = if r1 >= lo { Some((lo, r1.min(hi))) } else { None };
@@ -888,7 +892,10 @@ fn build_mips(size: usize, level0: Vec<[u8; 4]>) -> Texture {
         for y in 0..h {
             for x in 0..h {
                 for c in 0..4 {
-                    let sum = prev[2 * y * s + 2 * x][c] as u32 + prev[2 * y * s + 2 * x + 1][c] as u32 + prev[(2 * y + 1) * s + 2 * x][c] as u32 + prev[(2 * y + 1) * s + 2 * x + 1][c] as u32;
+                    let sum = prev[2 * y * s + 2 * x][c] as u32
+                        + prev[2 * y * s + 2 * x + 1][c] as u32
+                        + prev[(2 * y + 1) * s + 2 * x][c] as u32
+                        + prev[(2 * y + 1) * s + 2 * x + 1][c] as u32;
                     next[y * h + x][c] = ((sum + 2) / 4) as u8;
                 }
             }
@@ -981,7 +988,10 @@ fn micro_texture() -> &'static Texture1 {
             let next: Vec<u8> = (0..h * h)
                 .map(|i| {
                     let (x, y) = (i % h, i / h);
-                    let sum = prev[2 * y * s + 2 * x] as u32 + prev[2 * y * s + 2 * x + 1] as u32 + prev[(2 * y + 1) * s + 2 * x] as u32 + prev[(2 * y + 1) * s + 2 * x + 1] as u32;
+                    let sum = prev[2 * y * s + 2 * x] as u32
+                        + prev[2 * y * s + 2 * x + 1] as u32
+                        + prev[(2 * y + 1) * s + 2 * x] as u32
+                        + prev[(2 * y + 1) * s + 2 * x + 1] as u32;
                     ((sum + 2) / 4) as u8
                 })
                 .collect();
@@ -1282,7 +1292,8 @@ impl Shade {
             let t = s[i];
             let mut c = [0.0f32; 3];
             for ch in 0..3 {
-                let val = g[0][ch] + g[1][ch] * (t[0] - 0.5) + g[2][ch] * (t[1] - 0.5) + g[3][ch] * (t[2] - 0.5) + g[4][ch] * (t[3] - 0.5) + g[5][ch] * (lg - 0.5);
+                let val =
+                    g[0][ch] + g[1][ch] * (t[0] - 0.5) + g[2][ch] * (t[1] - 0.5) + g[3][ch] * (t[2] - 0.5) + g[4][ch] * (t[3] - 0.5) + g[5][ch] * (lg - 0.5);
                 c[ch] = val.max(0.0);
             }
             if self.glare[0] > 0.0 {
@@ -1468,7 +1479,17 @@ pub struct Renderer {
 impl Renderer {
     /// A renderer whose RGB frames have the size and focal lengths of `intrinsics`.
     pub fn new(intrinsics: Intrinsics) -> Renderer {
-        Renderer { k: intrinsics, rgb_pyr: Pyramid::default(), col_pyr: Pyramid::default(), smoke: vec![], tmp: vec![], tmp4: vec![], blur_tmp: vec![], row: RowScratch::default(), stats: SplatStats::default() }
+        Renderer {
+            k: intrinsics,
+            rgb_pyr: Pyramid::default(),
+            col_pyr: Pyramid::default(),
+            smoke: vec![],
+            tmp: vec![],
+            tmp4: vec![],
+            blur_tmp: vec![],
+            row: RowScratch::default(),
+            stats: SplatStats::default(),
+        }
     }
 
     pub fn intrinsics(&self) -> &Intrinsics {
@@ -1513,7 +1534,12 @@ impl Renderer {
         self.rgb_pyr.ensure(&k, RGB_SMOKE_LEVEL);
         self.rgb_pyr.clear();
         let eps = RGB_CULL_OPTICAL_DEPTH / sh.k_ext;
-        self.stats = splat_plume(&mut self.rgb_pyr, plume.puffs(), &fr, &SplatCfg { eps_kgpm2: eps, samples_per_sigma: RGB_SAMPLES_PER_SIGMA, grazing_floor: RGB_GRAZING_FLOOR });
+        self.stats = splat_plume(
+            &mut self.rgb_pyr,
+            plume.puffs(),
+            &fr,
+            &SplatCfg { eps_kgpm2: eps, samples_per_sigma: RGB_SAMPLES_PER_SIGMA, grazing_floor: RGB_GRAZING_FLOOR },
+        );
         self.rgb_pyr.cascade(&mut self.tmp);
         self.shade_smoke(&fr, &sh);
         self.composite(&fr, &sh, out);
@@ -1838,7 +1864,11 @@ mod tests {
         for _ in 0..30 {
             plume.step(0.1, [0.0, 1.0, 0.0]);
         }
-        for pose in [CameraPose::looking([0.0, 0.5, 3.0], FRAC_PI_2, 0.0), CameraPose::looking([0.0, 0.5, 3.0], -FRAC_PI_2, -30.0), CameraPose::looking([0.2, 1.0, 3.2], 0.3, 20.0)] {
+        for pose in [
+            CameraPose::looking([0.0, 0.5, 3.0], FRAC_PI_2, 0.0),
+            CameraPose::looking([0.0, 0.5, 3.0], -FRAC_PI_2, -30.0),
+            CameraPose::looking([0.2, 1.0, 3.2], 0.3, 20.0),
+        ] {
             let k = k640().scaled(96, 72);
             let (worst, max) = splat_errors(&plume, &pose, &k, 1);
             assert!(max > 1e-3);
@@ -1939,9 +1969,8 @@ mod tests {
             // "far from the plume": no column in a 5-pixel neighbourhood (the half-resolution smoke
             // of RGB frames and the plume's sharp contact line with the ground spread a pixel or two)
             let near: Vec<f64> = (0..120 * 160).map(|i| exact_column_kgpm2(&plume, &pose, &k, (i % 160) as f64 + 0.5, (i / 160) as f64 + 0.5)).collect();
-            let far_from_smoke = |u: usize, v: usize| {
-                (v.saturating_sub(2)..(v + 3).min(120)).all(|y| (u.saturating_sub(2)..(u + 3).min(160)).all(|x| near[y * 160 + x] < 1e-7))
-            };
+            let far_from_smoke =
+                |u: usize, v: usize| (v.saturating_sub(2)..(v + 3).min(120)).all(|y| (u.saturating_sub(2)..(u + 3).min(160)).all(|x| near[y * 160 + x] < 1e-7));
             for v in 0..120 {
                 for u in 0..160 {
                     let e = exact_column_kgpm2(&plume, &pose, &k, u as f64 + 0.5, v as f64 + 0.5);

@@ -2,9 +2,9 @@
 //! with the MAVLink messages that arrived, the camera, ground truth and observer metrics on their
 //! schedules. The binary (`main.rs`) moves bytes between this and UDP/DDS; tests drive it directly.
 
+use crate::appearance::Look;
 use crate::autopilot::{Autopilot, AutopilotEvent, Behaviour, Outgoing, UnknownCommand};
 use crate::camera::Intrinsics;
-use crate::appearance::Look;
 use crate::metrics::{MetricsRun, Sample};
 use crate::observer::ObserverError;
 use crate::params::SimParams;

@@ -120,7 +120,13 @@ impl VehicleParams {
                 return Err(format!("vehicle.{name} must be a finite number > 0, got {v}"));
             }
         }
-        for (name, v) in [("velocity_i_ps2", self.velocity_i_ps2), ("velocity_d", self.velocity_d), ("velocity_imax_mps2", self.velocity_imax_mps2), ("drag_xy_ps", self.drag_xy_ps), ("drag_z_ps", self.drag_z_ps)] {
+        for (name, v) in [
+            ("velocity_i_ps2", self.velocity_i_ps2),
+            ("velocity_d", self.velocity_d),
+            ("velocity_imax_mps2", self.velocity_imax_mps2),
+            ("drag_xy_ps", self.drag_xy_ps),
+            ("drag_z_ps", self.drag_z_ps),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(format!("vehicle.{name} must be a finite number >= 0, got {v}"));
             }
@@ -315,11 +321,7 @@ impl Vehicle {
         let a_z = ff[2] + p.velocity_z_p_ps * (prev[2] - s.vel[2]);
         let airborne = !(matches!(self.target, Target::Idle) || s.on_ground);
         let w = if airborne { self.wind } else { [0.0; 3] };
-        let mut a = [
-            a_xy[0] - p.drag_xy_ps * (s.vel[0] - w[0]),
-            a_xy[1] - p.drag_xy_ps * (s.vel[1] - w[1]),
-            a_z - p.drag_z_ps * (s.vel[2] - w[2]),
-        ];
+        let mut a = [a_xy[0] - p.drag_xy_ps * (s.vel[0] - w[0]), a_xy[1] - p.drag_xy_ps * (s.vel[1] - w[1]), a_z - p.drag_z_ps * (s.vel[2] - w[2])];
         if matches!(self.target, Target::Idle) && s.on_ground {
             a = [0.0; 3];
             self.shaped = [0.0; 3];

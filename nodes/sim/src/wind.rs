@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WindSeries {
     /// Sample times, seconds, non-decreasing; equal neighbours make a step.
@@ -17,12 +17,6 @@ pub struct WindSeries {
     pub x_mps: Vec<f64>,
     pub y_mps: Vec<f64>,
     pub z_mps: Vec<f64>,
-}
-
-impl Default for WindSeries {
-    fn default() -> Self {
-        WindSeries { t_s: vec![], x_mps: vec![], y_mps: vec![], z_mps: vec![] }
-    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -41,13 +35,7 @@ pub struct WindParams {
 
 impl Default for WindParams {
     fn default() -> Self {
-        WindParams {
-            base_mps: vec![0.0, 4.5, 0.0],
-            sine_x: vec![],
-            sine_y: vec![],
-            sine_z: vec![],
-            series: WindSeries::default(),
-        }
+        WindParams { base_mps: vec![0.0, 4.5, 0.0], sine_x: vec![], sine_y: vec![], sine_z: vec![], series: WindSeries::default() }
     }
 }
 
@@ -92,7 +80,7 @@ fn finite(name: &'static str, v: &[f64]) -> Result<(), WindError> {
 
 fn sines(axis: &'static str, v: &[f64]) -> Result<Vec<Sine>, WindError> {
     finite(axis, v)?;
-    if v.len() % 3 != 0 {
+    if !v.len().is_multiple_of(3) {
         return Err(WindError::SineLength { axis, len: v.len() });
     }
     v.chunks(3)

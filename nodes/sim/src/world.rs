@@ -3,8 +3,8 @@
 
 use crate::camera::{CameraParams, CameraPose, Intrinsics};
 use crate::observer::AxisFrame;
-use crate::rng::Rng;
 use crate::plume::{Plume, PlumeError, PlumeParams};
+use crate::rng::Rng;
 use crate::vehicle::{Target, Vehicle, VehicleParams};
 use crate::wind::{WindError, WindModel, WindParams};
 use serde::{Deserialize, Serialize};
@@ -81,7 +81,10 @@ impl StartParams {
 
     pub fn validate(&self) -> Result<(), WorldError> {
         if self.position_m.len() != 3 || !self.position_m.iter().all(|v| v.is_finite()) || !self.yaw_rad.is_finite() {
-            return Err(WorldError::Invalid(format!("start.position_m must be 3 finite values and start.yaw_rad finite, got {:?}, {}", self.position_m, self.yaw_rad)));
+            return Err(WorldError::Invalid(format!(
+                "start.position_m must be 3 finite values and start.yaw_rad finite, got {:?}, {}",
+                self.position_m, self.yaw_rad
+            )));
         }
         if !(-90.0..=0.0).contains(&self.gimbal_pitch_deg) {
             return Err(WorldError::Invalid(format!("start.gimbal_pitch_deg must be within [-90, 0], got {}", self.gimbal_pitch_deg)));

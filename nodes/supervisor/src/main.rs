@@ -87,12 +87,7 @@ fn run(mut node: RosNode<SupervisorParams>) -> anyhow::Result<()> {
         mount: node.publisher(&names::MAVROS_MOUNT_CONTROL)?,
         state: node.publisher(&names::SUPERVISOR_STATE)?,
     };
-    info!(
-        "{}; setpoints at {} Hz and on each command, in {} only",
-        app.logic.supervisor().state().name(),
-        p.rate_hz,
-        p.guided_modes.join(" / ")
-    );
+    info!("{}; setpoints at {} Hz and on each command, in {} only", app.logic.supervisor().state().name(), p.rate_hz, p.guided_modes.join(" / "));
     ex.run(&mut app)?;
     info!("stopping in {}", app.logic.supervisor().state().name());
     Ok(())

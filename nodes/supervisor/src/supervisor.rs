@@ -8,9 +8,9 @@ use plume_interfaces::mavros_msgs::{MountControl, State as FcuState};
 use plume_interfaces::plume_msgs::{MissionState, SmokeSegment};
 use plume_interfaces::std_srvs::TriggerResponse;
 
-use plume_frames::vector_level_flu_to_enu;
 use crate::machine::{fire, next, Event, State};
 use crate::params::SupervisorParams;
+use plume_frames::vector_level_flu_to_enu;
 
 const NS: f64 = 1e9;
 

@@ -225,9 +225,9 @@ fn default_params(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
 /// step() releases the GIL.
 #[pymodule]
 mod _native {
+    use super::*;
     #[pymodule_export]
     use super::{default_params, reward, PyTrackingEnv};
-    use super::*;
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {
