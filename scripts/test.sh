@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The test command: setup if needed, format and lint checks (cargo fmt, clippy -D warnings), build, then every Rust and Python test. Tests that start
-# DDS participants run inside a private loopback-only network namespace (scripts/netns.sh).
+# The test command: setup if needed, format and lint checks (cargo fmt, clippy -D warnings),
+# build, then every Rust and Python test. Tests that start DDS participants run inside a private
+# loopback-only network namespace (scripts/netns.sh).
 # Exits non-zero on any failure.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
