@@ -178,7 +178,18 @@ def test_shipped_model_and_a_user_model_of_another_size(isolated_net, tmp_path):
         assert s["area_fraction"] > 0.02 and 0.0 <= s["centroid_x"] <= 1.0 and 0.0 <= s["centroid_y"] <= 1.0, s
         assert s["confidence"] >= 0.25
 
-        assert ParamClient("/smoke_perception", part).set({"mode": "detect"}) == [(True, "")]
+        # thresholds are live: no segment is big enough any more, then again; the model is not
+        params = ParamClient("/smoke_perception", part)
+        assert params.set({"segment.min_area_px": 100_000_000}) == [(True, "")]
+        s = send_until(cam, frame(frames / "inside.png", 0.0), seg, "plume_msgs/msg/SmokeSegment", lambda m: not m["valid"])
+        assert s is not None, "segment.min_area_px set at run time did not apply\n" + p.text()
+        ok, why = params.set({"segment.model": "other.onnx"})[0]
+        assert not ok and "read-only" in why, why
+        assert params.set({"segment.min_area_px": 200}) == [(True, "")]
+        s = send_until(cam, frame(frames / "inside.png", 0.0), seg, "plume_msgs/msg/SmokeSegment", lambda m: m["valid"])
+        assert s is not None, p.text()
+
+        assert params.set({"mode": "detect"}) == [(True, "")]
         assert p.wait_for("mode now Detect", 5), p.text()
         d = send_until(cam, frame(frames / "top_down.png", 0.0), det, "vision_msgs/msg/Detection2DArray", lambda a: len(a["detections"]) > 0)
         assert d is not None, p.text()

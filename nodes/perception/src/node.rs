@@ -257,6 +257,18 @@ mod tests {
     }
 
     #[test]
+    fn thresholds_set_at_run_time_apply_to_the_next_frame() {
+        let mut p = Perception::new(&params("detect"), None, None, "p");
+        // 300 ms old: within max_age_s (0.5 s), so it reaches the (missing) model.
+        assert!(run(&mut p, &[(&[0], 300 * MS)])[0].is_err());
+        let mut np = params("detect");
+        np.max_age_s = 0.1;
+        assert_eq!(p.set_params(&np), None, "the mode did not change");
+        assert_eq!(run(&mut p, &[(&[MS], 301 * MS)]), vec![Ok(None)]);
+        assert_eq!(value(&mut p, "frames stale"), "1");
+    }
+
+    #[test]
     fn mode_off_processes_nothing_and_a_mode_change_takes_effect_on_the_next_frame() {
         let mut p = Perception::new(&params("off"), None, None, "p");
         assert_eq!(run(&mut p, &[(&[0], MS)]), vec![Ok(None)]);

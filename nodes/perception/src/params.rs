@@ -108,22 +108,24 @@ impl PerceptionParams {
 }
 
 impl NodeParams for PerceptionParams {
+    /// `mode`, the thresholds and `max_age_s` can be changed in flight (from the next frame); the
+    /// models, ONNX Runtime's settings and the mask size cannot.
     fn specs() -> Vec<ParamSpec> {
         vec![
             ParamSpec::new("mode", "detect (boxes, from above), segment (masks, inside the plume) or off; settable at run time"),
-            ParamSpec::new("max_age_s", "frames older than this (by stamp) are dropped").double_range(0.01, 60.0).read_only(),
+            ParamSpec::new("max_age_s", "frames older than this (by stamp) are dropped").double_range(0.01, 60.0),
             ParamSpec::new("onnxruntime.library", "libonnxruntime.so path (empty: ORT_DYLIB_PATH)").read_only(),
             ParamSpec::new("onnxruntime.intra_threads", "ONNX Runtime threads per model").integer_range(1, 64).read_only(),
             ParamSpec::new("onnxruntime.spinning", "let idle ONNX Runtime threads spin").read_only(),
             ParamSpec::new("detect.model", "YOLOv8 detection ONNX export (empty: no detect mode)").read_only(),
-            ParamSpec::new("detect.confidence", "minimum score").double_range(0.0, 1.0).read_only(),
-            ParamSpec::new("detect.iou", "NMS IoU threshold").double_range(0.0, 1.0).read_only(),
-            ParamSpec::new("detect.max_detections", "boxes kept at most").integer_range(1, 1000).read_only(),
+            ParamSpec::new("detect.confidence", "minimum score").double_range(0.0, 1.0),
+            ParamSpec::new("detect.iou", "NMS IoU threshold").double_range(0.0, 1.0),
+            ParamSpec::new("detect.max_detections", "boxes kept at most").integer_range(1, 1000),
             ParamSpec::new("segment.model", "YOLOv8 segmentation ONNX export (empty: no segment mode)").read_only(),
-            ParamSpec::new("segment.confidence", "minimum score").double_range(0.0, 1.0).read_only(),
-            ParamSpec::new("segment.iou", "NMS IoU threshold").double_range(0.0, 1.0).read_only(),
-            ParamSpec::new("segment.max_detections", "instances kept at most").integer_range(1, 1000).read_only(),
-            ParamSpec::new("segment.min_area_px", "smallest segment that counts, px").integer_range(0, 100_000_000).read_only(),
+            ParamSpec::new("segment.confidence", "minimum score").double_range(0.0, 1.0),
+            ParamSpec::new("segment.iou", "NMS IoU threshold").double_range(0.0, 1.0),
+            ParamSpec::new("segment.max_detections", "instances kept at most").integer_range(1, 1000),
+            ParamSpec::new("segment.min_area_px", "smallest segment that counts, px").integer_range(0, 100_000_000),
             ParamSpec::new("segment.mask_side", "side of smoke/mask, px").integer_range(8, 4096).read_only(),
             ParamSpec::new("diagnostics_period_s", "/diagnostics period").double_range(0.1, 60.0).read_only(),
         ]
