@@ -23,7 +23,6 @@
 //! `ros2-client` are mio 1 event sources (a socket pair the DDS thread writes one byte to per
 //! sample); events are edge-triggered, so every source is read until it is empty.
 use std::{
-    cell::RefCell,
     fmt::Display,
     io::{ErrorKind, Read},
     os::fd::{IntoRawFd, RawFd},
@@ -218,12 +217,14 @@ impl<A, M: RosMessage> Input<A> for SubInput<A, M> {
     }
 }
 
-type RequestHandler<A, Req> = Box<dyn FnMut(&mut A, RmwRequestId, Req, &mut Ctx)>;
+/// Takes a request with its id and the server to answer through.
+type RequestHandler<A, S> =
+    Box<dyn FnMut(&mut A, RmwRequestId, <S as RosService>::Request, &Server<<S as RosService>::Request, <S as RosService>::Response>, &mut Ctx)>;
 
 struct ServerInput<A, S: RosService> {
     core: InputCore,
     server: Rc<Server<S::Request, S::Response>>,
-    handler: RequestHandler<A, S::Request>,
+    handler: RequestHandler<A, S>,
 }
 
 impl<A, S: RosService> Input<A> for ServerInput<A, S> {
@@ -237,7 +238,7 @@ impl<A, S: RosService> Input<A> for ServerInput<A, S> {
                 Ok(Some((id, req))) => {
                     self.core.stats.received += 1;
                     ctx.refresh();
-                    (self.handler)(app, id, req, ctx);
+                    (self.handler)(app, id, req, &self.server, ctx);
                 }
                 Ok(None) => break,
                 Err(e) => self.core.undecodable(e),
@@ -259,8 +260,6 @@ struct IoSource<A> {
 
 type TimerHandler<A> = Box<dyn FnMut(&mut A, &mut Ctx)>;
 type ParamsHandler<A, P> = Box<dyn FnMut(&mut A, P, &mut Ctx)>;
-/// A server a handler answers through, filled in once the server exists.
-type ServerSlot<S> = Rc<RefCell<Option<Rc<Server<<S as RosService>::Request, <S as RosService>::Response>>>>>;
 
 struct Timer<A> {
     base: TimeBase,
@@ -379,7 +378,7 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
         &mut self,
         node: &mut RosNode<P>,
         service: &str,
-        handler: RequestHandler<A, S::Request>,
+        handler: RequestHandler<A, S>,
     ) -> anyhow::Result<Rc<Server<S::Request, S::Response>>> {
         let mut server = node.server::<S>(service)?;
         let token = self.token(Target::Input(self.inputs.len()));
@@ -395,22 +394,17 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
         S: RosService,
         F: FnMut(&mut A, S::Request, &mut Ctx) -> S::Response + 'static,
     {
-        let slot: ServerSlot<S> = Rc::new(RefCell::new(None));
-        let s = slot.clone();
         let name = service.to_owned();
-        let server = self.add_server::<S>(
+        self.add_server::<S>(
             node,
             service,
-            Box::new(move |a, id, req, c| {
+            Box::new(move |a, id, req, server, c| {
                 let resp = handler(a, req, c);
-                if let Some(server) = s.borrow().as_ref() {
-                    if let Err(e) = server.send_response(id, resp) {
-                        warn!("{name}: cannot send the response: {e:?}");
-                    }
+                if let Err(e) = server.send_response(id, resp) {
+                    warn!("{name}: cannot send the response: {e:?}");
                 }
             }),
         )?;
-        *slot.borrow_mut() = Some(server);
         Ok(())
     }
 
@@ -421,7 +415,8 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
         S: RosService,
         F: FnMut(&mut A, RmwRequestId, S::Request, &mut Ctx) + 'static,
     {
-        self.add_server::<S>(node, service, Box::new(handler))
+        let mut handler = handler;
+        self.add_server::<S>(node, service, Box::new(move |a, id, req, _, c| handler(a, id, req, c)))
     }
 
     /// Calls `handler` whenever one of the file descriptors `fds(app)` is readable (a socket, a
