@@ -200,9 +200,6 @@ impl<Id: Ord + Copy> Bridge<Id> {
     pub fn system(&self) -> &SystemState {
         &self.sys
     }
-    pub fn guard(&self) -> &SetpointGuard {
-        &self.guard
-    }
     pub fn guard_mut(&mut self) -> &mut SetpointGuard {
         &mut self.guard
     }
