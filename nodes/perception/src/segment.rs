@@ -1,7 +1,8 @@
 //! The in-plume measurement from segmentation (DESIGN §3, §4): the "denser smoke" instance is the
 //! largest mask whose area reaches a threshold (the authors ignore segments under ~200 px); its
-//! centroid is the mean pixel coordinate, normalised to the image; the errors are
-//! eh = cx − 0.5 (right positive) and ev = 0.5 − cy (up positive). The mask the DRL policy reads is
+//! centroid is the mean of its pixel centres, normalised to the image, and the errors are
+//! eh = cx − 0.5 (right positive) and ev = 0.5 − cy (up positive), as `plume_tracking::segment`
+//! defines them for perception and the simulator alike. The mask the DRL policy reads is
 //! that instance, resized to 320 x 320 (nearest neighbour), 0/255.
 use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::plume_msgs::SmokeSegment;
@@ -38,25 +39,15 @@ pub fn segment_msg(chosen: Option<&Chosen<'_>>, width: usize, height: usize, sta
     let header = Header { stamp, frame_id: frame_id.to_owned() };
     let base = SmokeSegment { header, image_width: width as u32, image_height: height as u32, ..SmokeSegment::default() };
     let Some(c) = chosen else { return base };
-    let (mut sx, mut sy, mut n) = (0.0f64, 0.0f64, 0usize);
-    for y in 0..c.mask.height {
-        for x in 0..c.mask.width {
-            if c.mask.data[y * c.mask.width + x] {
-                sx += x as f64;
-                sy += y as f64;
-                n += 1;
-            }
-        }
-    }
-    let (cx, cy) = if n > 0 { (sx / n as f64 / width as f64, sy / n as f64 / height as f64) } else { (0.5, 0.5) };
+    let seg = plume_tracking::segment::of_mask(&c.mask.data, c.mask.width, c.mask.height, 1);
     SmokeSegment {
-        valid: n > 0,
-        area_px: n as u32,
-        area_fraction: (n as f64 / (width * height) as f64) as f32,
-        centroid_x: cx as f32,
-        centroid_y: cy as f32,
-        eh: (cx - 0.5) as f32,
-        ev: (0.5 - cy) as f32,
+        valid: seg.valid,
+        area_px: seg.area_px,
+        area_fraction: (seg.area_px as f64 / (width * height) as f64) as f32,
+        centroid_x: seg.cx as f32,
+        centroid_y: seg.cy as f32,
+        eh: seg.eh() as f32,
+        ev: seg.ev() as f32,
         confidence: c.confidence,
         ..base
     }
@@ -113,9 +104,9 @@ mod tests {
         assert!(s.valid);
         assert_eq!(s.area_px, 600);
         assert!((s.area_fraction - 0.06).abs() < 1e-6);
-        // mean of x 70..90 = 79.5, of y 10..40 = 24.5
-        assert!((s.centroid_x - 0.795).abs() < 1e-6 && (s.centroid_y - 0.245).abs() < 1e-6);
-        assert!((s.eh - 0.295).abs() < 1e-6 && (s.ev - 0.255).abs() < 1e-6, "right and up positive");
+        // pixel centres: mean of x 70.5..89.5 = 80, of y 10.5..39.5 = 25
+        assert!((s.centroid_x - 0.8).abs() < 1e-6 && (s.centroid_y - 0.25).abs() < 1e-6);
+        assert!((s.eh - 0.3).abs() < 1e-6 && (s.ev - 0.25).abs() < 1e-6, "right and up positive");
         assert_eq!(s.confidence, 0.6);
         assert!(choose(&areas[..1], DEFAULT_MIN_AREA_PX).is_none());
         assert_eq!(choose(&[300, 500, 500], DEFAULT_MIN_AREA_PX), Some(1), "a tie goes to the first");

@@ -6,15 +6,17 @@
 //!   `obs_size`×`obs_size` (the camera's 4:3 view resized, as the paper resizes its mask to
 //!   320×320), 0/255, optionally the last `frame_stack` masks stacked. While smoke is lost the last
 //!   mask with smoke is kept (the authors' behaviour).
-//! - Actions (plume_msgs/ControllerAction numbering): 0 none, 1 up, 2 hard left, 3 left, 4 right,
-//!   5 hard right, 6 down; body-frame velocities with a constant forward speed, lateral speed
-//!   `lateral_mps` (hard = `hard_factor` times it, clamped to `lateral_max_mps`), vertical
-//!   `vertical_mps`. While smoke is lost the vehicle flies slowly forward whatever the action.
+//! - Actions ([`plume_tracking::drl`], shared with the DRL controller; plume_msgs/ControllerAction
+//!   numbering): 0 none, 1 up, 2 hard left, 3 left, 4 right, 5 hard right, 6 down; body-frame
+//!   velocities with a constant forward speed, lateral speed `lateral_mps` (hard = `hard_factor`
+//!   times it, clamped to `lateral_max_mps`), vertical `vertical_mps`. While smoke is lost the
+//!   vehicle flies slowly forward whatever the action.
 //! - Reward: [`reward`], the paper's region table, for the action taken on the observation the
 //!   agent saw; 0 while smoke is lost.
 //! - Termination: smoke lost for more than `lost_timeout_s` (the authors' end condition), or the
 //!   vehicle reached the source region; truncation at `max_episode_s`.
-//! - The segment (centroid, area) comes from the largest 4-connected region of the mask, counted
+//! - The segment (centroid, area) comes from the largest 4-connected region of the mask
+//!   ([`plume_tracking::segment::largest_region`], the centroid convention perception uses), counted
 //!   when its area is at least `min_area_fraction` of the image (the authors ignore segments under
 //!   ~200 px of 320×320).
 
@@ -26,6 +28,9 @@ use crate::wind;
 use crate::world::{World, WorldConfig, WorldError};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
+
+pub use plume_tracking::drl::{reward, Action, ActionSpeeds};
+pub use plume_tracking::segment::Segment;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -91,6 +96,17 @@ pub enum EnvError {
 }
 
 impl EnvParams {
+    /// The speeds the actions fly at.
+    pub fn action_speeds(&self) -> ActionSpeeds {
+        ActionSpeeds {
+            forward_mps: self.forward_mps,
+            lateral_mps: self.lateral_mps,
+            hard_factor: self.hard_factor,
+            lateral_max_mps: self.lateral_max_mps,
+            vertical_mps: self.vertical_mps,
+        }
+    }
+
     pub fn validate(&self) -> Result<(), EnvError> {
         let bad = |s: String| Err(EnvError::Invalid(s));
         if !(8..=512).contains(&self.obs_size) {
@@ -104,25 +120,17 @@ impl EnvParams {
             ("lost_timeout_s", self.lost_timeout_s),
             ("max_episode_s", self.max_episode_s),
             ("mask_threshold_kgpm2", self.mask_threshold_kgpm2),
-            ("hard_factor", self.hard_factor),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(format!("{name} must be finite and > 0, got {v}"));
             }
         }
-        for (name, v) in [
-            ("forward_mps", self.forward_mps),
-            ("lateral_mps", self.lateral_mps),
-            ("lateral_max_mps", self.lateral_max_mps),
-            ("vertical_mps", self.vertical_mps),
-            ("lost_forward_mps", self.lost_forward_mps),
-            ("min_height_m", self.min_height_m),
-            ("source_reached_m", self.source_reached_m),
-        ] {
+        for (name, v) in [("lost_forward_mps", self.lost_forward_mps), ("min_height_m", self.min_height_m), ("source_reached_m", self.source_reached_m)] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(format!("{name} must be finite and >= 0, got {v}"));
             }
         }
+        self.action_speeds().validate().map_err(EnvError::Invalid)?;
         if !(0.0..1.0).contains(&self.min_area_fraction) {
             return bad(format!("min_area_fraction must be within [0, 1), got {}", self.min_area_fraction));
         }
@@ -136,185 +144,6 @@ impl EnvParams {
         }
         Ok(())
     }
-}
-
-/// The 7 discrete actions, numbered as plume_msgs/ControllerAction.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Action {
-    None = 0,
-    Up = 1,
-    HardLeft = 2,
-    Left = 3,
-    Right = 4,
-    HardRight = 5,
-    Down = 6,
-}
-
-impl Action {
-    pub const ALL: [Action; 7] = [Action::None, Action::Up, Action::HardLeft, Action::Left, Action::Right, Action::HardRight, Action::Down];
-    pub fn from_index(i: i64) -> Option<Action> {
-        usize::try_from(i).ok().and_then(|i| Action::ALL.get(i).copied())
-    }
-}
-
-/// Body-frame FLU velocity (forward, left, up) of an action.
-pub fn body_velocity(a: Action, p: &EnvParams) -> [f64; 3] {
-    let lat = p.lateral_mps.min(p.lateral_max_mps);
-    let hard = (p.lateral_mps * p.hard_factor).min(p.lateral_max_mps);
-    let f = p.forward_mps;
-    match a {
-        Action::None => [f, 0.0, 0.0],
-        Action::Up => [f, 0.0, p.vertical_mps],
-        Action::HardLeft => [f, hard, 0.0],
-        Action::Left => [f, lat, 0.0],
-        Action::Right => [f, -lat, 0.0],
-        Action::HardRight => [f, -hard, 0.0],
-        Action::Down => [f, 0.0, -p.vertical_mps],
-    }
-}
-
-/// Half-width of the horizontal centre region, in image widths (|eh| < 0.25).
-pub const EH_OUTER: f64 = 0.25;
-/// Half-width of the centre band where "none" is right (|eh| < 0.02).
-pub const EH_CENTRE: f64 = 0.02;
-/// Half-height of the vertical band (|ev| <= 0.15 counts as level).
-pub const EV_BAND: f64 = 0.15;
-
-/// The paper's reward (DESIGN §3) for taking `a` when the segment's errors are (eh, ev):
-/// eh = cx − 0.5 (right positive), ev = 0.5 − cy (up positive).
-///
-/// Regions and boundaries (the authors' code has gaps at the boundaries; here every point of the
-/// image belongs to exactly one region): horizontal centre |eh| < 0.25, outer left eh <= −0.25,
-/// outer right eh >= 0.25; level |ev| <= 0.15, above ev > 0.15, below ev < −0.15; centre band
-/// |eh| < 0.02.
-/// - centre and level: centre band → "none" +1; left of it (eh <= −0.02) → "left" +1, "hard left"
-///   +0.5; right symmetric; anything else −1.
-/// - centre, above: "up" +1, else −1; centre, below: "down" +1, else −1.
-/// - outer left: "hard left" +1, "left" +0.5, "up" (if above) / "down" (if below) +1, else −1;
-///   outer right symmetric.
-pub fn reward(eh: f64, ev: f64, a: Action) -> f64 {
-    let vertical = if ev > EV_BAND {
-        Some(Action::Up)
-    } else if ev < -EV_BAND {
-        Some(Action::Down)
-    } else {
-        None
-    };
-    if eh.abs() < EH_OUTER {
-        match vertical {
-            Some(v) => {
-                if a == v {
-                    1.0
-                } else {
-                    -1.0
-                }
-            }
-            None => {
-                if eh.abs() < EH_CENTRE {
-                    if a == Action::None {
-                        1.0
-                    } else {
-                        -1.0
-                    }
-                } else {
-                    side_reward(eh < 0.0, false, a)
-                }
-            }
-        }
-    } else {
-        let r = side_reward(eh < 0.0, true, a);
-        if r > 0.0 {
-            r
-        } else if vertical == Some(a) {
-            1.0
-        } else {
-            -1.0
-        }
-    }
-}
-
-/// Toward the smoke: in the inner region the plain move +1 and the hard one +0.5; in the outer
-/// region the hard move +1 and the plain one +0.5; anything else −1.
-fn side_reward(left: bool, outer: bool, a: Action) -> f64 {
-    let (soft, hard) = if left { (Action::Left, Action::HardLeft) } else { (Action::Right, Action::HardRight) };
-    let (best, second) = if outer { (hard, soft) } else { (soft, hard) };
-    if a == best {
-        1.0
-    } else if a == second {
-        0.5
-    } else {
-        -1.0
-    }
-}
-
-/// The densest-smoke segment of a mask.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Segment {
-    pub valid: bool,
-    pub area_px: u32,
-    /// Centroid, normalised to [0, 1] (x right, y down).
-    pub cx: f64,
-    pub cy: f64,
-}
-
-impl Segment {
-    pub const NONE: Segment = Segment { valid: false, area_px: 0, cx: 0.5, cy: 0.5 };
-    pub fn eh(&self) -> f64 {
-        self.cx - 0.5
-    }
-    pub fn ev(&self) -> f64 {
-        0.5 - self.cy
-    }
-}
-
-/// The largest 4-connected region of non-zero pixels; valid when it has at least `min_area_px`.
-/// The centroid is the mean pixel coordinate (pixel centres), normalised by the image size.
-pub fn segment_of_mask(mask: &[u8], width: usize, height: usize, min_area_px: u32) -> Segment {
-    let mut label = vec![0u32; width * height];
-    let mut stack = Vec::new();
-    let mut best = (0u32, 0.0, 0.0);
-    let mut next = 0u32;
-    for start in 0..width * height {
-        if mask[start] == 0 || label[start] != 0 {
-            continue;
-        }
-        next += 1;
-        label[start] = next;
-        stack.push(start);
-        let (mut n, mut sx, mut sy) = (0u32, 0.0f64, 0.0f64);
-        while let Some(i) = stack.pop() {
-            let (x, y) = (i % width, i / width);
-            n += 1;
-            sx += x as f64 + 0.5;
-            sy += y as f64 + 0.5;
-            let mut visit = |j: usize| {
-                if mask[j] != 0 && label[j] == 0 {
-                    label[j] = next;
-                    stack.push(j);
-                }
-            };
-            if x > 0 {
-                visit(i - 1);
-            }
-            if x + 1 < width {
-                visit(i + 1);
-            }
-            if y > 0 {
-                visit(i - width);
-            }
-            if y + 1 < height {
-                visit(i + width);
-            }
-        }
-        if n > best.0 {
-            best = (n, sx, sy);
-        }
-    }
-    let (n, sx, sy) = best;
-    if n == 0 {
-        return Segment::NONE;
-    }
-    Segment { valid: n >= min_area_px.max(1), area_px: n, cx: sx / n as f64 / width as f64, cy: sy / n as f64 / height as f64 }
 }
 
 /// Why an episode ended.
@@ -485,7 +314,7 @@ impl TrackingEnv {
     fn current_segment(&self) -> Segment {
         let n = self.p.obs_size as usize;
         let min_area = (self.p.min_area_fraction * (n * n) as f64).ceil() as u32;
-        segment_of_mask(&self.mask, n, n, min_area)
+        plume_tracking::segment::largest_region(&self.mask, n, n, min_area)
     }
 
     /// The stacked observation, oldest frame first.
@@ -501,7 +330,7 @@ impl TrackingEnv {
         let a = Action::from_index(action).ok_or(EnvError::Action(action))?;
         let seen = self.segment;
         let reward = if seen.valid { reward(seen.eh(), seen.ev(), a) } else { 0.0 };
-        let body = if seen.valid { body_velocity(a, &self.p) } else { [self.p.lost_forward_mps, 0.0, 0.0] };
+        let body = if seen.valid { self.p.action_speeds().body_velocity(a) } else { [self.p.lost_forward_mps, 0.0, 0.0] };
         let s = *self.world.vehicle().state();
         let (sy, cy) = s.yaw.sin_cos();
         let mut up = body[2];
@@ -558,79 +387,10 @@ mod tests {
     use Action::*;
 
     #[test]
-    fn reward_regions() {
-        // centre band
-        assert_eq!(reward(0.0, 0.0, None), 1.0);
-        assert_eq!(reward(0.01, -0.1, Left), -1.0);
-        // inner left / right, level
-        assert_eq!(reward(-0.1, 0.0, Left), 1.0);
-        assert_eq!(reward(-0.1, 0.0, HardLeft), 0.5);
-        assert_eq!(reward(-0.1, 0.0, None), -1.0);
-        assert_eq!(reward(0.1, 0.0, Right), 1.0);
-        assert_eq!(reward(0.1, 0.0, HardRight), 0.5);
-        assert_eq!(reward(0.1, 0.0, Left), -1.0);
-        // inner, above / below
-        assert_eq!(reward(0.1, 0.3, Up), 1.0);
-        assert_eq!(reward(0.1, 0.3, Right), -1.0);
-        assert_eq!(reward(-0.1, -0.3, Down), 1.0);
-        assert_eq!(reward(-0.1, -0.3, Up), -1.0);
-        // outer left / right
-        assert_eq!(reward(-0.4, 0.0, HardLeft), 1.0);
-        assert_eq!(reward(-0.4, 0.0, Left), 0.5);
-        assert_eq!(reward(-0.4, 0.0, Up), -1.0);
-        assert_eq!(reward(-0.4, 0.3, Up), 1.0);
-        assert_eq!(reward(0.4, -0.3, Down), 1.0);
-        assert_eq!(reward(0.4, -0.3, HardRight), 1.0);
-        assert_eq!(reward(0.4, -0.3, Right), 0.5);
-        assert_eq!(reward(0.4, 0.0, Down), -1.0);
-    }
-
-    #[test]
-    fn reward_boundaries_belong_to_one_region() {
-        assert_eq!(reward(0.25, 0.0, HardRight), 1.0, "eh = 0.25 is outer");
-        assert_eq!(reward(-0.25, 0.0, HardLeft), 1.0, "eh = -0.25 is outer");
-        assert_eq!(reward(0.0, 0.15, None), 1.0, "ev = 0.15 is level");
-        assert_eq!(reward(0.0, -0.15, None), 1.0, "ev = -0.15 is level");
-        assert_eq!(reward(0.02, 0.0, Right), 1.0, "eh = 0.02 is right of the centre band");
-        assert_eq!(reward(-0.02, 0.0, Left), 1.0);
-        assert_eq!(reward(-0.5, -0.5, HardLeft), 1.0, "the image corner");
-        for eh in [-0.5, -0.25, -0.02, 0.0, 0.02, 0.25, 0.5] {
-            for ev in [-0.5, -0.15, 0.0, 0.15, 0.5] {
-                let best = Action::ALL.iter().map(|a| reward(eh, ev, *a)).fold(f64::MIN, f64::max);
-                assert_eq!(best, 1.0, "({eh}, {ev}) has a right answer");
-            }
-        }
-    }
-
-    #[test]
-    fn actions_map_to_body_velocities() {
-        let p = EnvParams::default();
-        assert_eq!(body_velocity(None, &p), [1.0, 0.0, 0.0]);
-        assert_eq!(body_velocity(HardLeft, &p), [1.0, 2.5, 0.0], "2 x 1.5 clamped to 2.5");
-        assert_eq!(body_velocity(Right, &p), [1.0, -1.5, 0.0]);
-        assert_eq!(body_velocity(Down, &p), [1.0, 0.0, -2.0]);
-        assert_eq!(Action::from_index(7), Option::None);
-        assert_eq!(Action::from_index(5), Some(HardRight));
-    }
-
-    #[test]
-    fn segment_picks_the_largest_region() {
-        let (w, h) = (10, 8);
-        let mut m = vec![0u8; w * h];
-        for y in 1..3 {
-            m[y * w + 8] = 255;
-        }
-        for y in 4..7 {
-            for x in 1..4 {
-                m[y * w + x] = 255;
-            }
-        }
-        let s = segment_of_mask(&m, w, h, 5);
-        assert!(s.valid);
-        assert_eq!(s.area_px, 9);
-        assert!((s.cx - 2.5 / 10.0).abs() < 1e-12 && (s.cy - 5.5 / 8.0).abs() < 1e-12);
-        assert!(!segment_of_mask(&m, w, h, 10).valid);
-        assert!(!segment_of_mask(&vec![0; w * h], w, h, 1).valid);
+    fn the_default_action_speeds_are_the_shared_ones() {
+        assert_eq!(EnvParams::default().action_speeds(), ActionSpeeds::default());
+        let bad = EnvParams { hard_factor: -1.0, ..EnvParams::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("hard_factor"));
     }
 
     #[test]

@@ -6,6 +6,7 @@ bool valid
 uint32 area_px
 # area_px / (image_width * image_height)
 float32 area_fraction
+# centroid: mean of the segment's pixel centres (x + 0.5, y + 0.5) divided by the image size
 float32 centroid_x
 float32 centroid_y
 # horizontal error, cx - 0.5 (right positive)

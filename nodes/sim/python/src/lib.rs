@@ -31,14 +31,14 @@
 //! Everything that does not touch Python lives outside the `python` feature, so the plain
 //! workspace build and `cargo test` compile and test it without an interpreter or libpython.
 
-use plume_sim::env::{EndReason, EnvParams, Segment, StepInfo, TrackingEnv};
+use plume_sim::env::{Action, EndReason, EnvParams, Segment, StepInfo, TrackingEnv};
 use serde_json::{Map, Value};
 
 #[cfg(feature = "python")]
 mod py;
 
 /// Action names, indexed by action number (plume_msgs/ControllerAction).
-pub const ACTION_NAMES: [&str; 7] = ["none", "up", "hard_left", "left", "right", "hard_right", "down"];
+pub const ACTION_NAMES: [&str; 7] = Action::NAMES;
 
 /// Why constructor options were refused.
 #[derive(Debug, Clone, PartialEq)]
@@ -137,7 +137,6 @@ impl Info {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use plume_sim::env::Action;
     use plume_sim::world::WorldConfig;
     use serde_json::json;
 
@@ -146,15 +145,6 @@ mod tests {
             Value::Object(m) => m,
             _ => panic!("not an object"),
         }
-    }
-
-    #[test]
-    fn action_names_follow_the_action_numbering() {
-        for (i, a) in Action::ALL.iter().enumerate() {
-            assert_eq!(*a as usize, i);
-        }
-        assert_eq!(ACTION_NAMES[Action::HardLeft as usize], "hard_left");
-        assert_eq!(ACTION_NAMES[Action::Down as usize], "down");
     }
 
     #[test]
