@@ -18,8 +18,8 @@
       forward_mps: 1.0           # constant forward speed while tracking
     lost:
       forward_mps: 0.5           # slow forward while the smoke is lost
-      keep_last_estimate: true   # ... with the last lateral/vertical command
-      timeout_s: 2.0             # then hover (the authors end a run after 2 s lost)
+      keep_last_estimate: true   # ... with the last lateral/vertical command; how long is too
+                                 # long is mission_supervisor's smoke_lost_timeout_s
     limits:
       forward_mps: 2.5
       lateral_mps: 2.5

@@ -1,7 +1,8 @@
 //! `plume_controller`: the in-plume tracking controller. It turns the densest-smoke segment of
 //! each frame into a body-frame velocity command (DESIGN §3): lateral (left positive) = −Kh·eh,
 //! vertical = Kv·ev, constant forward speed; slow forward on the last estimate while the smoke is
-//! lost, hover when it has been lost for `lost.timeout_s` or when perception goes quiet.
+//! lost (the mission supervisor alone decides when it has been lost too long, and ends the run),
+//! hover when perception goes quiet.
 //!
 //! | | name | type | QoS |
 //! |---|---|---|---|

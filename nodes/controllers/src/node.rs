@@ -226,7 +226,7 @@ mod tests {
     }
 
     #[test]
-    fn smoke_lost_is_published_on_the_lost_segment_and_times_out_on_the_timer() {
+    fn smoke_lost_is_published_on_the_lost_segment_and_kept_however_long_it_lasts() {
         let mut n = ControllerNode::new(ControllerParams::default(), "c");
         let mut ev = stream(0, 300, true, 0.5, true);
         ev.extend(stream(300 * MS, 2600, false, 0.5, true));
@@ -236,8 +236,8 @@ mod tests {
         assert!(first_lost.0 <= 334 * MS, "lost answered at {} ms", first_lost.0 / MS);
         assert_eq!(first_lost.1.command.forward_mps, 0.5);
         let last = out.last().unwrap();
-        assert_eq!(last.1.status, Status::LostTimedOut, "{last:?}");
-        assert_eq!(last.1.command.forward_mps, 0.0);
+        assert!(matches!(last.1.status, Status::Lost { for_s } if for_s > 2.0), "{last:?}: the supervisor, not the controller, ends a long loss");
+        assert_eq!(last.1.command.forward_mps, 0.5);
     }
 
     #[test]

@@ -32,13 +32,11 @@ pub struct LostParams {
     pub forward_mps: f64,
     /// Keep the last lateral/vertical command while lost (else only move forward).
     pub keep_last_estimate: bool,
-    /// After this long without smoke the controller hovers (the authors' end condition: 2 s).
-    pub timeout_s: f64,
 }
 
 impl Default for LostParams {
     fn default() -> Self {
-        LostParams { forward_mps: 0.5, keep_last_estimate: true, timeout_s: 2.0 }
+        LostParams { forward_mps: 0.5, keep_last_estimate: true }
     }
 }
 
@@ -110,7 +108,6 @@ impl NodeParams for ControllerParams {
             speed("pid.forward_mps", "constant forward speed while tracking, m/s"),
             speed("lost.forward_mps", "forward speed while the smoke is lost, m/s"),
             ParamSpec::new("lost.keep_last_estimate", "keep the last lateral/vertical command while lost"),
-            ParamSpec::new("lost.timeout_s", "hover after this long without smoke").double_range(0.0, 600.0),
             speed("limits.forward_mps", "largest forward/backward speed, m/s"),
             speed("limits.lateral_mps", "largest lateral speed, m/s"),
             speed("limits.vertical_mps", "largest vertical speed, m/s"),

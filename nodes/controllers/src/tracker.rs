@@ -25,10 +25,10 @@ pub enum InputError {
 pub enum Status {
     /// The newest segment is valid: the PID acts on it.
     Tracking,
-    /// No valid segment since `for_s`: slow forward on the last estimate, until `lost.timeout_s`.
+    /// No valid segment since `for_s`: slow forward on the last estimate. How long is too long
+    /// (the authors' end condition) is the mission supervisor's call (`smoke_lost_timeout_s`):
+    /// it ends the run and stops forwarding these commands.
     Lost { for_s: f64 },
-    /// Smoke lost for longer than `lost.timeout_s` (the authors' end condition): hover.
-    LostTimedOut,
     /// No segment newer than `max_input_age_s` (perception stopped): hover.
     NoInput,
 }
@@ -38,7 +38,6 @@ impl Status {
         match self {
             Status::Tracking => "tracking",
             Status::Lost { .. } => "smoke lost",
-            Status::LostTimedOut => "smoke lost, timed out",
             Status::NoInput => "no input",
         }
     }
@@ -186,14 +185,7 @@ impl Tracker {
             None => Status::NoInput,
             Some(n) if now_ns - n.stamp_ns > max_age_ns => Status::NoInput,
             Some(n) if n.valid => Status::Tracking,
-            Some(_) => {
-                let lost_s = self.lost_for_ns(now_ns) as f64 * 1e-9;
-                if lost_s > self.params.lost.timeout_s {
-                    Status::LostTimedOut
-                } else {
-                    Status::Lost { for_s: lost_s }
-                }
-            }
+            Some(_) => Status::Lost { for_s: self.lost_for_ns(now_ns) as f64 * 1e-9 },
         };
         let command = match status {
             Status::Tracking => last_cmd,
@@ -202,7 +194,7 @@ impl Tracker {
                 let (left, up) = if keep { (last_cmd.left_mps, last_cmd.up_mps) } else { (0.0, 0.0) };
                 self.pid.limits.clamp(BodyVelocity { forward_mps: self.params.lost.forward_mps, left_mps: left, up_mps: up })
             }
-            Status::LostTimedOut | Status::NoInput => hover,
+            Status::NoInput => hover,
         };
         Step { status, command, eh, ev }
     }

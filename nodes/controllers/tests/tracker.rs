@@ -56,7 +56,7 @@ fn tracks_a_valid_segment_with_the_authors_gains() {
 }
 
 #[test]
-fn smoke_lost_goes_slow_forward_on_the_last_estimate_then_hovers_and_recovers() {
+fn smoke_lost_goes_slow_forward_on_the_last_estimate_however_long_and_recovers() {
     let p = ControllerParams::default();
     let mut t = Tracker::new(p.clone());
     t.on_segment(&seg(10 * S, 0.3, 0.5, true)).unwrap();
@@ -66,13 +66,14 @@ fn smoke_lost_goes_slow_forward_on_the_last_estimate_then_hovers_and_recovers() 
     assert!(matches!(lost.status, Status::Lost { for_s } if (for_s - 0.25).abs() < 1e-6), "{lost:?}");
     assert!(close(lost.command, BodyVelocity { forward_mps: p.lost.forward_mps, left_mps: tracking.left_mps, up_mps: tracking.up_mps }), "{lost:?}");
     assert!(!lost.action("pid").smoke_visible);
-    // Invalid segments keep coming; past the timeout (2 s since the first) it hovers.
+    // Invalid segments keep coming: past the authors' 2 s it still goes slow forward (ending the
+    // run is the supervisor's call).
     for k in 2..=70 {
         t.on_segment(&seg(10 * S + k * S / 30, 0.0, 0.0, false)).unwrap();
     }
     let late = t.step(10 * S + 70 * S / 30);
-    assert_eq!(late.status, Status::LostTimedOut);
-    assert_eq!(late.command, BodyVelocity::default());
+    assert!(matches!(late.status, Status::Lost { for_s } if (for_s - 69.0 / 30.0).abs() < 1e-6), "{late:?}");
+    assert_eq!(late.command, lost.command);
     // Smoke again: tracking on the new estimate.
     t.on_segment(&seg(13 * S, 0.5, 0.3, true)).unwrap();
     let back = t.step(13 * S);

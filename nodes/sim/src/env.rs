@@ -13,7 +13,8 @@
 //!   vehicle flies slowly forward whatever the action.
 //! - Reward: [`reward`], the paper's region table, for the action taken on the observation the
 //!   agent saw; 0 while smoke is lost.
-//! - Termination: smoke lost for more than `lost_timeout_s` (the authors' end condition), or the
+//! - Termination: smoke lost for more than `lost_timeout_s` (the authors' end condition; in the
+//!   graph mission_supervisor's `smoke_lost_timeout_s` alone makes that call), or the
 //!   vehicle reached the source region; truncation at `max_episode_s`.
 //! - The segment (centroid, area) comes from the largest 4-connected region of the mask
 //!   ([`plume_tracking::segment::largest_region`], the centroid convention perception uses), counted
