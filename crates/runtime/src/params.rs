@@ -241,6 +241,10 @@ pub struct ParamSpec {
     pub range: Option<Range>,
     /// Read-only parameters are set at start-up only (files and `-p`), never by a set request.
     pub read_only: bool,
+    /// A limit that can be lowered at run time and raised back, never above the value it had at
+    /// start-up: the start-up value (the vehicle's parameter file) is the hard limit. The range
+    /// served and checked after start-up ends there.
+    pub capped_at_startup: bool,
     /// The array type of a parameter whose default is an empty list (which has no element type
     /// of its own); see [`ParamSpec::double_array`].
     pub empty_array_type: Option<u8>,
@@ -248,7 +252,7 @@ pub struct ParamSpec {
 
 impl ParamSpec {
     pub const fn new(name: &'static str, description: &'static str) -> ParamSpec {
-        ParamSpec { name, description, range: None, read_only: false, empty_array_type: None }
+        ParamSpec { name, description, range: None, read_only: false, capped_at_startup: false, empty_array_type: None }
     }
     pub const fn double_range(mut self, from: f64, to: f64) -> ParamSpec {
         self.range = Some(Range::Double { from, to });
@@ -260,6 +264,11 @@ impl ParamSpec {
     }
     pub const fn read_only(mut self) -> ParamSpec {
         self.read_only = true;
+        self
+    }
+    /// See [`ParamSpec::capped_at_startup`]; for a double with a range.
+    pub const fn capped_at_startup(mut self) -> ParamSpec {
+        self.capped_at_startup = true;
         self
     }
     /// Declares a list of doubles whose default is empty (`sine_x: []`), so that it is served
@@ -479,7 +488,18 @@ impl<P: NodeParams> ParamSet<P> {
             }
             e
         })?;
+        set.cap_at_startup_values();
         Ok(set)
+    }
+
+    /// Ends the range of each [`ParamSpec::capped_at_startup`] parameter at its start-up value.
+    fn cap_at_startup_values(&mut self) {
+        for spec in self.specs.iter_mut().filter(|s| s.capped_at_startup) {
+            match (spec.range, self.values.get(spec.name)) {
+                (Some(Range::Double { from, .. }), Some(ParamValue::Double(v))) => spec.range = Some(Range::Double { from, to: *v }),
+                _ => panic!("{}: capped_at_startup needs a double with a range", spec.name),
+            }
+        }
     }
 
     fn apply_one(&mut self, origin: &str, name: &str, v: ParamValue, at_startup: bool) -> Result<(), ParamError> {
@@ -554,6 +574,9 @@ impl<P: NodeParams> ParamSet<P> {
         if let Some(spec) = self.spec(name) {
             d.description = spec.description.to_owned();
             d.read_only = spec.read_only;
+            if spec.capped_at_startup {
+                d.additional_constraints = "live up to its start-up value, never above (the start-up value is the hard limit)".into();
+            }
             match spec.range {
                 Some(Range::Double { from, to }) => d.floating_point_range.push(rcl::FloatingPointRange { from_value: from, to_value: to, step: 0.0 }),
                 Some(Range::Integer { from, to }) => d.integer_range.push(rcl::IntegerRange { from_value: from, to_value: to, step: 0 }),
@@ -716,6 +739,38 @@ drone1:
         assert!(e.reason.starts_with("read-only"), "{e}");
         s.set_all("set_parameters", &[("count".into(), ParamValue::Integer(2))]).unwrap();
         assert_eq!(s.typed().count, 2);
+    }
+
+    #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+    #[serde(deny_unknown_fields, default)]
+    struct Limits {
+        max_mps: f64,
+    }
+    impl Default for Limits {
+        fn default() -> Self {
+            Limits { max_mps: 2.5 }
+        }
+    }
+    impl NodeParams for Limits {
+        fn specs() -> Vec<ParamSpec> {
+            vec![ParamSpec::new("max_mps", "speed limit").double_range(0.0, 20.0).capped_at_startup()]
+        }
+    }
+
+    #[test]
+    fn a_capped_limit_goes_down_and_back_up_to_its_start_up_value_only() {
+        let mut s = ParamSet::<Limits>::resolve([("f.yaml", vec![("max_mps".to_owned(), ParamValue::Double(4.0))])]).unwrap();
+        assert_eq!(s.typed().max_mps, 4.0, "at start-up the declared range applies");
+        let d = s.descriptor("max_mps").unwrap();
+        assert_eq!(d.floating_point_range[0].to_value, 4.0, "served: up to the start-up value");
+        assert!(d.additional_constraints.starts_with("live up to its start-up value"), "{d:?}");
+        s.set_all("set_parameters", &[("max_mps".into(), ParamValue::Double(1.0))]).unwrap();
+        s.set_all("set_parameters", &[("max_mps".into(), ParamValue::Double(4.0))]).unwrap();
+        let e = s.set_all("set_parameters", &[("max_mps".into(), ParamValue::Double(4.5))]).unwrap_err();
+        assert_eq!(e.to_string(), "set_parameters: parameter 'max_mps': expected a double in [0, 4], got 4.5");
+        assert_eq!(s.typed().max_mps, 4.0);
+        let e = ParamSet::<Limits>::resolve([("-p", vec![("max_mps".to_owned(), ParamValue::Double(25.0))])]).unwrap_err();
+        assert!(e.reason.contains("[0, 20]"), "{e}");
     }
 
     #[test]
