@@ -7,6 +7,8 @@ to GUIDED over /mavros/set_mode) and watches supervisor/state, the setpoints on
 - perception killed mid-run → HOLD within its 0.5 s staleness limit, zero-velocity setpoints,
   tracking again when it is back;
 - the vehicle switched out of GUIDED → the setpoints stop; back in GUIDED → they resume;
+- the speed limit lowered in flight (set_parameters from Cyclone) → the next setpoints obey it; raising
+  it past its start-up value is refused, and read-only parameters stay so;
 - the MAVLink link cut (the bridge killed) → HOLD, the vehicle comes to a stop (no runaway),
   FAILSAFE when the hold lasts; with the link back the failsafe holds it at zero velocity
   (climbing if it sank below the minimum height).
@@ -21,7 +23,7 @@ from conftest import ROOT, Proc, binary
 from plumetrack_ros.dds import LATCHED, RELIABLE, SENSOR, RosParticipant, wait_matched
 from plumetrack_ros.msgdefs import to_json
 from plumetrack_ros.mission import wait_connected
-from plumetrack_ros.params import ServiceClient
+from plumetrack_ros.params import ParamClient, ServiceClient
 
 CYCLONE = {"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}
 P = ROOT / "params"
@@ -155,6 +157,24 @@ def test_switched_out_of_guided_stops_the_commands(graph):
     g.set_mode("GUIDED")
     g.wait_phase(["TRACKING", "SMOKE_LOST"], 5)
     assert len(g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 1.0)) >= 15
+
+
+def test_speed_limit_lowered_in_flight_applies_and_cannot_pass_its_start_up_value(graph):
+    g = graph
+    params = ParamClient("/mission_supervisor", g.part)
+    assert params.set({"max_horizontal_mps": 0.4}) == [(True, "")]
+    assert g.procs["mission_supervisor"].wait_for("now rate_hz=20 max_horizontal_mps=0.4", 5), g.logs()
+    time.sleep(0.2)
+    g.setpoints.take(N=256)
+    sps = g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 1.0)
+    assert len(sps) >= 15, len(sps)
+    speeds = [(m["twist"]["linear"]["x"] ** 2 + m["twist"]["linear"]["y"] ** 2) ** 0.5 for _, m in sps]
+    assert max(speeds) <= 0.4 + 1e-6 and max(speeds) > 0.3, speeds
+    ok, why = params.set({"max_horizontal_mps": 3.0})[0]
+    assert not ok and "max_horizontal_mps" in why and "2.5" in why, why
+    ok, why = params.set({"geofence_radius_m": 1000.0})[0]
+    assert not ok and "read-only" in why, why
+    assert params.get(["max_horizontal_mps", "geofence_radius_m"]) == [0.4, 300.0]
 
 
 def test_link_cut_holds_the_vehicle_stops_then_failsafe(graph):

@@ -75,9 +75,17 @@ fn run(mut node: RosNode<SupervisorParams>) -> anyhow::Result<()> {
         info!("supervisor/abort: {}", r.message);
         r
     })?;
-    ex.timer(TimeBase::Node, Duration::from_secs_f64(1.0 / p.rate_hz), |a: &mut App, ctx| {
+    let step = ex.timer(TimeBase::Node, Duration::from_secs_f64(1.0 / p.rate_hz), |a: &mut App, ctx| {
         let out = a.logic.on_timer(ctx.now_ns);
         a.publish(out, ctx);
+    });
+    ex.on_params(move |a: &mut App, np: SupervisorParams, ctx| {
+        info!(
+            "now rate_hz={} max_horizontal_mps={} max_vertical_mps={} smoke_lost_timeout_s={} perception_timeout_s={}",
+            np.rate_hz, np.max_horizontal_mps, np.max_vertical_mps, np.smoke_lost_timeout_s, np.perception_timeout_s
+        );
+        ctx.set_period(step, Duration::from_secs_f64(1.0 / np.rate_hz));
+        a.logic.set_params(np);
     });
     let (name, fqn) = (node.name().to_owned(), node.fully_qualified_name());
     ex.diagnostics(&mut node, p.diagnostics_period_s, move |a: &mut App, ctx| a.logic.diagnostics(ctx.now_ns, &name, &fqn))?;

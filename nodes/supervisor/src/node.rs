@@ -68,6 +68,14 @@ impl SupervisorNode {
         &self.sup
     }
 
+    /// New parameters at run time: the state machine's (from the next event), the repeat period
+    /// (`rate_hz`; the caller moves its timer) and the `supervisor/state` period.
+    pub fn set_params(&mut self, p: SupervisorParams) {
+        self.period_ns = (1e9 / p.rate_hz) as i64;
+        self.state_period_ns = (p.state_period_s * 1e9) as i64;
+        self.sup.set_params(p);
+    }
+
     fn refuse(&mut self, e: String) -> String {
         self.bad_inputs += 1;
         self.last_error.clone_from(&e);
@@ -290,5 +298,26 @@ mod tests {
         let states: Vec<i64> = out.iter().filter(|(_, p)| p.state.is_some()).map(|(t, _)| *t / MS).collect();
         // The first tick's transition (IDLE → WAIT_FOR_GUIDED) publishes at once, then 1 Hz.
         assert_eq!(states, vec![0, 1000, 2000], "{states:?}");
+    }
+
+    #[test]
+    fn a_speed_limit_and_the_rate_set_in_flight_apply_to_the_next_setpoint() {
+        let mut n = SupervisorNode::new(params(), 0, "s");
+        let mut ev = vec![(0, Ev::Start)];
+        ev.extend(flight(0, 1000, "GUIDED", true));
+        run(&mut n, ev);
+        assert_eq!(n.supervisor().state(), State::Tracking);
+        let mut p = params();
+        p.max_horizontal_mps = 0.5;
+        p.rate_hz = 10.0;
+        n.set_params(p);
+        // A command of (1, 0.5) m/s: its horizontal norm is cut to 0.5 m/s.
+        let out = run(&mut n, flight(1000 * MS, 1000, "GUIDED", true));
+        let last = out.iter().rev().find_map(|(_, p)| p.setpoint).unwrap();
+        assert!((last.linear.x.hypot(last.linear.y) - 0.5).abs() < 1e-9, "{last:?}");
+        // Commands stop: the timer repeats when the last setpoint is 0.9 of the new 100 ms period old.
+        let quiet = run(&mut n, flight(2000 * MS, 1000, "GUIDED", false));
+        let sent = setpoint_times(&quiet);
+        assert!((9..=11).contains(&sent.len()), "{} repeats in 1 s at 10 Hz", sent.len());
     }
 }

@@ -65,10 +65,10 @@ impl Default for SupervisorParams {
 
 impl NodeParams for SupervisorParams {
     fn specs() -> Vec<ParamSpec> {
-        let time = |name: &'static str, what: &'static str| ParamSpec::new(name, what).double_range(0.0, 3600.0).read_only();
+        let time = |name: &'static str, what: &'static str| ParamSpec::new(name, what).double_range(0.0, 3600.0);
         vec![
             ParamSpec::new("autostart", "start the mission at launch").read_only(),
-            ParamSpec::new("rate_hz", "setpoint rate").double_range(1.0, 200.0).read_only(),
+            ParamSpec::new("rate_hz", "setpoint rate").double_range(1.0, 200.0),
             time("duration_s", "end the run this long after tracking began (0: no limit)"),
             ParamSpec::new("guided_modes", "/mavros/state modes in which the supervisor commands").read_only(),
             time("perception_timeout_s", "hold when segments or controller commands are older"),
@@ -77,12 +77,12 @@ impl NodeParams for SupervisorParams {
             time("smoke_lost_timeout_s", "done when smoke is lost for longer"),
             ParamSpec::new("min_height_m", "minimum height above home").double_range(0.0, 1000.0).read_only(),
             ParamSpec::new("min_height_margin_m", "no descent commanded within this of the minimum").double_range(0.0, 100.0).read_only(),
-            ParamSpec::new("climb_mps", "climb rate below the minimum height").double_range(0.0, 4.0).read_only(),
+            ParamSpec::new("climb_mps", "climb rate below the minimum height").double_range(0.0, 4.0),
             ParamSpec::new("geofence_radius_m", "failsafe beyond this horizontal distance from home (0: off)").double_range(0.0, 100_000.0).read_only(),
-            ParamSpec::new("tracking_gimbal_pitch_deg", "gimbal pitch on entering tracking").double_range(-90.0, 30.0).read_only(),
-            ParamSpec::new("max_horizontal_mps", "largest horizontal speed forwarded").double_range(0.0, 20.0).read_only(),
-            ParamSpec::new("max_vertical_mps", "largest vertical speed forwarded").double_range(0.0, 20.0).read_only(),
-            ParamSpec::new("state_period_s", "supervisor/state republication period").double_range(0.1, 60.0).read_only(),
+            ParamSpec::new("tracking_gimbal_pitch_deg", "gimbal pitch on entering tracking").double_range(-90.0, 30.0),
+            ParamSpec::new("max_horizontal_mps", "largest horizontal speed forwarded").double_range(0.0, 20.0).capped_at_startup(),
+            ParamSpec::new("max_vertical_mps", "largest vertical speed forwarded").double_range(0.0, 20.0).capped_at_startup(),
+            ParamSpec::new("state_period_s", "supervisor/state republication period").double_range(0.1, 60.0),
             ParamSpec::new("diagnostics_period_s", "/diagnostics period").double_range(0.1, 60.0).read_only(),
         ]
     }

@@ -89,6 +89,16 @@ impl Supervisor {
         }
     }
 
+    /// New parameters at run time: they apply from the next event (timeouts, limits, the
+    /// minimum height, the geofence). `autostart` and `guided_modes` are read-only, so unchanged.
+    pub fn set_params(&mut self, p: SupervisorParams) {
+        self.p = p;
+    }
+
+    pub fn params(&self) -> &SupervisorParams {
+        &self.p
+    }
+
     pub fn state(&self) -> State {
         self.state
     }
