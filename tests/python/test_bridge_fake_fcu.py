@@ -23,7 +23,7 @@ from conftest import Proc, binary
 from fake_fcu import FakeFCU
 from plumetrack_ros.dds import SENSOR, RosParticipant, qos, wait_matched
 from plumetrack_ros.msgdefs import from_json
-from plumetrack_ros.params import ServiceClient
+from plumetrack_ros.params import ParamClient, ServiceClient
 
 VEL_ONLY_MASK = 0x5C7  # 1479
 COMPANION = (1, 191)
@@ -425,6 +425,35 @@ def test_setpoint_safety_nan_absurd_and_limits(make_rig):
         time.sleep(0.4)
         sps = fcu.setpoints_since(t_yaw)
         assert sps and sps[-1].is_zero, f"25 rad/s yaw rate not rejected as absurd (> 20 rad/s): {sps[-1:]}"
+    finally:
+        st.stop()
+
+
+def test_safety_limits_lowered_live_and_never_raised_past_start_up(make_rig):
+    rig = make_rig("ardupilot")
+    fcu = rig.fcu
+    rig.connected()
+    fcu.set_mode_local("GUIDED")
+    rig.mode("GUIDED")
+    assert wait_matched(rig.cmd_vel, 5)
+    params = ParamClient("/mavlink_bridge", rig.dp)
+    st = Streamer(rig.cmd_vel, 10.0)
+    try:
+        st.value = (3.0, 0.0, 0.0, 0.0)
+        assert fcu.wait(lambda: fcu.setpoints and fcu.setpoints[-1].vy == pytest.approx(2.5), 2), "not clamped to 2.5 m/s"
+        assert params.set({"safety.max_horizontal_mps": 1.0}) == [(True, "")]
+        assert rig.proc.wait_for("now safety.max_horizontal_mps=1", 5), rig.proc.text()
+        t_low = time.monotonic()
+        time.sleep(0.4)
+        sp = fcu.setpoints_since(t_low)[-1]
+        assert (sp.vx, sp.vy) == pytest.approx((0.0, 1.0), abs=1e-4), sp
+        # Back up to the start-up 2.5 is allowed; above it is refused, naming the range.
+        assert params.set({"safety.max_horizontal_mps": 2.5}) == [(True, "")]
+        ok, why = params.set({"safety.max_horizontal_mps": 3.0})[0]
+        assert not ok and "safety.max_horizontal_mps" in why and "2.5" in why, why
+        assert params.get(["safety.max_horizontal_mps"]) == [2.5]
+        ok, why = params.set({"fcu_url": "udp://127.0.0.1:1@127.0.0.1:2"})[0]
+        assert not ok and "read-only" in why, why
     finally:
         st.stop()
 

@@ -233,6 +233,18 @@ fn run(mut node: RosNode<BridgeParams>) -> anyhow::Result<()> {
         a.b.tick(ctx.now(), &mut a.out);
         a.act(ctx);
     });
+    ex.on_params(move |a: &mut App, np: BridgeParams, ctx| {
+        let g = &np.safety;
+        info!(
+            "now safety.max_horizontal_mps={} max_vertical_mps={} max_yaw_rate_radps={} timeout_s={} stream_rate_hz={}",
+            g.max_horizontal_mps, g.max_vertical_mps, g.max_yaw_rate_radps, g.timeout_s, g.stream_rate_hz
+        );
+        ctx.set_period(tick, Duration::from_secs_f64(1.0 / g.stream_rate_hz));
+        // The parameter services ran the same checks (BridgeParams::validate) before accepting.
+        if let Err(e) = a.b.guard_mut().set_params(np.safety) {
+            warn!("safety parameters not applied: {e}");
+        }
+    });
     let (name, fqn) = (node.name().to_owned(), node.fully_qualified_name());
     ex.diagnostics(&mut node, cfg.diagnostics_period_s, move |a: &mut App, ctx| diagnostics_status(a, &fqn, &name, ctx.now()))?;
 

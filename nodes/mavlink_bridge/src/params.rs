@@ -284,7 +284,9 @@ impl BridgeParams {
 }
 
 impl NodeParams for BridgeParams {
-    /// Every parameter is read at start-up: a link cannot be re-opened under a running flight.
+    /// Read at start-up, and read-only: a link cannot be re-opened under a running flight. Live:
+    /// the setpoint guard's `safety.*`, its limits and timeout only down from (and back up to)
+    /// their start-up values, the vehicle's envelope.
     fn specs() -> Vec<ParamSpec> {
         vec![
             ParamSpec::new("fcu_url", "MAVROS-style URL of the flight controller link (udp://, udp-b://, tcp://, tcp-l://, serial://, /dev/...)").read_only(),
@@ -300,11 +302,11 @@ impl NodeParams for BridgeParams {
             ParamSpec::new("cmd.command_ack_timeout", "seconds to wait for a COMMAND_ACK").double_range(0.1, 60.0).read_only(),
             ParamSpec::new("cmd.use_comp_id_system_control", "send commands to component 250").read_only(),
             ParamSpec::new("setpoint_velocity.mav_frame", "LOCAL_NED (cmd_vel in ENU) or BODY_NED (cmd_vel in FLU)").read_only(),
-            ParamSpec::new("safety.timeout_s", "setpoint watchdog, s").double_range(0.01, 3.0).read_only(),
-            ParamSpec::new("safety.max_horizontal_mps", "horizontal speed limit (norm), m/s").double_range(0.01, 50.0).read_only(),
-            ParamSpec::new("safety.max_vertical_mps", "vertical speed limit, m/s").double_range(0.01, 50.0).read_only(),
-            ParamSpec::new("safety.max_yaw_rate_radps", "yaw-rate limit, rad/s").double_range(0.001, 20.0).read_only(),
-            ParamSpec::new("safety.stream_rate_hz", "setpoint re-send rate, Hz").double_range(2.01, 100.0).read_only(),
+            ParamSpec::new("safety.timeout_s", "setpoint watchdog, s").double_range(0.01, 3.0).capped_at_startup(),
+            ParamSpec::new("safety.max_horizontal_mps", "horizontal speed limit (norm), m/s").double_range(0.01, 50.0).capped_at_startup(),
+            ParamSpec::new("safety.max_vertical_mps", "vertical speed limit, m/s").double_range(0.01, 50.0).capped_at_startup(),
+            ParamSpec::new("safety.max_yaw_rate_radps", "yaw-rate limit, rad/s").double_range(0.001, 20.0).capped_at_startup(),
+            ParamSpec::new("safety.stream_rate_hz", "setpoint re-send rate, Hz").double_range(2.01, 100.0),
             ParamSpec::new("local_position.frame_id", "frame of local_position/pose and velocity_local").read_only(),
             ParamSpec::new("local_position.child_frame_id", "the body frame").read_only(),
             ParamSpec::new("global_position.frame_id", "frame of global_position/global").read_only(),

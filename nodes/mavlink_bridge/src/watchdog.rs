@@ -330,6 +330,15 @@ impl SetpointGuard {
         &self.params
     }
 
+    /// New limits, timeout or stream rate at run time, from the next setpoint (a new rate from
+    /// the next re-send). Fails with the field named, leaving the guard as it was.
+    pub fn set_params(&mut self, params: GuardParams) -> Result<(), String> {
+        params.validate()?;
+        self.period_s = 1.0 / params.stream_rate_hz;
+        self.params = params;
+        Ok(())
+    }
+
     pub fn frame(&self) -> SetpointFrame {
         self.frame
     }
@@ -802,6 +811,31 @@ mod tests {
         let ev: Vec<GuardEvent> = g.events().into_iter().filter(|e| e.kind == EventKind::Clamped).collect();
         assert_eq!(ev.len(), 1);
         assert!(ev[0].text.contains("horizontal"), "{}", ev[0].text);
+    }
+
+    #[test]
+    fn limits_and_rate_set_at_run_time_apply_to_the_next_setpoint() {
+        let mut g = guard();
+        assert_eq!(g.on_setpoint(0.0, [3.0, 0.0, 0.0], 0.0).expect("accepted").linear, [2.5, 0.0, 0.0]);
+        let lower = GuardParams { max_horizontal_mps: 1.0, stream_rate_hz: 10.0, ..GuardParams::default() };
+        g.set_params(lower.clone()).unwrap();
+        assert_eq!(g.on_setpoint(0.01, [3.0, 0.0, 0.0], 0.0).expect("accepted").linear, [1.0, 0.0, 0.0]);
+        // Re-sent every 100 ms now: 10 in the second after the setpoint (which is renewed).
+        let mut sent = 0;
+        for ms in 10..1010 {
+            let t = ms as f64 / 1000.0;
+            if ms % 200 == 0 {
+                g.on_setpoint(t, [3.0, 0.0, 0.0], 0.0).expect("accepted");
+            }
+            if let Some(o) = g.tick(t, true) {
+                assert_eq!((o.setpoint.vx, o.setpoint.vy), (0.0, 1.0), "ENU x 1 m/s is NED east");
+                sent += 1;
+            }
+        }
+        assert!((9..=11).contains(&sent), "{sent} sent in 1 s at 10 Hz");
+        let e = g.set_params(GuardParams { timeout_s: 5.0, ..lower.clone() }).unwrap_err();
+        assert!(e.starts_with("timeout_s"), "{e}");
+        assert_eq!(g.params(), &lower, "a refused set leaves the guard as it was");
     }
 
     #[test]
