@@ -108,9 +108,9 @@ impl NodeParams for ControllerParams {
             speed("pid.forward_mps", "constant forward speed while tracking, m/s"),
             speed("lost.forward_mps", "forward speed while the smoke is lost, m/s"),
             ParamSpec::new("lost.keep_last_estimate", "keep the last lateral/vertical command while lost"),
-            speed("limits.forward_mps", "largest forward/backward speed, m/s"),
-            speed("limits.lateral_mps", "largest lateral speed, m/s"),
-            speed("limits.vertical_mps", "largest vertical speed, m/s"),
+            speed("limits.forward_mps", "largest forward/backward speed, m/s").capped_at_startup(),
+            speed("limits.lateral_mps", "largest lateral speed, m/s").capped_at_startup(),
+            speed("limits.vertical_mps", "largest vertical speed, m/s").capped_at_startup(),
             ParamSpec::new("diagnostics_period_s", "/diagnostics period").double_range(0.1, 60.0).read_only(),
         ]
     }
