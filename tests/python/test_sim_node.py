@@ -1,6 +1,7 @@
 """The plume_sim node as a process: camera and ground-truth topics over DDS to a Cyclone DDS
 subscriber, /clock in sim-time mode, its MAVLink endpoint flown by pymavlink, the run report at
-the end of a run, and bad parameters failing with one line."""
+the end of a run, the camera rate tuned live from a Cyclone peer, and bad parameters failing with
+one line."""
 import json
 import os
 import socket
@@ -13,6 +14,7 @@ from pymavlink import mavutil
 
 from conftest import ROOT, Proc, binary
 from plumetrack_ros.dds import RELIABLE, SENSOR, RosParticipant, wait_matched
+from plumetrack_ros.params import ParamClient
 
 PARAMS = ["--params-file", str(ROOT / "params" / "sim.yaml")]
 
@@ -129,6 +131,33 @@ def test_run_ends_and_writes_the_report(isolated_net, tmp_path):
     p = subprocess.run([sys.executable, str(ROOT / "scripts" / "plot_eval.py"), "run", str(out)], capture_output=True, text=True, timeout=60)
     assert p.returncode == 0, p.stderr
     assert (out / "topdown.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_camera_rate_is_tuned_live_and_the_world_is_read_only(isolated_net, tmp_path):
+    port = free_udp_port()
+    p = Proc([binary("plume_sim"), "--ros-args", *PARAMS, "-p", f"mavlink.bind:=127.0.0.1:{port}", "-p", "camera.width:=160",
+              "-p", "camera.height:=120", "-p", "camera.fx_px:=104.25", "-p", "camera.fy_px:=104.25"],
+             env={"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}, tmp_path=tmp_path, name="plume_sim")
+    try:
+        assert p.wait_for(f"on 127.0.0.1:{port}", 20), p.text()
+        dp = RosParticipant()
+        info = dp.subscriber("/camera/camera_info", "sensor_msgs/msg/CameraInfo", SENSOR)
+        assert wait_matched(info, 10), p.text()
+        params = ParamClient("/plume_sim", dp)
+        assert params.set({"camera.rate_hz": 5.0}) == [(True, "")]
+        assert p.wait_for("camera.rate_hz now 5", 5), p.text()
+        time.sleep(0.5)
+        info.take(N=256)
+        start = time.monotonic()
+        n = 0
+        while time.monotonic() - start < 3.0:
+            n += len(info.take(N=64))
+            time.sleep(0.02)
+        assert 12 <= n <= 18, f"{n} camera_info in 3 s at 5 Hz\n{p.text()[-2000:]}"
+        ok, why = params.set({"physics_rate_hz": 50.0})[0]
+        assert not ok and "read-only" in why, why
+    finally:
+        assert p.stop() in (0, -2), p.text()
 
 
 def test_bad_parameters_fail_with_one_line(isolated_net):

@@ -133,11 +133,17 @@ fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
     ex.io("the MAVLink endpoint", |a: &App| vec![a.link.fd()], |a: &mut App, _| a.mavlink());
     let dt_s = core.dt_s();
     let timer: TimerId = ex.timer(TimeBase::Wall, step_period(dt_s, p.real_time_factor), |a: &mut App, ctx| a.steps(ctx));
+    let frame_rate_name = format!("{}: camera rate", node.name());
     ex.on_params(move |a: &mut App, np: SimParams, ctx| {
         if np.real_time_factor != a.pacer.rtf() {
             info!("real_time_factor now {}", np.real_time_factor);
             a.pacer.restart(np.real_time_factor, a.wall_ns(), a.core.time_s());
             ctx.set_period(timer, step_period(dt_s, np.real_time_factor));
+        }
+        if np.camera.rate_hz != a.core.params().camera.rate_hz || np.ground_truth_rate_hz != a.core.params().ground_truth_rate_hz {
+            info!("camera.rate_hz now {}, ground_truth_rate_hz {}", np.camera.rate_hz, np.ground_truth_rate_hz);
+            a.core.set_rates(np.camera.rate_hz, np.ground_truth_rate_hz);
+            a.frame_rate = diagnostics::RateMonitor::new(frame_rate_name.clone(), np.camera.rate_hz * 0.8, np.camera.rate_hz * 1.2, 5.0);
         }
     });
     let (name, fqn) = (node.name().to_owned(), node.fully_qualified_name());

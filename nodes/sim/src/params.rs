@@ -161,8 +161,9 @@ fn flat_names(prefix: &str, v: &serde_json::Value, out: &mut Vec<String>) {
 }
 
 impl NodeParams for SimParams {
-    /// The listed specs, and every other parameter read-only: apart from `real_time_factor`, the
-    /// simulator takes its parameters at start-up only.
+    /// The listed specs, and every other parameter read-only: apart from `real_time_factor`,
+    /// `camera.rate_hz` and `ground_truth_rate_hz`, the simulator takes its parameters at
+    /// start-up only (they shape the world, the vehicle and the run).
     fn specs() -> Vec<ParamSpec> {
         let mut specs = Self::listed_specs();
         let mut names = Vec::new();
@@ -203,7 +204,7 @@ impl SimParams {
             ParamSpec::new("seed", "random seed of the plume's turbulence and the look").integer_range(0, i64::MAX).read_only(),
             ParamSpec::new("real_time_factor", "simulated seconds per wall second; 0 = as fast as possible (needs clock.publish)").double_range(0.0, 100.0),
             ParamSpec::new("physics_rate_hz", "vehicle, autopilot and plume step rate").double_range(20.0, 1000.0).read_only(),
-            ParamSpec::new("ground_truth_rate_hz", "sim/ground_truth and sim/metrics rate").double_range(0.1, 100.0).read_only(),
+            ParamSpec::new("ground_truth_rate_hz", "sim/ground_truth and sim/metrics rate").double_range(0.1, 100.0),
             ParamSpec::new("spin_up_s", "seconds of plume released before t = 0 (negative: one lifetime)").double_range(-1.0, 3600.0).read_only(),
             ParamSpec::new("clock.publish", "publish /clock and stamp with simulated time").read_only(),
             ParamSpec::new("run.duration_s", "stop after this much simulated time (0: until stopped)").double_range(0.0, 1e6).read_only(),
@@ -232,7 +233,7 @@ impl SimParams {
             ParamSpec::new("camera.height", "image height, px").integer_range(16, 4096).read_only(),
             ParamSpec::new("camera.fx_px", "focal length x, px").double_range(1.0, 1e5).read_only(),
             ParamSpec::new("camera.fy_px", "focal length y, px").double_range(1.0, 1e5).read_only(),
-            ParamSpec::new("camera.rate_hz", "frame rate").double_range(0.1, 240.0).read_only(),
+            ParamSpec::new("camera.rate_hz", "frame rate").double_range(0.1, 240.0),
             ParamSpec::new("camera.offset_m", "camera position on the vehicle, body FLU m").read_only(),
             ParamSpec::new("home.latitude_deg", "home latitude").double_range(-89.0, 89.0).read_only(),
             ParamSpec::new("home.longitude_deg", "home longitude").double_range(-180.0, 180.0).read_only(),

@@ -93,6 +93,11 @@ impl FrameSchedule {
         FrameSchedule { period_s: 1.0 / rate_hz, next_s: 0.0 }
     }
 
+    /// A new rate from the frame after the next one (the next stays where it was scheduled).
+    pub fn set_rate(&mut self, rate_hz: f64) {
+        self.period_s = 1.0 / rate_hz;
+    }
+
     /// Whether a frame is due at `t_s` (and if so, the next one is scheduled).
     pub fn due(&mut self, t_s: f64) -> bool {
         if t_s + 1e-9 < self.next_s {
@@ -155,6 +160,14 @@ impl SimCore {
     }
     pub fn dt_s(&self) -> f64 {
         self.dt_s
+    }
+
+    /// New camera and ground-truth rates at run time (the parameters `camera.rate_hz` and
+    /// `ground_truth_rate_hz`), from the next frame and the next ground truth on.
+    pub fn set_rates(&mut self, camera_rate_hz: f64, ground_truth_rate_hz: f64) {
+        self.camera.set_rate(camera_rate_hz);
+        self.p.camera.rate_hz = camera_rate_hz;
+        self.p.ground_truth_rate_hz = ground_truth_rate_hz;
     }
     pub fn frames(&self) -> u64 {
         self.frames
@@ -323,6 +336,17 @@ mod tests {
             }
         }
         (frames, truths, None)
+    }
+
+    #[test]
+    fn camera_and_ground_truth_rates_change_at_run_time() {
+        let mut core = SimCore::new(&params(0.0)).unwrap();
+        let (frames, truths, _) = run(&mut core, 1.0);
+        assert!((29..=31).contains(&frames) && (9..=11).contains(&truths), "{frames} frames, {truths} ground truths in 1 s at 30 / 10 Hz");
+        core.set_rates(10.0, 2.0);
+        let (frames, truths, _) = run(&mut core, 2.0);
+        assert!((19..=21).contains(&frames), "{frames} frames in 2 s at 10 Hz");
+        assert!((3..=5).contains(&truths), "{truths} ground truths in 2 s at 2 Hz");
     }
 
     fn velocity_east(v: f32) -> MavMessage {
