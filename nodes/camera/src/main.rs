@@ -69,8 +69,15 @@ fn run(mut node: RosNode<CameraParams>) -> anyhow::Result<()> {
     let p = node.params();
     let files = list(Path::new(&p.folder)).context("folder")?;
     let mut ex = Executor::<App, CameraParams>::new(&mut node)?;
-    ex.timer(TimeBase::Node, Duration::from_secs_f64(1.0 / p.rate_hz), |a: &mut App, ctx| a.next_frame(ctx.now_ns));
+    let frames = ex.timer(TimeBase::Node, Duration::from_secs_f64(1.0 / p.rate_hz), |a: &mut App, ctx| a.next_frame(ctx.now_ns));
     let (name, fqn) = (node.name().to_owned(), node.fully_qualified_name());
+    let rate_name = format!("{name}: frames");
+    ex.on_params(move |a: &mut App, np: CameraParams, ctx| {
+        info!("now rate_hz={}", np.rate_hz);
+        ctx.set_period(frames, Duration::from_secs_f64(1.0 / np.rate_hz));
+        a.rate = diagnostics::RateMonitor::new(rate_name.clone(), 0.8 * np.rate_hz, 1.2 * np.rate_hz, 5.0);
+        a.p = np;
+    });
     ex.diagnostics(&mut node, p.diagnostics_period_s, move |a: &mut App, ctx| {
         let status = DiagnosticStatus {
             level: if a.bad > 0 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK },

@@ -70,7 +70,7 @@ impl NodeParams for CameraParams {
     fn specs() -> Vec<ParamSpec> {
         vec![
             ParamSpec::new("folder", "folder of .png frames, published in name order").read_only(),
-            ParamSpec::new("rate_hz", "frame rate").double_range(0.1, 240.0).read_only(),
+            ParamSpec::new("rate_hz", "frame rate (live)").double_range(0.1, 240.0),
             ParamSpec::new("loop", "start again after the last frame").read_only(),
             ParamSpec::new("frame_id", "frame of the images").read_only(),
             ParamSpec::new("fx_px", "focal length x, px (0: the simulator camera's)").double_range(0.0, 100_000.0).read_only(),
