@@ -28,12 +28,12 @@ use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::mavros_msgs::MountControl;
 
 use crate::commands::{CommandError, CommandTracker, Completed, FcuLink, Submitted};
+use crate::guard::{OutputKind, SetpointGuard};
 use crate::modes::Autopilot;
 use crate::mount::mount_message;
 use crate::params::BridgeConfig;
 use crate::system::{SystemOutput, SystemState};
 use crate::telemetry::{Telemetry, TelemetryOutput};
-use crate::watchdog::{OutputKind, SetpointGuard};
 
 /// A request id seen this recently is a resend, s (docs/architecture.md: Cyclone clients
 /// resend until answered): answered from the cache, never sent to the FCU twice.

@@ -29,6 +29,9 @@
 //!   written on arrival and streamed — tested on scripted streams.
 //! - `commands`: the MAVROS `command` plugin and set_mode as a pending-COMMAND_LONG tracker.
 //! - `frames`: the MAVROS velocity setpoint and the telemetry conversions (the frames themselves: `plume_frames`).
+//! - `guard`: the setpoint guard ([`guard::SetpointGuard`], parameters `safety.*`), the safety layer
+//!   beyond MAVROS — its watchdog (zero once in GUIDED/OFFBOARD when setpoints stop, then silence),
+//!   hard velocity limits (DESIGN §3), rejection of NaN/absurd setpoints, counters.
 //! - `link`: the FCU / GCS link from a URL (UDP, TCP client and server, serial), signing,
 //!   version policy, counters — the only module with sockets.
 //! - `modes`: flight-mode names as MAVROS spells them, for ArduCopter and PX4.
@@ -39,14 +42,13 @@
 //! - `telemetry`: LOCAL_POSITION_NED, ATTITUDE*, *IMU, GLOBAL_POSITION_INT, MOUNT_ORIENTATION →
 //!   MAVROS topics.
 //! - `url`: MAVROS-style connection URLs (`fcu_url`, `gcs_url`).
-//! - `watchdog`: the safety layer beyond MAVROS — setpoint watchdog (zero once in GUIDED/OFFBOARD, then
-//!   silence), hard velocity limits (DESIGN §3), rejection of NaN/absurd setpoints, counters.
 //!
 //! The binary (`src/main.rs`) wires `bridge` to the link and to ROS 2 on the runtime's executor.
 
 pub mod bridge;
 pub mod commands;
 pub mod frames;
+pub mod guard;
 pub mod link;
 pub mod modes;
 pub mod mount;
@@ -54,4 +56,3 @@ pub mod params;
 pub mod system;
 pub mod telemetry;
 pub mod url;
-pub mod watchdog;

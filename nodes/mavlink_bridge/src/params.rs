@@ -10,10 +10,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::commands::CommandConfig;
 use crate::frames::SetpointFrame;
+use crate::guard::GuardParams;
 use crate::system::SystemConfig;
 use crate::telemetry::TelemetryFrames;
 use crate::url::ConnectionUrl;
-use crate::watchdog::GuardParams;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

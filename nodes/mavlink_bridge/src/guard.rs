@@ -1,5 +1,5 @@
-//! The bridge's safety layer beyond MAVROS (issue 4, scope 7 and "Bad input"): a setpoint
-//! watchdog and hard velocity limits, as one plain struct fed with setpoints, the vehicle's mode
+//! The setpoint guard, the bridge's safety layer beyond MAVROS (issue 4, scope 7 and "Bad
+//! input"; parameters `safety.*`): a watchdog on the setpoint stream and hard velocity limits, as one plain struct fed with setpoints, the vehicle's mode
 //! and a time (STYLE, copper-rs: "Safety cut-offs live in the algorithm and return errors"; the
 //! clock is the caller's, nothing here reads wall time).
 //!
