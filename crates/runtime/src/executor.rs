@@ -377,9 +377,13 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
     fn add_server<S: RosService>(
         &mut self,
         node: &mut RosNode<P>,
-        service: &str,
+        service: &names::Service,
         handler: RequestHandler<A, S>,
     ) -> anyhow::Result<Rc<Server<S::Request, S::Response>>> {
+        if S::TYPE_NAME != service.type_name {
+            return Err(anyhow!("service {}: is {}, not {}", service.name, service.type_name, S::TYPE_NAME));
+        }
+        let service = service.name;
         let mut server = node.server::<S>(service)?;
         let token = self.token(Target::Input(self.inputs.len()));
         self.poll.registry().register(&mut server, token, Interest::READABLE).with_context(|| format!("cannot wait on {service}"))?;
@@ -389,12 +393,12 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
     }
 
     /// Serves `service`: `handler` answers each request at once.
-    pub fn serve<S, F>(&mut self, node: &mut RosNode<P>, service: &str, mut handler: F) -> anyhow::Result<()>
+    pub fn serve<S, F>(&mut self, node: &mut RosNode<P>, service: &names::Service, mut handler: F) -> anyhow::Result<()>
     where
         S: RosService,
         F: FnMut(&mut A, S::Request, &mut Ctx) -> S::Response + 'static,
     {
-        let name = service.to_owned();
+        let name = service.name;
         self.add_server::<S>(
             node,
             service,
@@ -410,7 +414,7 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
 
     /// Serves `service` with answers that come later (after a reply from the vehicle):
     /// `handler` takes each request with its id; answer through the returned server.
-    pub fn serve_deferred<S, F>(&mut self, node: &mut RosNode<P>, service: &str, handler: F) -> anyhow::Result<Rc<Server<S::Request, S::Response>>>
+    pub fn serve_deferred<S, F>(&mut self, node: &mut RosNode<P>, service: &names::Service, handler: F) -> anyhow::Result<Rc<Server<S::Request, S::Response>>>
     where
         S: RosService,
         F: FnMut(&mut A, RmwRequestId, S::Request, &mut Ctx) + 'static,

@@ -280,6 +280,9 @@ impl<P: NodeParams> RosNode<P> {
     }
 
     fn topic<M: RosMessage>(&mut self, topic: &names::Topic) -> anyhow::Result<(Name, rustdds::Topic)> {
+        if M::TYPE_NAME != topic.type_name {
+            return Err(anyhow!("topic {}: carries {}, not {}", topic.name, topic.type_name, M::TYPE_NAME));
+        }
         let name = self.ros_name(topic.name)?;
         let t = self
             .ros_node()

@@ -27,3 +27,15 @@ pub const CLOCK: QosProfile = base(Reliability::BestEffort, Durability::Volatile
 
 /// rcl's `/rosout` profile: reliable, transient local, keep last 1000, lifespan 10 s.
 pub const ROSOUT: QosProfile = base(RELIABLE_, Durability::TransientLocal, 1000).lifespan(Some(Duration::from_secs(10)));
+
+/// The presets by name, for the graph's export (`plume_graph`, the Python ground station).
+pub const PRESETS: [(&str, QosProfile); 8] = [
+    ("SENSOR", SENSOR),
+    ("RELIABLE", RELIABLE),
+    ("RELIABLE_LAST", RELIABLE_LAST),
+    ("LATCHED", LATCHED),
+    ("SERVICES", SERVICES),
+    ("PARAMETER_EVENTS", PARAMETER_EVENTS),
+    ("CLOCK", CLOCK),
+    ("ROSOUT", ROSOUT),
+];

@@ -25,7 +25,8 @@ impl NodeParams for NoParams {
     }
 }
 
-const NUMBERS: names::Topic = names::Topic { name: "numbers", qos: qos::RELIABLE };
+const NUMBERS: names::Topic = names::Topic { name: "numbers", type_name: "std_msgs/msg/Float64", qos: qos::RELIABLE };
+const POKE: names::Service = names::Service { name: "~/poke", type_name: "std_srvs/srv/Trigger" };
 /// Longest any test may run before its own timer stops it.
 const GIVE_UP: Duration = Duration::from_secs(20);
 
@@ -41,6 +42,18 @@ fn node(ns: &str, name: &str, extra: &[&str]) -> RosNode<NoParams> {
     let mut args = vec!["--ros-args", "-r", &ns_arg];
     args.extend_from_slice(extra);
     RosNode::new(name, RosArgs::parse(args).unwrap()).unwrap()
+}
+
+#[test]
+fn a_topic_or_service_of_another_type_is_refused() {
+    let mut n = node("ex_types", "wrong", &[]);
+    let e = n.publisher::<Float64>(&names::SUPERVISOR_STATE).err().expect("refused").to_string();
+    assert_eq!(e, "topic supervisor/state: carries plume_msgs/msg/MissionState, not std_msgs/msg/Float64");
+    let e = n.subscription::<Float64>(&names::CLOCK).err().expect("refused").to_string();
+    assert!(e.contains("carries rosgraph_msgs/msg/Clock"), "{e}");
+    let mut ex = Executor::<u32, NoParams>::new(&mut n).unwrap();
+    let e = ex.serve::<Trigger, _>(&mut n, &names::SRV_CONTROLLER_SELECT, |_, _, _| Default::default()).expect_err("refused").to_string();
+    assert_eq!(e, "service controller/select: is plume_msgs/srv/SelectController, not std_srvs/srv/Trigger");
 }
 
 /// Publishes 0, 1, 2, ... on `numbers` every `every` until `done`.
@@ -122,7 +135,7 @@ fn a_service_request_is_answered_by_its_handler() {
     assert_isolated();
     let mut n = node("ex_srv", "under_test", &[]);
     let mut ex = Executor::<u32, NoParams>::new(&mut n).unwrap();
-    ex.serve::<Trigger, _>(&mut n, "~/poke", |calls: &mut u32, _req, ctx| {
+    ex.serve::<Trigger, _>(&mut n, &POKE, |calls: &mut u32, _req, ctx| {
         *calls += 1;
         ctx.stop();
         TriggerResponse { success: true, message: format!("call {calls}") }

@@ -46,7 +46,7 @@ fn run(mut node: RosNode<ControllerParams>) -> anyhow::Result<()> {
         Ok::<_, plume_controller::tracker::InputError>(())
     })?;
     ex.subscribe(&mut node, &names::SMOKE_MASK, Delivery::Each, |a: &mut App, m: Image, _: &mut Ctx| a.logic.on_mask(&m))?;
-    ex.serve::<SelectController, _>(&mut node, names::SRV_CONTROLLER_SELECT, |a: &mut App, req, _| {
+    ex.serve::<SelectController, _>(&mut node, &names::SRV_CONTROLLER_SELECT, |a: &mut App, req, _| {
         let r = a.logic.select(&req.controller);
         info!("controller/select {:?}: {}", req.controller, r.message);
         r

@@ -36,7 +36,7 @@ const TELEMETRY_WRITER_DEPTH: usize = 50;
 
 /// `t` with the telemetry writers' deeper history.
 fn telemetry(t: &names::Topic) -> names::Topic {
-    names::Topic { name: t.name, qos: t.qos.clone().history(plume_runtime::qos::History::KeepLast { depth: TELEMETRY_WRITER_DEPTH }) }
+    names::Topic { name: t.name, type_name: t.type_name, qos: t.qos.clone().history(plume_runtime::qos::History::KeepLast { depth: TELEMETRY_WRITER_DEPTH }) }
 }
 
 type Srv<S> = Rc<Server<<S as RosService>::Request, <S as RosService>::Response>>;
@@ -207,20 +207,20 @@ fn run(mut node: RosNode<BridgeParams>) -> anyhow::Result<()> {
         Ok::<_, String>(())
     })?;
     let servers = Servers {
-        set_mode: ex.serve_deferred::<SetMode, _>(&mut node, names::SRV_MAVROS_SET_MODE, |a: &mut App, id, r, ctx| {
+        set_mode: ex.serve_deferred::<SetMode, _>(&mut node, &names::SRV_MAVROS_SET_MODE, |a: &mut App, id, r, ctx| {
             a.request(id, Request::SetMode { base_mode: r.base_mode, custom_mode: r.custom_mode }, ctx)
         })?,
-        arming: ex.serve_deferred::<CommandBool, _>(&mut node, names::SRV_MAVROS_ARMING, |a: &mut App, id, r, ctx| {
+        arming: ex.serve_deferred::<CommandBool, _>(&mut node, &names::SRV_MAVROS_ARMING, |a: &mut App, id, r, ctx| {
             a.request(id, Request::Arming { value: r.value }, ctx)
         })?,
-        takeoff: ex.serve_deferred::<CommandTOL, _>(&mut node, names::SRV_MAVROS_TAKEOFF, |a: &mut App, id, r, ctx| {
+        takeoff: ex.serve_deferred::<CommandTOL, _>(&mut node, &names::SRV_MAVROS_TAKEOFF, |a: &mut App, id, r, ctx| {
             let req = Request::Takeoff { min_pitch: r.min_pitch, yaw: r.yaw, latitude: r.latitude, longitude: r.longitude, altitude: r.altitude };
             a.request(id, req, ctx)
         })?,
-        land: ex.serve_deferred::<CommandTOL, _>(&mut node, names::SRV_MAVROS_LAND, |a: &mut App, id, r, ctx| {
+        land: ex.serve_deferred::<CommandTOL, _>(&mut node, &names::SRV_MAVROS_LAND, |a: &mut App, id, r, ctx| {
             a.request(id, Request::Land { yaw: r.yaw, latitude: r.latitude, longitude: r.longitude, altitude: r.altitude }, ctx)
         })?,
-        command: ex.serve_deferred::<CommandLong, _>(&mut node, names::SRV_MAVROS_COMMAND, |a: &mut App, id, r, ctx| {
+        command: ex.serve_deferred::<CommandLong, _>(&mut node, &names::SRV_MAVROS_COMMAND, |a: &mut App, id, r, ctx| {
             let params = [r.param1, r.param2, r.param3, r.param4, r.param5, r.param6, r.param7];
             a.request(id, Request::Command { broadcast: r.broadcast, command: r.command, confirmation: r.confirmation, params }, ctx)
         })?,

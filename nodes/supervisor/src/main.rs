@@ -65,12 +65,12 @@ fn run(mut node: RosNode<SupervisorParams>) -> anyhow::Result<()> {
         a.logic.on_controller(&m.controller);
         Ok::<_, String>(())
     })?;
-    ex.serve::<Trigger, _>(&mut node, names::SRV_SUPERVISOR_START, |a: &mut App, _, _| {
+    ex.serve::<Trigger, _>(&mut node, &names::SRV_SUPERVISOR_START, |a: &mut App, _, _| {
         let r = a.logic.start();
         info!("supervisor/start: {}", r.message);
         r
     })?;
-    ex.serve::<Trigger, _>(&mut node, names::SRV_SUPERVISOR_ABORT, |a: &mut App, _, _| {
+    ex.serve::<Trigger, _>(&mut node, &names::SRV_SUPERVISOR_ABORT, |a: &mut App, _, _| {
         let r = a.logic.abort();
         info!("supervisor/abort: {}", r.message);
         r

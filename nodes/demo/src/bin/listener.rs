@@ -6,7 +6,7 @@ use plume_demo::{done, ListenerParams};
 use plume_interfaces::std_msgs::String as StringMsg;
 use plume_runtime::{names, qos, Ctx, Delivery, Executor, RosNode};
 
-const CHATTER: names::Topic = names::Topic { name: "chatter", qos: qos::RELIABLE };
+const CHATTER: names::Topic = names::Topic { name: "chatter", type_name: "std_msgs/msg/String", qos: qos::RELIABLE };
 
 struct App {
     max_count: i64,

@@ -7,7 +7,7 @@ use plume_demo::{compose, done, TalkerParams};
 use plume_interfaces::std_msgs::String as StringMsg;
 use plume_runtime::{diagnostics::RateMonitor, names, publish, qos, Executor, Publisher, RosNode, TimeBase};
 
-const CHATTER: names::Topic = names::Topic { name: "chatter", qos: qos::RELIABLE };
+const CHATTER: names::Topic = names::Topic { name: "chatter", type_name: "std_msgs/msg/String", qos: qos::RELIABLE };
 
 struct App {
     p: TalkerParams,
