@@ -23,6 +23,7 @@
 //! `ros2-client` are mio 1 event sources (a socket pair the DDS thread writes one byte to per
 //! sample); events are edge-triggered, so every source is read until it is empty.
 use std::{
+    collections::VecDeque,
     fmt::Display,
     io::{ErrorKind, Read},
     os::fd::{IntoRawFd, RawFd},
@@ -35,7 +36,7 @@ use std::{
 };
 
 use anyhow::{anyhow, Context as _};
-use log::warn;
+use log::{debug, warn};
 use plume_interfaces::{
     builtin_interfaces::Time,
     diagnostic_msgs::{DiagnosticArray, DiagnosticStatus},
@@ -258,6 +259,11 @@ struct IoSource<A> {
     more: bool,
 }
 
+/// How long an answered request id is remembered as such, s ([`Executor::serve`]).
+pub const RESENT_KEEP_S: f64 = 60.0;
+/// At most this many answers are remembered per service.
+const RESENT_KEEP_MAX: usize = 256;
+
 type TimerHandler<A> = Box<dyn FnMut(&mut A, &mut Ctx)>;
 type ParamsHandler<A, P> = Box<dyn FnMut(&mut A, P, &mut Ctx)>;
 
@@ -392,18 +398,36 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
         Ok(server)
     }
 
-    /// Serves `service`: `handler` answers each request at once.
+    /// Serves `service`: `handler` answers each request at once. A request id answered within
+    /// [`RESENT_KEEP_S`] is a resend (a Cyclone DDS client sends a request again until it hears
+    /// the reply, which DDS may have dropped before the reply writer matched): it gets the same
+    /// answer again without running `handler` twice, so that `supervisor/abort` aborts once.
     pub fn serve<S, F>(&mut self, node: &mut RosNode<P>, service: &names::Service, mut handler: F) -> anyhow::Result<()>
     where
         S: RosService,
         F: FnMut(&mut A, S::Request, &mut Ctx) -> S::Response + 'static,
     {
         let name = service.name;
+        let mut answered: VecDeque<(RmwRequestId, i64, S::Response)> = VecDeque::new();
         self.add_server::<S>(
             node,
             service,
             Box::new(move |a, id, req, server, c| {
-                let resp = handler(a, req, c);
+                let keep_ns = (RESENT_KEEP_S * 1e9) as i64;
+                while answered.front().is_some_and(|(_, t, _)| c.now_ns - *t > keep_ns) || answered.len() > RESENT_KEEP_MAX {
+                    answered.pop_front();
+                }
+                let resp = match answered.iter().find(|(i, _, _)| *i == id) {
+                    Some((_, _, r)) => {
+                        debug!("{name}: request {id:?} again: the same answer, not run twice");
+                        r.clone()
+                    }
+                    None => {
+                        let r = handler(a, req, c);
+                        answered.push_back((id, c.now_ns, r.clone()));
+                        r
+                    }
+                };
                 if let Err(e) = server.send_response(id, resp) {
                     warn!("{name}: cannot send the response: {e:?}");
                 }
