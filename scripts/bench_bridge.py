@@ -31,16 +31,11 @@ import sys
 import threading
 import time
 from pathlib import Path
+from plumetrack_ros.testing import free_udp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 LOOPBACK = "127.0.0.1"
 STEP = 0.002  # m/s per setpoint value
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((LOOPBACK, 0))
-        return s.getsockname()[1]
 
 
 # --- the fake FCU (child process) -----------------------------------------------------------

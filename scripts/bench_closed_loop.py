@@ -34,6 +34,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
 from plumetrack_ros.dds import SENSOR, RosParticipant, wait_matched  # noqa: E402
 from plumetrack_ros.mission import call, wait_connected  # noqa: E402
+from plumetrack_ros.testing import free_udp_port as free_port
 
 P = ROOT / "params"
 NODES = ["plume_sim", "mavlink_bridge", "smoke_perception", "plume_controller", "mission_supervisor"]
@@ -42,12 +43,6 @@ SET_POSITION_TARGET_LOCAL_NED = 84
 #: A frame's setpoint is looked for this long after its stamp; one not on the wire by then was
 #: superseded (or its values recur later by chance) and is not counted.
 MATCH_WINDOW_S = 1.0
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 class Relay(threading.Thread):

@@ -13,22 +13,16 @@ from __future__ import annotations
 
 import argparse
 import os
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
+from plumetrack_ros.testing import free_udp_port as free_port
 
 ROOT = Path(__file__).resolve().parents[1]
 P = ROOT / "params"
 #: Start-up work (discovery, model loading) is not idle: measured from this long after the start.
 WARMUP_S = 5.0
-
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def nodes() -> dict[str, list[str]]:

@@ -22,7 +22,7 @@ launch_setup() {
 
 log() { echo "$name: $*" | tee -a "$out/launch.log"; }
 
-mission() { PYTHONPATH=scripts $py -m plumetrack_ros.mission "$@"; }
+mission() { $py -m plumetrack_ros.mission "$@"; }
 
 # stop_all: SIGINT to every started process in STOP_ORDER, SIGKILL after 10 s.
 stop_all() {
@@ -57,7 +57,7 @@ start() {
 
 # record TOPIC...: records the topics to $out/bag (plumetrack_ros.bag) until stop_all.
 record() {
-  PYTHONPATH=scripts $py -m plumetrack_ros.bag record "$out/bag" "$@" >"$out/logs/recorder.log" 2>&1 &
+  $py -m plumetrack_ros.bag record "$out/bag" "$@" >"$out/logs/recorder.log" 2>&1 &
   pids[recorder]=$!
   local last=${*: -1}
   for _ in $(seq 250); do grep -q "recording $last " "$out/logs/recorder.log" && break; sleep 0.1; done

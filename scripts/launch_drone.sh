@@ -71,7 +71,7 @@ start plume_controller "commands at" --params-file params/plume_controller.yaml 
 start mission_supervisor "setpoints at" --params-file params/mission_supervisor.yaml -p autostart:="$autostart" -p duration_s:="$duration"
 if [[ $bag == 1 ]]; then record "${BAG_TOPICS[@]}"; fi
 log "up; the pilot hands over with GUIDED (PX4: OFFBOARD); Ctrl-C stops"
-(PYTHONPATH=scripts exec $py -m plumetrack_ros.mission follow >>"$out/launch.log" 2>&1) &
+(exec $py -m plumetrack_ros.mission follow >>"$out/launch.log" 2>&1) &
 pids[follower]=$!
 tail -n +1 -f "$out/launch.log" --pid "${pids[follower]}" &
 tailer=$!

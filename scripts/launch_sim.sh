@@ -87,7 +87,7 @@ log "pilot: GUIDED"
 mission set-mode GUIDED --timeout 15 | tee -a "$out/launch.log"
 status=0
 # Until DONE or FAILSAFE, or until plume_sim ends the run itself (the source reached).
-(PYTHONPATH=scripts exec $py -m plumetrack_ros.mission wait DONE,FAILSAFE --fail-on FAILSAFE \
+(exec $py -m plumetrack_ros.mission wait DONE,FAILSAFE --fail-on FAILSAFE \
   --timeout "$(awk "BEGIN{print $duration + 30}")" >>"$out/launch.log" 2>&1) &
 waiter=$!
 tail -n 0 -f "$out/launch.log" --pid "$waiter" &

@@ -4,6 +4,8 @@
 #   - .venv: a Python venv with the pinned requirements.txt (no torch)
 #   - .local/lib/libonnxruntime.so.1.31.1, taken from the pinned onnxruntime wheel, and
 #     .local/env.sh, which exports ORT_DYLIB_PATH for the nodes
+#   - plumetrack_ros (python/), the ground station, installed into .venv editable with its
+#     `plumetrack` command
 #   - plumetrack_sim, the simulator's Python binding and gymnasium env (nodes/sim/python), built
 #     with maturin and installed into .venv (editable), on every run: part of the venv, so
 #     --no-build builds it too; cargo's incremental build makes it quick when nothing changed
@@ -52,8 +54,10 @@ cat > .local/env.sh <<ENV
 # Sourced by scripts/test.sh and the launch scripts.
 export ORT_DYLIB_PATH="$root/$lib"
 export PLUME_BIN_DIR="\${PLUME_BIN_DIR:-$root/target/release}"
-export PYTHONPATH="$root/scripts\${PYTHONPATH:+:\$PYTHONPATH}"
 ENV
+
+echo "setup: pip install -e python (plumetrack_ros, the ground station, with its plumetrack command)"
+.venv/bin/python -m pip install -q --no-deps --no-build-isolation -e python
 
 echo "setup: maturin develop --release (plumetrack_sim into .venv)"
 VIRTUAL_ENV="$root/.venv" .venv/bin/maturin develop --release --locked --quiet -m nodes/sim/python/Cargo.toml

@@ -13,15 +13,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mav2
 
 from conftest import Proc, binary
 from plumetrack_ros.dds import LATCHED, RosParticipant, wait_matched
+from plumetrack_ros.testing import free_udp_port
 
 LOOPBACK = "127.0.0.1"
 VEL_ONLY_MASK = 0x5C7  # 1479: what MAVROS sends for setpoint_velocity
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind((LOOPBACK, 0))
-        return s.getsockname()[1]
 
 
 def start_bridge(tmp_path, fcu_port: int, *params: str, bind_port: int | None = None, name: str = "mavlink_bridge"):

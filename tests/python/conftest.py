@@ -3,7 +3,6 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(ROOT / "scripts"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
@@ -26,10 +25,10 @@ def example_binary(name: str) -> str:
     return str(p)
 
 
-import subprocess  # noqa: E402
-import time  # noqa: E402
 
 import pytest  # noqa: E402
+
+from plumetrack_ros.testing import Proc, free_udp_port  # noqa: E402,F401  (shared by the tests)
 
 
 @pytest.fixture(autouse=True)
@@ -51,45 +50,6 @@ def isolated_net():
     if ifaces != ["lo"]:
         pytest.fail(f"DDS tests must run in a private network namespace (interfaces here: {ifaces}); use scripts/test.sh")
     os.environ["ROS_LOCALHOST_ONLY"] = "1"
-
-
-class Proc:
-    """A node process whose output is collected in a file. Any still running when its test ends
-    is killed (`_no_orphans`), so a test failing before its own clean-up leaves nothing behind."""
-
-    live: list["Proc"] = []
-
-    def __init__(self, args, env=None, tmp_path=None, name="node"):
-        self.log = (tmp_path / f"{name}.log") if tmp_path else Path(os.devnull)
-        self.out = open(self.log, "w")
-        self.p = subprocess.Popen(args, stdout=self.out, stderr=subprocess.STDOUT, env={**os.environ, **(env or {})})
-        Proc.live.append(self)
-
-    def text(self) -> str:
-        if not self.out.closed:
-            self.out.flush()
-        return self.log.read_text()
-
-    def wait_for(self, needle: str, timeout_s: float) -> bool:
-        end = time.monotonic() + timeout_s
-        while time.monotonic() < end:
-            if needle in self.text():
-                return True
-            if self.p.poll() is not None:
-                return needle in self.text()
-            time.sleep(0.05)
-        return False
-
-    def stop(self) -> int:
-        if self.p.poll() is None:
-            self.p.send_signal(2)
-            try:
-                self.p.wait(10)
-            except subprocess.TimeoutExpired:
-                self.p.kill()
-                self.p.wait()
-        self.out.close()
-        return self.p.returncode
 
 
 def read_png_rgb(path) -> "np.ndarray":

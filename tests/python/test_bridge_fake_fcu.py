@@ -24,16 +24,11 @@ from fake_fcu import FakeFCU
 from plumetrack_ros.dds import SENSOR, RosParticipant, qos, wait_matched
 from plumetrack_ros.msgdefs import from_json
 from plumetrack_ros.params import ParamClient, ServiceClient
+from plumetrack_ros.testing import free_udp_port
 
 VEL_ONLY_MASK = 0x5C7  # 1479
 COMPANION = (1, 191)
 STATE_ALL = qos(transient_local=True, depth=100)  # latched, but keeps every sample it is given
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def stamp_now() -> dict:

@@ -13,17 +13,12 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mav2
 
 from conftest import Proc, example_binary
+from plumetrack_ros.testing import free_udp_port
 
 GCS_SYSID, GCS_COMPID = 255, 190
 VEL_ONLY_MASK = 0x5C7  # what MAVROS sends for setpoint_velocity / setpoint_raw velocity
 PX4_LOITER = (3 << 24) | (4 << 16)
 PX4_OFFBOARD = 6 << 16
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def start_sitl(tmp_path, *args):

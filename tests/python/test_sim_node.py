@@ -4,7 +4,6 @@ the end of a run, the camera rate tuned live from a Cyclone peer, and bad parame
 one line."""
 import json
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -15,14 +14,9 @@ from pymavlink import mavutil
 from conftest import ROOT, Proc, binary
 from plumetrack_ros.dds import RELIABLE, SENSOR, RosParticipant, wait_matched
 from plumetrack_ros.params import ParamClient
+from plumetrack_ros.testing import free_udp_port
 
 PARAMS = ["--params-file", str(ROOT / "params" / "sim.yaml")]
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def take(reader, n: int, timeout_s: float):
