@@ -10,8 +10,9 @@ hand the vehicle over in a flight mode (as the pilot does), print a run's metric
 
 ``wait`` prints every transition (phase and reason) it sees and exits 0 when the state is one of
 those named, 1 when it is one of ``--fail-on`` or on timeout, 2 when the supervisor is not found.
-Over Cyclone DDS with ROS 2 naming (the nodes must run with RMW_IMPLEMENTATION=rmw_cyclonedds_cpp
-for their services to answer it); run inside scripts/netns.sh here.
+Written against rclpy's API (``plumetrack_ros.ros``: rclpy where ROS 2 is sourced, else Cyclone DDS
+with ROS 2 naming, when the nodes run with RMW_IMPLEMENTATION=rmw_cyclonedds_cpp for their
+services to answer it); run inside scripts/netns.sh here. Also ``plumetrack mission ...``.
 """
 from __future__ import annotations
 
@@ -22,60 +23,78 @@ import sys
 import time
 from pathlib import Path
 
+from . import names
+
 METRICS = [("mean_dm_pct", "mu_m %"), ("max_dm_pct", "d_m,max %"), ("mean_dc_pct", "mu_c %"), ("max_dc_pct", "d_c,max %"), ("t_r_pct", "t_R %")]
 
 
+def _node(name: str):
+    from . import ros
+
+    if not ros.rclpy.ok():
+        ros.rclpy.init()
+    return ros, ros.rclpy.create_node(name)
+
+
 def wait(states: list[str], fail_on: list[str], timeout_s: float, ns: str) -> int:
-    from cyclonedds.sub import InvalidSample
+    from . import names
 
-    from .dds import LATCHED, RosParticipant, wait_matched
-    from .msgdefs import to_json
-
-    part = RosParticipant()
-    r = part.subscriber(f"{ns}/supervisor/state", "plume_msgs/msg/MissionState", LATCHED)
-    if not wait_matched(r, min(timeout_s, 20.0 if states else 3600.0)):
-        print(f"mission: no {ns}/supervisor/state publisher", file=sys.stderr)
-        return 2
+    ros, node = _node("plumetrack_mission")
+    topic, type_name = names.topic("SUPERVISOR_STATE", ns)
+    got: list = []
+    node.create_subscription(ros.get_message(type_name), topic, got.append, ros.topic_qos("SUPERVISOR_STATE"))
+    found_by = time.monotonic() + min(timeout_s, 20.0 if states else 3600.0)
+    while node.count_publishers(topic) == 0:
+        if time.monotonic() > found_by:
+            print(f"mission: no {topic} publisher", file=sys.stderr)
+            return 2
+        ros.rclpy.spin_once(node, timeout_sec=0.05)
     last = None
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
-        for s in r.take(N=64):
-            if isinstance(s, InvalidSample):
-                continue  # the publisher went away (an instance-state change, no data)
-            m = to_json("plume_msgs/msg/MissionState", s)
-            key = (m["phase_name"], m["reason"])
+        ros.rclpy.spin_once(node, timeout_sec=0.05)
+        while got:
+            m = got.pop(0)
+            key = (m.phase_name, m.reason)
             if key != last:
                 last = key
-                print(f"supervisor: {m['phase_name']} ({m['reason']})", flush=True)
-            if m["phase_name"] in fail_on:
+                print(f"supervisor: {m.phase_name} ({m.reason})", flush=True)
+            if m.phase_name in fail_on:
                 return 1
-            if m["phase_name"] in states:
+            if m.phase_name in states:
                 return 0
-        time.sleep(0.02)
     print(f"mission: not {'/'.join(states)} within {timeout_s:.0f} s (last: {last[0] if last else 'nothing'})", file=sys.stderr)
     return 1
 
 
 def wait_connected(timeout_s: float) -> bool:
     """Waits for /mavros/state to say connected (the bridge hears the FCU's heartbeat)."""
-    from cyclonedds.sub import InvalidSample
+    from . import names
 
-    from .dds import LATCHED, RosParticipant
-
-    r = RosParticipant().subscriber("/mavros/state", "mavros_msgs/msg/State", LATCHED)
+    ros, node = _node("plumetrack_mission")
+    topic, type_name = names.topic("MAVROS_STATE")
+    connected: list[bool] = []
+    node.create_subscription(ros.get_message(type_name), topic, lambda m: connected.append(m.connected), ros.topic_qos("MAVROS_STATE"))
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:
-        if any(not isinstance(s, InvalidSample) and s.connected for s in r.take(N=64)):
+        ros.rclpy.spin_once(node, timeout_sec=0.05)
+        if any(connected):
             return True
-        time.sleep(0.05)
     return False
 
 
 def call(service: str, srv_type: str, request: dict, timeout_s: float) -> dict:
-    from .dds import RosParticipant
-    from .params import ServiceClient
-
-    return ServiceClient(RosParticipant(), service, srv_type).call(request, timeout_s)
+    """Calls ``service`` (a full name) with ``request`` (a dict); the response as a dict."""
+    ros, node = _node("plumetrack_mission")
+    srv = ros.get_service(srv_type)
+    client = node.create_client(srv, service)
+    if not client.wait_for_service(timeout_sec=timeout_s):
+        raise TimeoutError(f"service {service} not available")
+    future = client.call_async(ros.from_dict(srv.Request, request))
+    ros.rclpy.spin_until_future_complete(node, future, timeout_sec=timeout_s)
+    if not future.done():
+        raise TimeoutError(f"no reply from {service} within {timeout_s} s")
+    return ros.to_dict(future.result())
 
 
 def report(run_dir: Path) -> int:
@@ -125,11 +144,11 @@ def main(argv: list[str] | None = None) -> int:
             if not wait_connected(a.timeout):
                 print(f"mission: /mavros/state not connected within {a.timeout:.0f} s", file=sys.stderr)
                 return 1
-            r = call("/mavros/set_mode", "mavros_msgs/srv/SetMode", {"base_mode": 0, "custom_mode": a.mode}, a.timeout)
+            r = call(*names.service("SRV_MAVROS_SET_MODE"), {"base_mode": 0, "custom_mode": a.mode}, a.timeout)
             print(f"set_mode {a.mode}: {'sent' if r['mode_sent'] else 'refused'}")
             return 0 if r["mode_sent"] else 1
         if a.verb in ("start", "abort"):
-            r = call(f"{ns}/supervisor/{a.verb}", "std_srvs/srv/Trigger", {}, a.timeout)
+            r = call(*names.service(f"SRV_SUPERVISOR_{a.verb.upper()}", ns), {}, a.timeout)
             print(f"supervisor/{a.verb}: {r['message']}")
             return 0 if r["success"] else 1
         return report(a.run_dir)

@@ -14,9 +14,29 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-from cyclonedds.idl import IdlStruct, make_idl_struct, types
+from cyclonedds.idl import IdlMeta, IdlStruct, types
 
-ROOT = Path(os.environ.get("PLUME_INTERFACES", Path(__file__).resolve().parents[2] / "interfaces" / "ros"))
+
+
+def definition_roots() -> list[Path]:
+    """Where ``pkg/msg/Name.msg`` files are looked for, first match wins: the folders in
+    ``PLUME_INTERFACES`` (``:``-separated), this source tree's ``interfaces/ros`` (an editable
+    install, as scripts/setup.sh makes), then ``share/`` of every ``AMENT_PREFIX_PATH`` prefix
+    (where ROS 2 installs ``plume_msgs`` built with colcon from ``interfaces/ros``)."""
+    roots = [Path(p) for p in os.environ.get("PLUME_INTERFACES", "").split(":") if p]
+    roots.append(Path(__file__).resolve().parents[2] / "interfaces" / "ros")
+    roots += [Path(p) / "share" for p in os.environ.get("AMENT_PREFIX_PATH", "").split(":") if p]
+    return roots
+
+
+def _definition_file(pkg: str, kind: str, file_name: str) -> Path:
+    tried = []
+    for root in definition_roots():
+        path = root / pkg / kind / file_name
+        if path.exists():
+            return path
+        tried.append(str(path))
+    raise KeyError(f"no definition {pkg}/{kind}/{file_name}; looked at " + ", ".join(tried) + " (set PLUME_INTERFACES to the folder holding plume_msgs/, std_msgs/, ...)")
 
 PRIMITIVES = {
     "bool": bool,
@@ -43,23 +63,21 @@ class Field:
     name: str
     array: str | None  # None, "unbounded", "bounded", "fixed"
     size: int | None
+    default: str | None = None  # the .msg file's default value, as written (``float64 w 1``)
 
 
 def _text(type_name: str) -> str:
     m = re.fullmatch(r"([^/]+)/srv/(.+)_(Request|Response)", type_name)
     if m:
         pkg, srv, half = m.groups()
-        text = (ROOT / pkg / "srv" / f"{srv}.srv").read_text()
+        text = _definition_file(pkg, "srv", f"{srv}.srv").read_text()
         if text.startswith("---\n"):
             req, resp = "", text[4:]
         else:
             req, _, resp = text.partition("\n---\n")
         return req if half == "Request" else resp
     pkg, kind, name = type_name.split("/")
-    path = ROOT / pkg / kind / f"{name}.msg"
-    if not path.exists():
-        raise KeyError(f"no definition for {type_name!r} at {path}")
-    return path.read_text()
+    return _definition_file(pkg, kind, f"{name}.msg").read_text()
 
 
 def parse_fields(type_name: str) -> list[Field]:
@@ -92,7 +110,7 @@ def parse_fields(type_name: str) -> list[Field]:
             base = f"{p}/msg/{n}"
         else:
             base = f"{pkg}/msg/{ty}"
-        out.append(Field(base, rest[0], array, size))
+        out.append(Field(base, rest[0], array, size, " ".join(rest[1:]) or None))
     return out
 
 
@@ -146,11 +164,75 @@ def field_annotations(type_name: str) -> dict[str, Any]:
     return {f.name: _annotation(f) for f in fields}
 
 
+ZERO = {"bool": False, "string": "", "wstring": "", "float32": 0.0, "float64": 0.0}
+
+
+def _literal(f: Field):
+    """The .msg default of a primitive field (``float64 w 1``, ``bool read_only false``)."""
+    import yaml
+
+    v = yaml.safe_load(f.default)
+    if f.base in ("float32", "float64"):
+        return [float(x) for x in v] if f.array else float(v)
+    if f.base in ("string", "wstring"):
+        return [str(x) for x in v] if f.array else str(v)
+    return v
+
+
+def _default(f: Field) -> dataclasses.Field:
+    """A field's default, as rclpy's generated classes have: the .msg file's default value, else
+    zero, empty, or a default message."""
+    if f.base in PRIMITIVES and f.default is not None:
+        value = _literal(f)
+        return dataclasses.field(default_factory=lambda: list(value)) if isinstance(value, list) else dataclasses.field(default=value)
+    if f.base in PRIMITIVES:
+        zero = ZERO.get(f.base, 0)
+        if f.array == "fixed":
+            return dataclasses.field(default_factory=lambda: [zero] * f.size)
+        return dataclasses.field(default_factory=list) if f.array else dataclasses.field(default=zero)
+    if f.array == "fixed":
+        return dataclasses.field(default_factory=lambda: [msg_type(f.base)() for _ in range(f.size)])
+    return dataclasses.field(default_factory=list) if f.array else dataclasses.field(default_factory=msg_type(f.base))
+
+
+def parse_constants(type_name: str) -> dict[str, Any]:
+    """The constants of a message (``uint8 PHASE_IDLE=0``), as class attributes of rclpy's classes."""
+    out = {}
+    for raw in _text(type_name).splitlines():
+        line = raw.split("#")[0].strip()
+        m = re.fullmatch(r"(\w+)\s+(\w+)\s*=\s*(.+)", line)
+        if not m:
+            continue
+        ty, name, value = m.groups()
+        if ty in ("string", "wstring"):
+            out[name] = value.strip().strip("'\"")
+        elif ty in ("float32", "float64"):
+            out[name] = float(value)
+        elif ty == "bool":
+            out[name] = value.strip().lower() in ("true", "1")
+        else:
+            out[name] = int(value, 0)
+    return out
+
+
 @lru_cache(maxsize=None)
 def msg_type(type_name: str) -> type[IdlStruct]:
-    """The IdlStruct class of ``pkg/msg/Name`` (or a service half)."""
-    cls_name = type_name.replace("/", "_")
-    return make_idl_struct(cls_name, dds_type_name(type_name), field_annotations(type_name))
+    """The IdlStruct class of ``pkg/msg/Name`` (or a service half): every field has rclpy's
+    default, so ``Cls()`` and ``Cls(field=value)`` work as with rclpy's classes, and the
+    message's constants are class attributes."""
+    fields = parse_fields(type_name)
+    ns = IdlMeta.__prepare__(type_name.replace("/", "_"), (IdlStruct,), typename=dds_type_name(type_name))
+    if not fields:
+        ns["__annotations__"]["structure_needs_at_least_one_member"] = types.uint8
+        ns["structure_needs_at_least_one_member"] = 0
+    for f in fields:
+        ns["__annotations__"][f.name] = _annotation(f)
+        ns[f.name] = _default(f)
+    cls = dataclasses.dataclass(IdlMeta(type_name.replace("/", "_"), (IdlStruct,), ns))
+    for name, value in parse_constants(type_name).items():
+        setattr(cls, name, value)
+    cls._type_name = type_name
+    return cls
 
 
 def from_json(type_name: str, value: dict) -> IdlStruct:

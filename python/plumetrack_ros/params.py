@@ -25,7 +25,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 
 from .dds import SERVICES, RosParticipant, wait_matched
-from .msgdefs import dds_type_name, field_annotations, from_json, to_json
+from .msgdefs import dds_type_name, field_annotations, from_json, msg_type, to_json
 
 NOT_SET, BOOL, INTEGER, DOUBLE, STRING, BYTE_ARRAY, BOOL_ARRAY, INTEGER_ARRAY, DOUBLE_ARRAY, STRING_ARRAY = range(10)
 
@@ -89,13 +89,22 @@ class ServiceClient:
     #: parameter requests are idempotent, and only the first reply is taken.
     RESEND_S = 1.0
 
+    def request_sample(self, request) -> tuple[int, object]:
+        """The next sequence number and the request sample carrying ``request`` (a message of
+        the request type) under this client's header."""
+        self.seq += 1
+        fields = {k: getattr(request, k) for k in request.__annotations__}
+        return self.seq, self.req_cls(client_guid=self.guid, sequence_number=self.seq, **fields)
+
+    def response_of(self, reply):
+        """The response message inside a reply sample."""
+        cls = msg_type(self.srv_type + "_Response")
+        return cls(**{k: getattr(reply, k) for k in cls.__annotations__})
+
     def call(self, request: dict, timeout_s: float = 10.0) -> dict:
         if not (wait_matched(self.writer, timeout_s) and wait_matched(self.reader, timeout_s)):
             raise TimeoutError(f"service {self.name} not available")
-        self.seq += 1
-        req = from_json(self.srv_type + "_Request", request)
-        fields = {k: getattr(req, k) for k in req.__annotations__}
-        sample = self.req_cls(client_guid=self.guid, sequence_number=self.seq, **fields)
+        seq, sample = self.request_sample(from_json(self.srv_type + "_Request", request))
         end = time.monotonic() + timeout_s
         next_send = 0.0
         while time.monotonic() < end:
@@ -103,7 +112,7 @@ class ServiceClient:
                 self.writer.write(sample)
                 next_send = time.monotonic() + self.RESEND_S
             for r in self.reader.take(N=16):
-                if r.client_guid == self.guid and r.sequence_number == self.seq:
+                if r.client_guid == self.guid and r.sequence_number == seq:
                     return to_json(self.srv_type + "_Response", r)
             time.sleep(0.01)
         raise TimeoutError(f"no reply from {self.name} within {timeout_s} s")
