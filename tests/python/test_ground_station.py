@@ -14,6 +14,7 @@ from plumetrack_ros import names
 from plumetrack_ros.cli import parse_request
 from plumetrack_ros.msgdefs import cdr_payload
 from plumetrack_ros.params import ServiceClient
+from test_mission_faults import graph  # noqa: F401  (the fixture)
 from plumetrack_ros.ros import BACKEND, from_dict, get_message, get_service, to_dict
 
 #: The console script setup installs (pip install -e python), next to the venv's python.
@@ -84,66 +85,57 @@ def plumetrack(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess
     return subprocess.run([*PLUMETRACK, *args], capture_output=True, text=True, timeout=timeout)
 
 
-def test_status_echo_and_calls_against_the_simulated_mission(isolated_net, tmp_path):
-    from test_mission_faults import Graph
+def test_status_echo_and_calls_against_the_simulated_mission(graph):
+    g = graph  # the simulated mission, tracking in GUIDED (test_mission_faults.graph)
+    r = plumetrack("status", "--json", "--wait", "4")
+    assert r.returncode == 0, r.stderr
+    s = json.loads(r.stdout)
+    assert s["link"] == {"connected": True, "mode": "GUIDED", "armed": True, "stale": False}, s["link"]
+    assert s["mission"]["phase"] in ("TRACKING", "SMOKE_LOST") and s["mission"]["controller"] == "pid", s["mission"]
+    assert s["controller"]["name"] == "pid" and not s["controller"]["stale"], s["controller"]
+    assert s["perception"]["segment_rate_hz"] > 5.0, s["perception"]
+    assert s["battery"] is not None and 0 < s["battery"]["percentage"] <= 100, s["battery"]
+    alive = {n for n, d in s["nodes"].items() if d["alive"]}
+    for node in ("/mavlink_bridge", "/plume_controller", "/mission_supervisor", "/smoke_perception"):
+        assert node in alive, (node, s["nodes"])
+    text = plumetrack("status", "--wait", "2").stdout
+    assert "connected, mode GUIDED, armed" in text and "controller:  pid" in text, text
 
-    g = Graph(tmp_path)
-    try:
-        g.launch()
-        g.wait_phase(["WAIT_FOR_GUIDED"], 20)
-        g.set_mode("GUIDED")
-        g.wait_phase(["TRACKING", "SMOKE_LOST"], 10)
-        r = plumetrack("status", "--json", "--wait", "4")
-        assert r.returncode == 0, r.stderr
-        s = json.loads(r.stdout)
-        assert s["link"] == {"connected": True, "mode": "GUIDED", "armed": True, "stale": False}, s["link"]
-        assert s["mission"]["phase"] in ("TRACKING", "SMOKE_LOST") and s["mission"]["controller"] == "pid", s["mission"]
-        assert s["controller"]["name"] == "pid" and not s["controller"]["stale"], s["controller"]
-        assert s["perception"]["segment_rate_hz"] > 5.0, s["perception"]
-        assert s["battery"] is not None and 0 < s["battery"]["percentage"] <= 100, s["battery"]
-        alive = {n for n, d in s["nodes"].items() if d["alive"]}
-        for node in ("/mavlink_bridge", "/plume_controller", "/mission_supervisor", "/smoke_perception"):
-            assert node in alive, (node, s["nodes"])
-        text = plumetrack("status", "--wait", "2").stdout
-        assert "connected, mode GUIDED, armed" in text and "controller:  pid" in text, text
+    r = plumetrack("call", "controller/select", "pid")
+    assert r.returncode == 0 and json.loads(r.stdout)["success"] is True, (r.stdout, r.stderr)
+    r = plumetrack("call", "controller/select", "drl")
+    assert r.returncode == 1 and json.loads(r.stdout)["active"] == "pid", r.stdout
+    r = plumetrack("call", "supervisor/abort")
+    assert r.returncode == 0, (r.stdout, r.stderr)
+    phase, reason, _, _ = g.wait_phase(["DONE"], 5)
+    assert "abort" in reason, reason
+    r = plumetrack("echo", "supervisor/state", "--count", "1", "--timeout", "10")
+    assert r.returncode == 0 and json.loads(r.stdout.splitlines()[0])["phase_name"] == "DONE", (r.stdout, r.stderr)
+    # A Cyclone client sends a request again until it hears the reply: the same request id
+    # twice is answered twice but acted on once (abort from TRACKING ends in DONE, not IDLE).
+    wire = ServiceClient(g.part, "/supervisor/start", "std_srvs/srv/Trigger")
+    assert wire.call({})["success"]
+    g.wait_phase(["TRACKING", "SMOKE_LOST"], 10)
+    wire = ServiceClient(g.part, "/supervisor/abort", "std_srvs/srv/Trigger")
+    seq, sample = wire.request_sample(get_service("std_srvs/srv/Trigger").Request())
+    replies = []
 
-        r = plumetrack("call", "controller/select", "pid")
-        assert r.returncode == 0 and json.loads(r.stdout)["success"] is True, (r.stdout, r.stderr)
-        r = plumetrack("call", "controller/select", "drl")
-        assert r.returncode == 1 and json.loads(r.stdout)["active"] == "pid", r.stdout
-        r = plumetrack("call", "supervisor/abort")
-        assert r.returncode == 0, (r.stdout, r.stderr)
-        phase, reason, _, _ = g.wait_phase(["DONE"], 5)
-        assert "abort" in reason, reason
-        r = plumetrack("echo", "supervisor/state", "--count", "1", "--timeout", "10")
-        assert r.returncode == 0 and json.loads(r.stdout.splitlines()[0])["phase_name"] == "DONE", (r.stdout, r.stderr)
-        # A Cyclone client sends a request again until it hears the reply: the same request id
-        # twice is answered twice but acted on once (abort from TRACKING ends in DONE, not IDLE).
-        wire = ServiceClient(g.part, "/supervisor/start", "std_srvs/srv/Trigger")
-        assert wire.call({})["success"]
-        g.wait_phase(["TRACKING", "SMOKE_LOST"], 10)
-        wire = ServiceClient(g.part, "/supervisor/abort", "std_srvs/srv/Trigger")
-        seq, sample = wire.request_sample(get_service("std_srvs/srv/Trigger").Request())
-        replies = []
+    def send_and_wait_reply() -> None:
+        n = len(replies)
+        wire.writer.write(sample)
+        end = time.monotonic() + 5
+        while len(replies) == n and time.monotonic() < end:
+            replies.extend(r for r in wire.reader.take(N=8) if r.sequence_number == seq)
+            time.sleep(0.02)
 
-        def send_and_wait_reply() -> None:
-            n = len(replies)
-            wire.writer.write(sample)
-            end = time.monotonic() + 5
-            while len(replies) == n and time.monotonic() < end:
-                replies.extend(r for r in wire.reader.take(N=8) if r.sequence_number == seq)
-                time.sleep(0.02)
+    send_and_wait_reply()
+    g.wait_phase(["DONE"], 5)
+    send_and_wait_reply()  # the same request again, after it was acted on
+    assert len(replies) == 2 and all(r.success for r in replies), replies
+    phases = [m["phase_name"] for _, m in g.collect(g.state, "plume_msgs/msg/MissionState", 2.5)]
+    assert "DONE" in phases and "IDLE" not in phases, f"the resent abort ran twice: {phases}"
 
-        send_and_wait_reply()
-        g.wait_phase(["DONE"], 5)
-        send_and_wait_reply()  # the same request again, after it was acted on
-        assert len(replies) == 2 and all(r.success for r in replies), replies
-        phases = [m["phase_name"] for _, m in g.collect(g.state, "plume_msgs/msg/MissionState", 2.5)]
-        assert "DONE" in phases and "IDLE" not in phases, f"the resent abort ran twice: {phases}"
-
-        r = plumetrack("call", "/no/such/service")
-        assert r.returncode != 0 and "not a service of the graph" in r.stderr, r.stderr
-        r = plumetrack("call", "/no/such/service", "--type", "std_srvs/srv/Trigger", "--timeout", "2")
-        assert r.returncode == 2 and "not available" in r.stderr, r.stderr
-    finally:
-        g.stop()
+    r = plumetrack("call", "/no/such/service")
+    assert r.returncode != 0 and "not a service of the graph" in r.stderr, r.stderr
+    r = plumetrack("call", "/no/such/service", "--type", "std_srvs/srv/Trigger", "--timeout", "2")
+    assert r.returncode == 2 and "not available" in r.stderr, r.stderr
