@@ -18,17 +18,15 @@ from __future__ import annotations
 
 import enum
 import logging
-import os
 import time
 from typing import Any, Callable
 
-from cyclonedds.core import Policy, Qos
-from cyclonedds.domain import DomainParticipant
+from cyclonedds.core import Qos
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader, InvalidSample
-from cyclonedds.topic import Topic
-from cyclonedds.util import duration
 
+from .dds import RosParticipant
+from .dds import qos as dds_qos
 from .msgdefs import msg_type
 
 
@@ -56,13 +54,8 @@ class QoSProfile:
         self.depth, self.history, self.reliability, self.durability = depth, history, reliability, durability
 
     def dds(self) -> Qos:
-        return Qos(
-            Policy.Reliability.Reliable(duration(milliseconds=100)) if self.reliability == ReliabilityPolicy.RELIABLE
-            else Policy.Reliability.BestEffort,
-            Policy.Durability.TransientLocal if self.durability == DurabilityPolicy.TRANSIENT_LOCAL else Policy.Durability.Volatile,
-            Policy.History.KeepLast(self.depth) if self.history == HistoryPolicy.KEEP_LAST else Policy.History.KeepAll,
-            Policy.DataRepresentation(use_cdrv0_representation=True),
-        )
+        return dds_qos(self.reliability == ReliabilityPolicy.RELIABLE, self.durability == DurabilityPolicy.TRANSIENT_LOCAL,
+                       self.depth if self.history == HistoryPolicy.KEEP_LAST else None)
 
     def __repr__(self) -> str:
         return f"QoSProfile(depth={self.depth}, reliability={self.reliability.name}, durability={self.durability.name})"
@@ -168,18 +161,16 @@ class Subscription:
 
 class Client:
     """A service client with rmw_cyclonedds's request/reply mapping. A request is sent again
-    every ``RESEND_S`` until its reply comes: DDS matching is not symmetric, and a reply sent
-    before the service's reply writer matched our reader is lost (the services here are
-    idempotent or answer a resend from their cache, as plume's nodes do)."""
-
-    RESEND_S = 1.0
+    every ``ServiceClient.RESEND_S`` until its reply comes: DDS matching is not symmetric, and a
+    reply sent before the service's reply writer matched our reader is lost (plume's nodes answer
+    a resent request from their cache instead of acting on it twice)."""
 
     def __init__(self, node: "Node", srv_type: _ServiceType, name: str):
         from .params import ServiceClient  # the wire format lives there
 
         self.srv_type, self.srv_name = srv_type, name
         self._wire = ServiceClient(node._participant, name, srv_type._type_name)
-        self._pending: list[tuple[int, Any, Future, float]] = []
+        self._futures: dict[int, Future] = {}
 
     def service_is_ready(self) -> bool:
         return bool(self._wire.writer.get_matched_subscriptions() and self._wire.reader.get_matched_publications())
@@ -194,9 +185,7 @@ class Client:
 
     def call_async(self, request) -> Future:
         future = Future()
-        seq, sample = self._wire.request_sample(request)
-        self._wire.writer.write(sample)
-        self._pending.append((seq, sample, future, time.monotonic() + self.RESEND_S))
+        self._futures[self._wire.send(request)] = future
         return future
 
     def call(self, request, timeout_sec: float | None = None):
@@ -208,22 +197,12 @@ class Client:
         return future.result()
 
     def _poll(self) -> int:
-        if not self._pending:
+        if not self._futures:
             return 0
-        n = 0
-        for r in self._wire.reader.take(N=16):
-            for i, (seq, _, future, _) in enumerate(self._pending):
-                if r.client_guid == self._wire.guid and r.sequence_number == seq:
-                    del self._pending[i]
-                    future.set_result(self._wire.response_of(r))
-                    n += 1
-                    break
-        now = time.monotonic()
-        for i, (seq, sample, future, resend_at) in enumerate(self._pending):
-            if now >= resend_at:
-                self._wire.writer.write(sample)
-                self._pending[i] = (seq, sample, future, now + self.RESEND_S)
-        return n
+        got = self._wire.poll()
+        for seq, response in got.items():
+            self._futures.pop(seq).set_result(response)
+        return len(got)
 
 
 class Timer:
@@ -290,12 +269,12 @@ class Node:
     def create_publisher(self, msg_type: type, topic: str, qos_profile: QoSProfile | int) -> Publisher:
         name = self.resolve_topic_name(topic)
         q = _qos(qos_profile).dds()
-        return Publisher(DataWriter(self._participant.dp, self._participant.topic(name, _type_name(msg_type)), qos=q), name)
+        return Publisher(self._participant.publisher(name, _type_name(msg_type), q), name)
 
     def create_subscription(self, msg_type: type, topic: str, callback: Callable, qos_profile: QoSProfile | int) -> Subscription:
         name = self.resolve_topic_name(topic)
         q = _qos(qos_profile).dds()
-        sub = Subscription(DataReader(self._participant.dp, self._participant.topic(name, _type_name(msg_type)), qos=q), name, callback)
+        sub = Subscription(self._participant.subscriber(name, _type_name(msg_type), q), name, callback)
         self._subs.append(sub)
         return sub
 
@@ -331,20 +310,13 @@ class Node:
         return n
 
 
-class _Participant:
+class _Participant(RosParticipant):
     def __init__(self):
         from cyclonedds.builtin import BuiltinDataReader, BuiltinTopicDcpsPublication, BuiltinTopicDcpsSubscription
 
-        self.dp = DomainParticipant(int(os.environ.get("ROS_DOMAIN_ID", "0")))
-        self._topics: dict[str, Topic] = {}
+        super().__init__()
         # The graph as discovery reports it, from the start (rclpy's graph cache).
         self._graph = {True: BuiltinDataReader(self.dp, BuiltinTopicDcpsPublication), False: BuiltinDataReader(self.dp, BuiltinTopicDcpsSubscription)}
-
-    def topic(self, ros_name: str, type_name: str) -> Topic:
-        key = "rt" + ros_name
-        if key not in self._topics:
-            self._topics[key] = Topic(self.dp, key, msg_type(type_name))
-        return self._topics[key]
 
     def count(self, ros_name: str, publishers: bool) -> int:
         """Endpoints of other participants on the topic that discovery reports alive now."""

@@ -16,11 +16,12 @@ from .msgdefs import msg_type
 XCDR1 = Policy.DataRepresentation(use_cdrv0_representation=True)
 
 
-def qos(reliable: bool = True, transient_local: bool = False, depth: int = 10) -> Qos:
+def qos(reliable: bool = True, transient_local: bool = False, depth: int | None = 10) -> Qos:
+    """A Cyclone DDS QoS as rmw_cyclonedds makes it; ``depth=None`` keeps all."""
     return Qos(
         Policy.Reliability.Reliable(duration(milliseconds=100)) if reliable else Policy.Reliability.BestEffort,
         Policy.Durability.TransientLocal if transient_local else Policy.Durability.Volatile,
-        Policy.History.KeepLast(depth),
+        Policy.History.KeepLast(depth) if depth is not None else Policy.History.KeepAll,
         XCDR1,
     )
 

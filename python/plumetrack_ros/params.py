@@ -82,6 +82,7 @@ class ServiceClient:
         self.guid = random.getrandbits(63)
         self.seq = 0
         self.name = name
+        self._pending: dict[int, tuple[object, float]] = {}  # sequence number → (sample, next resend)
 
     #: Matching is not symmetric: our writer and reader can match the service before its reply
     #: writer has matched our reader, and a reply sent then is lost (volatile). So the same
@@ -101,20 +102,40 @@ class ServiceClient:
         cls = msg_type(self.srv_type + "_Response")
         return cls(**{k: getattr(reply, k) for k in cls.__annotations__})
 
+    def send(self, request) -> int:
+        """Sends ``request`` (a request message) and returns its sequence number; :meth:`poll`
+        sends it again every ``RESEND_S`` until its reply comes."""
+        seq, sample = self.request_sample(request)
+        self.writer.write(sample)
+        self._pending[seq] = (sample, time.monotonic() + self.RESEND_S)
+        return seq
+
+    def poll(self) -> dict[int, object]:
+        """The replies that came to requests sent with :meth:`send` (sequence number → response
+        message); the others that are due are sent again."""
+        got = {}
+        for r in self.reader.take(N=16):
+            if r.client_guid == self.guid and r.sequence_number in self._pending:
+                del self._pending[r.sequence_number]
+                got[r.sequence_number] = self.response_of(r)
+        now = time.monotonic()
+        for seq, (sample, resend_at) in self._pending.items():
+            if now >= resend_at:
+                self.writer.write(sample)
+                self._pending[seq] = (sample, now + self.RESEND_S)
+        return got
+
     def call(self, request: dict, timeout_s: float = 10.0) -> dict:
         if not (wait_matched(self.writer, timeout_s) and wait_matched(self.reader, timeout_s)):
             raise TimeoutError(f"service {self.name} not available")
-        seq, sample = self.request_sample(from_json(self.srv_type + "_Request", request))
+        seq = self.send(from_json(self.srv_type + "_Request", request))
         end = time.monotonic() + timeout_s
-        next_send = 0.0
         while time.monotonic() < end:
-            if time.monotonic() >= next_send:
-                self.writer.write(sample)
-                next_send = time.monotonic() + self.RESEND_S
-            for r in self.reader.take(N=16):
-                if r.client_guid == self.guid and r.sequence_number == seq:
-                    return to_json(self.srv_type + "_Response", r)
+            got = self.poll()
+            if seq in got:
+                return to_json(self.srv_type + "_Response", got[seq])
             time.sleep(0.01)
+        self._pending.pop(seq, None)
         raise TimeoutError(f"no reply from {self.name} within {timeout_s} s")
 
 
