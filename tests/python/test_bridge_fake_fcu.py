@@ -313,13 +313,19 @@ def test_ack_timeout_pending_refusal_and_resent_request(make_rig):
 # setpoints
 
 
-def test_setpoints_enu_to_ned_restreamed_at_20hz_then_watchdog(make_rig):
+def guided_rig(make_rig) -> Rig:
+    """A bridge on a fake ArduCopter in GUIDED, its cmd_vel writer matched."""
     rig = make_rig("ardupilot")
-    fcu = rig.fcu
     rig.connected()
-    fcu.set_mode_local("GUIDED")
+    rig.fcu.set_mode_local("GUIDED")
     rig.mode("GUIDED")
     assert wait_matched(rig.cmd_vel, 5)
+    return rig
+
+
+def test_setpoints_enu_to_ned_restreamed_at_20hz_then_watchdog(make_rig):
+    rig = guided_rig(make_rig)
+    fcu = rig.fcu
     value = (0.5, 1.0, 0.3, 0.2)  # ENU east 0.5, north 1.0, up 0.3, yaw left 0.2 rad/s
     windows = {}
     for hz in (20.0, 10.0):  # the controllers' rate, and slower: the FCU sees the 20 Hz stream either way
@@ -373,12 +379,8 @@ def test_setpoints_enu_to_ned_restreamed_at_20hz_then_watchdog(make_rig):
 
 
 def test_setpoint_safety_nan_absurd_and_limits(make_rig):
-    rig = make_rig("ardupilot")
+    rig = guided_rig(make_rig)
     fcu = rig.fcu
-    rig.connected()
-    fcu.set_mode_local("GUIDED")
-    rig.mode("GUIDED")
-    assert wait_matched(rig.cmd_vel, 5)
     st = Streamer(rig.cmd_vel, 10.0)
     try:
         st.value = (1.0, 0.0, 0.0, 0.0)
@@ -425,12 +427,8 @@ def test_setpoint_safety_nan_absurd_and_limits(make_rig):
 
 
 def test_safety_limits_lowered_live_and_never_raised_past_start_up(make_rig):
-    rig = make_rig("ardupilot")
+    rig = guided_rig(make_rig)
     fcu = rig.fcu
-    rig.connected()
-    fcu.set_mode_local("GUIDED")
-    rig.mode("GUIDED")
-    assert wait_matched(rig.cmd_vel, 5)
     params = ParamClient("/mavlink_bridge", rig.dp)
     st = Streamer(rig.cmd_vel, 10.0)
     try:
