@@ -135,18 +135,26 @@ fn a_service_request_is_answered_by_its_handler() {
     assert_isolated();
     let mut n = node("ex_srv", "under_test", &[]);
     let mut ex = Executor::<u32, NoParams>::new(&mut n).unwrap();
-    ex.serve::<Trigger, _>(&mut n, &POKE, |calls: &mut u32, _req, ctx| {
+    ex.serve::<Trigger, _>(&mut n, &POKE, |calls: &mut u32, _req, _| {
         *calls += 1;
-        ctx.stop();
         TriggerResponse { success: true, message: format!("call {calls}") }
     })
     .unwrap();
+    // The server runs until the caller has its answer: a reply DDS drops (sent before the reply
+    // writer matched the caller's reader) is asked for again, and must find the server there.
+    let answered = Arc::new(AtomicBool::new(false));
+    let done = answered.clone();
+    ex.timer(TimeBase::Wall, Duration::from_millis(20), move |_, ctx| {
+        if done.load(Ordering::Acquire) {
+            ctx.stop();
+        }
+    });
     ex.timer(TimeBase::Wall, GIVE_UP, |_, ctx| ctx.stop());
-    let caller = std::thread::spawn(|| {
+    let caller = std::thread::spawn(move || {
         let mut driver = node("ex_srv", "driver", &[]);
         let client = driver.client::<Trigger>("/ex_srv/under_test/poke").unwrap();
-        smol::block_on(async {
-            // A request sent before discovery has matched both ways is lost: ask again.
+        let r = smol::block_on(async {
+            // A request or reply sent before discovery has matched both ways is lost: ask again.
             for _ in 0..10 {
                 let attempt = futures::future::select(
                     Box::pin(client.async_call_service(TriggerRequest::default())),
@@ -158,13 +166,16 @@ fn a_service_request_is_answered_by_its_handler() {
                 }
             }
             panic!("no answer in 10 tries");
-        })
+        });
+        answered.store(true, Ordering::Release);
+        r
     });
     let mut calls = 0;
     ex.run(&mut calls).unwrap();
     let r = caller.join().unwrap();
-    assert!(r.success && r.message == "call 1", "{r:?}");
-    assert_eq!(calls, 1);
+    // Each request that reached the server was handled once; the answer is the last handling's.
+    assert!(r.success && r.message == format!("call {calls}"), "{r:?} after {calls} calls");
+    assert!(calls >= 1);
 }
 
 #[test]
