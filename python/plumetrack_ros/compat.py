@@ -21,7 +21,8 @@ import logging
 import time
 from typing import Any, Callable
 
-from cyclonedds.core import Qos
+from cyclonedds._clayer import ddspy_take
+from cyclonedds.core import InstanceState, Qos, SampleState, ViewState
 from cyclonedds.pub import DataWriter
 from cyclonedds.sub import DataReader, InvalidSample
 
@@ -144,14 +145,25 @@ class Publisher:
 
 
 class Subscription:
-    def __init__(self, reader: DataReader, topic: str, callback: Callable):
-        self._reader, self.topic_name, self._callback = reader, topic, callback
+    """With ``raw``, the callback gets the serialized message (4-byte encapsulation header, then
+    the CDR payload), as rclpy's ``create_subscription(..., raw=True)`` hands it: for images, which
+    the tools decode only as far as they need instead of into a list of ints."""
+
+    def __init__(self, reader: DataReader, topic: str, callback: Callable, raw: bool = False):
+        self._reader, self.topic_name, self._callback, self._raw = reader, topic, callback, raw
 
     def get_publisher_count(self) -> int:
         return len(self._reader.get_matched_publications())
 
     def _take(self) -> int:
         n = 0
+        if self._raw:
+            got = ddspy_take(self._reader._ref, SampleState.Any | ViewState.Any | InstanceState.Any, 64)
+            for data, info in [] if isinstance(got, int) else got:
+                if info.valid_data:
+                    self._callback(bytes(data))
+                    n += 1
+            return n
         for s in self._reader.take(N=64):
             if not isinstance(s, InvalidSample):  # a writer went away: no data
                 self._callback(s)
@@ -271,10 +283,11 @@ class Node:
         q = _qos(qos_profile).dds()
         return Publisher(self._participant.publisher(name, _type_name(msg_type), q), name)
 
-    def create_subscription(self, msg_type: type, topic: str, callback: Callable, qos_profile: QoSProfile | int) -> Subscription:
+    def create_subscription(self, msg_type: type, topic: str, callback: Callable, qos_profile: QoSProfile | int, *,
+                            raw: bool = False) -> Subscription:
         name = self.resolve_topic_name(topic)
         q = _qos(qos_profile).dds()
-        sub = Subscription(self._participant.subscriber(name, _type_name(msg_type), q), name, callback)
+        sub = Subscription(self._participant.subscriber(name, _type_name(msg_type), q), name, callback, raw)
         self._subs.append(sub)
         return sub
 
