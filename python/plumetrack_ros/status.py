@@ -23,47 +23,83 @@ DEFAULT_STALE_S = 1.0
 #: Window of the rates, s.
 RATE_WINDOW_S = 5.0
 LEVELS = {0: "ok", 1: "warn", 2: "error", 3: "stale"}
+#: Mission phases worth an alarm when entered.
+ALARM_PHASES = ("HOLD", "FAILSAFE")
 
 
 class Monitor:
-    """Follows the graph's status topics on ``node`` (an rclpy node, or the stand-in's)."""
+    """Follows the graph's status topics on ``node`` (an rclpy node, or the stand-in's), and
+    ``extra`` ones; topics in ``raw`` keep their newest message serialized (images)."""
 
-    def __init__(self, node, ns: str = ""):
+    def __init__(self, node, ns: str = "", extra: tuple[str, ...] = (), raw: tuple[str, ...] = ()):
         from . import ros
 
         self.ns = ns
-        self.newest: dict[str, tuple[float, dict]] = {}
-        self.arrivals: dict[str, collections.deque] = {k: collections.deque() for k in WATCHED}
+        self.topics = list(dict.fromkeys([*WATCHED, *extra, *raw]))
+        self.newest: dict[str, tuple[float, object]] = {}
+        self.arrivals: dict[str, collections.deque] = {k: collections.deque() for k in self.topics}
         self.nodes: dict[str, tuple[float, int, str]] = {}  # hardware id → (seen, worst level, message)
+        self.statuses: dict[str, tuple[float, dict]] = {}  # status name → (seen, status)
         self.transitions: collections.deque = collections.deque(maxlen=50)
-        for topic_id in WATCHED:
+        self.alarms: collections.deque = collections.deque(maxlen=200)
+        self._was_stale: dict[str, bool] = {}
+        self._node_level: dict[str, int] = {}
+        for topic_id in self.topics:
             name, type_name = names.topic(topic_id, ns)
-            node.create_subscription(ros.get_message(type_name), name, self._handler(topic_id, ros), ros.topic_qos(topic_id))
+            cb = self._handler(topic_id, ros)
+            if topic_id in raw:
+                node.create_subscription(ros.get_message(type_name), name, cb, ros.topic_qos(topic_id), raw=True)
+            else:
+                node.create_subscription(ros.get_message(type_name), name, cb, ros.topic_qos(topic_id))
 
     def _handler(self, topic_id: str, ros):
         def on(msg) -> None:
             now = time.monotonic()
-            m = ros.to_dict(msg)
+            m = msg if isinstance(msg, bytes) else ros.to_dict(msg)
             if topic_id == "SUPERVISOR_STATE":
                 old = self.newest.get(topic_id)
                 if old is None or old[1]["phase_name"] != m["phase_name"]:
                     self.transitions.append({"t": time.time(), "phase": m["phase_name"], "reason": m["reason"]})
+                    if m["phase_name"] in ALARM_PHASES:
+                        self._alarm("error" if m["phase_name"] == "FAILSAFE" else "warn", f"mission {m['phase_name']}: {m['reason']}")
+            if topic_id == "MAVROS_STATE":
+                old = self.newest.get(topic_id)
+                if old is not None and old[1]["connected"] != m["connected"]:
+                    self._alarm("error" if not m["connected"] else "ok", "FCU link " + ("back" if m["connected"] else "lost"))
             if topic_id == "DIAGNOSTICS":
                 # one array per node and period: the node's worst status, and its message
                 per: dict[str, tuple[int, str]] = {}
                 for st in m["status"]:
                     node_id = st["hardware_id"] or st["name"].split(":")[0]
                     level = st["level"][0] if isinstance(st["level"], (bytes, bytearray)) else int(st["level"])  # rclpy: byte is bytes
+                    self.statuses[st["name"]] = (now, {**st, "level": level})
                     if node_id not in per or level > per[node_id][0]:
                         per[node_id] = (level, st["message"] if level > 0 else "")
                 for node_id, (level, text) in per.items():
                     self.nodes[node_id] = (now, level, text)
+                    if level != self._node_level.get(node_id, 0) and (level > 0 or node_id in self._node_level):
+                        self._alarm(LEVELS.get(level, "error"), f"{node_id}: {text or 'ok'}")
+                    self._node_level[node_id] = level
             self.newest[topic_id] = (now, m)
             q = self.arrivals[topic_id]
             q.append(now)
             while q and q[0] < now - RATE_WINDOW_S:
                 q.popleft()
         return on
+
+    def _alarm(self, level: str, text: str) -> None:
+        self.alarms.append({"t": time.time(), "level": level, "text": text})
+
+    def check(self, now: float | None = None) -> None:
+        """Notes as alarms the topics that went stale since the last check, and those back."""
+        now = now or time.monotonic()
+        for topic_id in self.topics:
+            if topic_id not in self.newest:
+                continue
+            stale = self.stale(topic_id, now)
+            if stale != self._was_stale.get(topic_id, False):
+                self._alarm("warn" if stale else "ok", f"{names.resolve(names.TOPICS[topic_id]['name'], self.ns)} " + ("stale" if stale else "back"))
+            self._was_stale[topic_id] = stale
 
     def age(self, topic_id: str, now: float | None = None) -> float | None:
         got = self.newest.get(topic_id)
@@ -80,7 +116,7 @@ class Monitor:
         a = self.age(topic_id, now)
         return a is None or a > STALE_S.get(topic_id, DEFAULT_STALE_S)
 
-    def msg(self, topic_id: str) -> dict | None:
+    def msg(self, topic_id: str):
         got = self.newest.get(topic_id)
         return None if got is None else got[1]
 
@@ -106,8 +142,9 @@ class Monitor:
             "velocity_mps": None if vel is None else [vel["twist"]["linear"][k] for k in "xyz"],
             "nodes": {n: {"alive": now - seen <= STALE_S["DIAGNOSTICS"], "level": LEVELS.get(level, str(level)), "message": text}
                       for n, (seen, level, text) in sorted(self.nodes.items())},
-            "rates_hz": {k: round(self.rate(k, now), 1) for k in WATCHED},
+            "rates_hz": {k: round(self.rate(k, now), 1) for k in self.topics},
             "transitions": list(self.transitions),
+            "alarms": list(self.alarms),
         }
         return out
 
@@ -143,20 +180,93 @@ def format_summary(s: dict) -> str:
     return "\n".join(lines)
 
 
-def main(ns: str, wait_s: float, as_json: bool) -> int:
+class RunRecord:
+    """The headless summary of a run for scripts and CI: the monitor looked at once a second
+    (``sample``), then ``result()``: phases with their time, transitions, alarms, each topic's
+    rate (min / mean / max over the samples after its first message) and the final view."""
+
+    def __init__(self, mon: Monitor):
+        self.mon = mon
+        self.started = time.time()
+        self.rates: dict[str, list[float]] = {k: [] for k in mon.topics}
+
+    def sample(self, now: float | None = None) -> None:
+        now = now or time.monotonic()
+        self.mon.check(now)
+        for k in self.mon.topics:
+            if k in self.mon.newest:
+                self.rates[k].append(self.mon.rate(k, now))
+
+    def result(self) -> dict:
+        end = time.time()
+        trans = list(self.mon.transitions)
+        phases: dict[str, float] = {}
+        for a, b in zip(trans, trans[1:] + [{"t": end}]):
+            phases[a["phase"]] = phases.get(a["phase"], 0.0) + max(0.0, min(b["t"], end) - max(a["t"], self.started))
+        metrics = self.mon.msg("SIM_METRICS") if "SIM_METRICS" in self.mon.topics else None
+        return {
+            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(self.started)),
+            "duration_s": round(end - self.started, 2),
+            "namespace": self.mon.ns or "/",
+            "final_phase": trans[-1]["phase"] if trans else None,
+            "phases_s": {k: round(v, 2) for k, v in phases.items()},
+            "transitions": trans,
+            "alarms": list(self.mon.alarms),
+            "rates_hz": {names.resolve(names.TOPICS[k]["name"], self.mon.ns): {"min": round(min(v), 2), "mean": round(sum(v) / len(v), 2), "max": round(max(v), 2),
+                                                   "samples": len(v)}
+                         for k, v in self.rates.items() if v},
+            "silent_topics": [names.resolve(names.TOPICS[k]["name"], self.mon.ns) for k, v in self.rates.items() if not v],
+            "metrics": metrics,
+            "final": self.mon.summary(),
+        }
+
+
+def main(ns: str, wait_s: float, as_json: bool, watch_s: float = 0.0, until: list[str] | None = None,
+         out: str | None = None) -> int:
+    """One look (listen ``wait_s``, print), or with ``watch_s`` a run followed for up to that
+    long, or until the mission is in one of ``until``, with its summary written to ``out``."""
     from . import ros
 
     ros.rclpy.init()
     node = ros.rclpy.create_node("plumetrack_status")
-    mon = Monitor(node, ns)
-    end = time.monotonic() + wait_s
-    while time.monotonic() < end:
-        ros.rclpy.spin_once(node, timeout_sec=0.05)
-    s = mon.summary()
+    mon = Monitor(node, ns, extra=("SIM_METRICS",) if watch_s else ())
+    if not watch_s:
+        end = time.monotonic() + wait_s
+        while time.monotonic() < end:
+            ros.rclpy.spin_once(node, timeout_sec=0.05)
+        s = mon.summary()
+        node.destroy_node()
+        print(json.dumps(s, indent=1) if as_json else format_summary(s))
+        return 0 if s["link"] or s["mission"] else 1
+    rec, end, next_sample, reached = RunRecord(mon), time.monotonic() + watch_s, 0.0, False
+    seen_transitions = 0
+    try:
+        while time.monotonic() < end and not reached:
+            ros.rclpy.spin_once(node, timeout_sec=0.05)
+            now = time.monotonic()
+            if now >= next_sample:
+                rec.sample(now)
+                next_sample = now + 1.0
+            for t in list(mon.transitions)[seen_transitions:]:
+                print(f"{time.strftime('%H:%M:%S', time.localtime(t['t']))} {t['phase']}: {t['reason']}", flush=True)
+            seen_transitions = len(mon.transitions)
+            sup = mon.msg("SUPERVISOR_STATE")
+            reached = bool(until) and sup is not None and sup["phase_name"] in until
+    except KeyboardInterrupt:
+        pass
+    rec.sample()
+    result = rec.result()
     node.destroy_node()
-    print(json.dumps(s, indent=1) if as_json else format_summary(s))
-    return 0 if s["link"] or s["mission"] else 1
-
-
-if __name__ == "__main__":
-    sys.exit(main("", 3.0, "--json" in sys.argv))
+    text = json.dumps(result, indent=1)
+    if out:
+        with open(out, "w") as f:
+            f.write(text + "\n")
+        print(f"plumetrack status: run summary in {out}")
+    if as_json:
+        print(text)
+    else:
+        print(format_summary(result["final"]))
+    if until and not reached:
+        print(f"plumetrack status: the mission was not {'/'.join(until)} within {watch_s:.0f} s", file=sys.stderr)
+        return 1
+    return 0
