@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what plumetrack needs on a fresh Debian 12 machine, idempotently:
-#   - apt packages the tests use (iproute2 for `ip`, util-linux for `unshare`, python3-venv)
+#   - apt packages the tests use (iproute2 for `ip`, util-linux for `unshare`, python3-venv, and
+#     chromium, the real browser the dashboard's test drives through Playwright)
 #   - .venv: a Python venv with the pinned requirements.txt (no torch)
 #   - .local/lib/libonnxruntime.so.1.31.1, taken from the pinned onnxruntime wheel, and
 #     .local/env.sh, which exports ORT_DYLIB_PATH for the nodes
@@ -21,6 +22,7 @@ need_apt=()
 command -v ip >/dev/null || need_apt+=(iproute2)
 command -v unshare >/dev/null || need_apt+=(util-linux)
 python3 -c 'import ensurepip, venv' 2>/dev/null || need_apt+=(python3-venv)
+command -v chromium >/dev/null || need_apt+=(chromium)
 if ((${#need_apt[@]})); then
   echo "setup: apt-get install ${need_apt[*]}"
   apt-get update -qq

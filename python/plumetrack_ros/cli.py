@@ -1,6 +1,9 @@
 """``plumetrack``: the ground station's command line.
 
     plumetrack status [--ns /drone1] [--json]        one look at the drone: link, mode, battery, mission, nodes
+    plumetrack status --watch 120 --until DONE --out run.json   a run followed, summarised as JSON
+    plumetrack dashboard [--port 8780]                the live web dashboard (prints its URL with the token)
+    plumetrack foxglove [--port 8765]                 the graph served to Foxglove (its WebSocket protocol)
     plumetrack echo supervisor/state [--count 1]      a topic as JSON lines (type and QoS from the graph)
     plumetrack call supervisor/start                  a service: supervisor/start|abort, controller/select pid,
     plumetrack call controller/select pid               /mavros/set_mode GUIDED, /mavros/cmd/arming true,
@@ -122,7 +125,7 @@ def call(a: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    tools = {"mission": "mission", "topic": "topic", "param": "params", "bag": "bag"}
+    tools = {"mission": "mission", "topic": "topic", "param": "params", "bag": "bag", "dashboard": "dashboard", "foxglove": "foxglove_live"}
     if argv and argv[0] in tools:
         import importlib
 
@@ -133,6 +136,9 @@ def main(argv: list[str] | None = None) -> int:
     st = sub.add_parser("status", help="one look at the drone")
     st.add_argument("--wait", type=float, default=3.0, help="seconds to listen (default 3)")
     st.add_argument("--json", action="store_true", help="print the summary as JSON")
+    st.add_argument("--watch", type=float, default=0.0, metavar="S", help="follow the run for up to S seconds and summarise it")
+    st.add_argument("--until", default="", help="with --watch: stop when the mission is in one of these phases (DONE,FAILSAFE)")
+    st.add_argument("--out", help="with --watch: write the run summary (JSON: phases, transitions, alarms, rates) to this file")
     e = sub.add_parser("echo", help="a topic as JSON lines")
     e.add_argument("topic")
     e.add_argument("--type", help="pkg/msg/Name, for a topic that is not the graph's")
@@ -150,7 +156,9 @@ def main(argv: list[str] | None = None) -> int:
     if a.verb == "status":
         from .status import main as status_main
 
-        return status_main(a.ns, a.wait, a.json)
+        if (a.until or a.out) and not a.watch:
+            raise SystemExit("plumetrack status: --until and --out go with --watch S")
+        return status_main(a.ns, a.wait, a.json, a.watch, [p for p in a.until.split(",") if p], a.out)
     return {"echo": echo, "call": call}[a.verb](a)
 
 

@@ -1,0 +1,351 @@
+"""The web dashboard (``plumetrack dashboard``): its image reader against the generic CDR decoder,
+its access rules and commands as functions, then as processes in the private network namespace:
+refused websockets (no token, wrong token, another site's Origin, a rebinding Host) never reach
+the supervisor while an allowed one does; and a real browser (Debian's chromium driven by
+Playwright) watches a simulated run, sees the camera go stale, and aborts the mission."""
+import json
+import os
+import shutil
+import struct
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+
+from conftest import Proc, binary, ROOT
+from plumetrack_ros import names
+from plumetrack_ros.dashboard import EXTRA, RAW, Access, CommandError, View, command_request, hold_mode_for, reply_ok
+from plumetrack_ros.status import Monitor
+from plumetrack_ros.dds import LATCHED, RosParticipant, wait_matched
+from plumetrack_ros.images import ImageError, mask_like, parse_image, to_rgb
+from plumetrack_ros.msgdefs import to_json
+from plumetrack_ros.params import ParamClient
+from plumetrack_ros.ros import from_dict, get_message, to_dict
+from plumetrack_ros.testing import free_tcp_port
+from test_mission_faults import graph  # noqa: F401  (the fixture)
+
+IMAGE = get_message("sensor_msgs/msg/Image")
+CHROMIUM = "/usr/bin/chromium"
+
+
+def serialized(height, width, encoding, data, step=None, frame_id="camera", sec=12, nanosec=500_000_000) -> bytes:
+    msg = from_dict(IMAGE, {"header": {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": frame_id}, "height": height,
+                            "width": width, "encoding": encoding, "step": step or width * len(data) // max(1, height * width),
+                            "data": bytes(data)})
+    return msg.serialize()
+
+
+@pytest.mark.parametrize("frame_id", ["", "c", "cam", "camera_optical_frame"])
+@pytest.mark.parametrize("encoding,ch", [("rgb8", 3), ("mono8", 1), ("bgra8", 4)])
+def test_the_image_reader_agrees_with_the_generic_decoder(frame_id, encoding, ch):
+    rng = np.random.default_rng(len(frame_id) * 10 + ch)
+    h, w, pad = 5, 7, 3  # rows padded: step > width * channels
+    data = rng.integers(0, 256, h * (w * ch + pad), dtype=np.uint8).tobytes()
+    raw = serialized(h, w, encoding, data, step=w * ch + pad, frame_id=frame_id, sec=-3)
+    want = IMAGE.deserialize(raw)
+    got = parse_image(raw)
+    assert (got.height, got.width, got.encoding, got.step, got.frame_id) == (want.height, want.width, want.encoding, want.step,
+                                                                             want.header.frame_id)
+    assert got.stamp_s == pytest.approx(-3 + 0.5)
+    assert bytes(got.data) == bytes(want.data)
+
+
+def test_frames_become_rgb_whatever_their_encoding():
+    px = np.arange(4 * 6 * 3, dtype=np.uint8).reshape(4, 6, 3)
+    rgb = to_rgb(parse_image(serialized(4, 6, "rgb8", px.tobytes())), 640)
+    assert (rgb == px).all()
+    bgr = to_rgb(parse_image(serialized(4, 6, "bgr8", px[:, :, ::-1].tobytes())), 640)
+    assert (bgr == px).all(), "bgr8 is shown in RGB order"
+    grey = to_rgb(parse_image(serialized(4, 6, "mono8", px[:, :, 0].tobytes())), 640)
+    assert (grey[:, :, 1] == px[:, :, 0]).all() and grey.shape == (4, 6, 3)
+    big = np.zeros((480, 640, 3), np.uint8)
+    big[:, 500:] = 255
+    small = to_rgb(parse_image(serialized(480, 640, "rgb8", big.tobytes())), 320)
+    assert small.shape == (240, 320, 3) and small[0, 250:].min() == 255 and small[0, :250].max() == 0
+    mask = np.zeros((48, 64), np.uint8)
+    mask[:, 32:] = 255
+    m = mask_like(parse_image(serialized(48, 64, "mono8", mask.tobytes())), (24, 32))
+    assert m.shape == (24, 32) and m[:, 16:].all() and not m[:, :16].any()
+
+
+def test_unreadable_frames_say_what_is_wrong():
+    good = serialized(4, 6, "rgb8", bytes(72))
+    with pytest.raises(ImageError, match="data says 72 bytes"):
+        parse_image(good[:-10])
+    with pytest.raises(ImageError, match="encapsulation"):
+        parse_image(b"\x00\x07" + good[2:])
+    with pytest.raises(ImageError, match="'yuv422' is not shown"):
+        to_rgb(parse_image(serialized(4, 6, "yuv422", bytes(48))), 320)
+    with pytest.raises(ImageError, match="needs step >= 18"):
+        to_rgb(parse_image(serialized(4, 6, "rgb8", bytes(40), step=10)), 320)
+    with pytest.raises(ImageError, match="a mask is mono8"):
+        mask_like(parse_image(good), (2, 3))
+
+
+class Headers(dict):
+    def get(self, k, default=None):
+        return super().get(k, default)
+
+
+def test_access_needs_the_token_a_loopback_host_and_the_pages_own_origin():
+    a = Access("s3cret", 8780, loopback_only=True)
+    page = Headers(Host="127.0.0.1:8780")
+    assert a.check("/?token=s3cret", page) is None
+    assert a.check("/", page)[0] == 401, "no token"
+    assert a.check("/?token=guess", page)[0] == 401
+    assert a.check("/", Headers(Host="127.0.0.1:8780", Cookie="x=1; plumetrack_token_8780=s3cret")) is None, "the page's cookie"
+    assert a.check("/", Headers(Host="127.0.0.1:8780", Cookie="plumetrack_token_8781=s3cret"))[0] == 401, "another dashboard's"
+    assert a.check("/dashboard.js", page) is None, "static files carry no data"
+    assert a.check("/secrets", page)[0] == 404
+    ws = "/ws?token=s3cret"
+    assert a.check(ws, Headers(Host="127.0.0.1:8780", Origin="http://127.0.0.1:8780")) is None
+    assert a.check(ws, Headers(Host="localhost:8780", Origin="http://localhost:8780")) is None
+    assert a.check(ws, Headers(Host="127.0.0.1:8780")) is None, "a tool that is not a browser sends no Origin"
+    status, why = a.check(ws, Headers(Host="127.0.0.1:8780", Origin="http://evil.example"))
+    assert status == 403 and "evil.example" in why
+    assert a.check(ws, Headers(Host="evil.example:8780", Origin="http://evil.example:8780"))[0] == 403, "DNS rebinding"
+    assert a.check(ws, Headers())[0] == 403, "no Host"
+    remote = Access("s3cret", 8780, loopback_only=False, allowed_origins=("https://gcs.example",))
+    assert remote.check(ws, Headers(Host="10.0.0.5:8780", Origin="http://10.0.0.5:8780")) is None
+    assert remote.check(ws, Headers(Host="10.0.0.5:8780", Origin="https://gcs.example")) is None
+    assert remote.check(ws, Headers(Host="10.0.0.5:8780", Origin="http://evil.example"))[0] == 403
+
+
+def test_commands_map_onto_the_graphs_services():
+    assert command_request({"name": "start"}, "GUIDED") == ("SRV_SUPERVISOR_START", {})
+    with pytest.raises(CommandError, match="confirm"):
+        command_request({"name": "abort"}, "GUIDED")
+    assert command_request({"name": "abort", "confirm": True}, "GUIDED") == ("SRV_SUPERVISOR_ABORT", {})
+    assert command_request({"name": "hold"}, "GUIDED")[1]["custom_mode"] == "LOITER"
+    assert command_request({"name": "hold"}, "OFFBOARD")[1]["custom_mode"] == "AUTO.LOITER"
+    assert command_request({"name": "hold"}, "GUIDED", "BRAKE")[1]["custom_mode"] == "BRAKE"
+    assert hold_mode_for(None) == "LOITER" and hold_mode_for("AUTO.MISSION") == "AUTO.LOITER"
+    assert command_request({"name": "select", "controller": "drl"}, None) == ("SRV_CONTROLLER_SELECT", {"controller": "drl"})
+    with pytest.raises(CommandError, match="pid, drl, auto"):
+        command_request({"name": "select", "controller": "mpc"}, None)
+    with pytest.raises(CommandError, match="unknown command 'land'"):
+        command_request({"name": "land"}, None)
+    assert reply_ok("SRV_MAVROS_SET_MODE", {"mode_sent": False}) == (False, "the autopilot refused the mode")
+    assert reply_ok("SRV_SUPERVISOR_ABORT", {"success": True, "message": "aborted"}) == (True, "aborted")
+
+
+class ScriptedNode:
+    """Stands in for a node: keeps the callbacks, so a test feeds the monitor messages itself."""
+
+    def __init__(self):
+        self.callbacks, self.raw = {}, set()
+
+    def create_subscription(self, cls, name, callback, qos, raw=False):
+        self.callbacks[name] = callback
+        if raw:
+            self.raw.add(name)
+
+    def feed(self, topic_id, value):
+        name, type_name = names.topic(topic_id)
+        if name in self.raw:
+            self.callbacks[name](value)
+        else:
+            self.callbacks[name](from_dict(get_message(type_name), value))
+
+
+def state(phase, reason="r"):
+    return {"phase_name": phase, "reason": reason, "controller": "pid", "smoke_visible": True}
+
+
+def test_the_monitor_notes_alarms_and_the_view_draws_what_came():
+    node = ScriptedNode()
+    view = View(Monitor(node, "", extra=EXTRA, raw=RAW))
+    mon = view.mon
+    node.feed("SUPERVISOR_STATE", state("TRACKING"))
+    node.feed("MAVROS_STATE", {"connected": True, "mode": "GUIDED", "armed": True})
+    node.feed("DIAGNOSTICS", {"status": [{"level": 1, "name": "smoke_perception: frame rate", "hardware_id": "smoke_perception",
+                                          "message": "rate 20.0 Hz below 28.0 Hz", "values": [{"key": "rate_hz", "value": "20.000"}]}]})
+    node.feed("SUPERVISOR_STATE", state("HOLD", "perception stale"))
+    node.feed("MAVROS_STATE", {"connected": False, "mode": "GUIDED", "armed": True})
+    texts = [a["text"] for a in mon.alarms]
+    assert texts == ["smoke_perception: rate 20.0 Hz below 28.0 Hz", "mission HOLD: perception stale", "FCU link lost"], texts
+    assert [t["phase"] for t in mon.transitions] == ["TRACKING", "HOLD"]
+    mon.check(time.monotonic() + 10.0)
+    stale = [a["text"] for a in mon.alarms if a["text"].startswith("/") and a["text"].endswith(" stale")]
+    assert stale == ["/mavros/state stale", "/supervisor/state stale", "/diagnostics stale"], "each topic that came, once"
+    mon.check(time.monotonic() + 10.0)
+    assert len(mon.alarms) == 3 + 3, "nothing new to say"
+    node.feed("SUPERVISOR_STATE", state("TRACKING", "all clear"))
+    mon.check()
+    back = [a["text"] for a in mon.alarms if a["text"].endswith(" back")]
+    assert back == ["/mavros/state back", "/supervisor/state back", "/diagnostics back"], back
+    # a frame and its mask, a detection box and the segment
+    px = np.zeros((48, 64, 3), np.uint8)
+    px[:, :, 1] = 200
+    node.feed("CAMERA_IMAGE", serialized(48, 64, "rgb8", px.tobytes()))
+    mask = np.zeros((24, 32), np.uint8)
+    mask[:12] = 255
+    node.feed("SMOKE_MASK", serialized(24, 32, "mono8", mask.tobytes()))
+    det = to_dict(get_message("vision_msgs/msg/Detection2D")())
+    det["bbox"].update({"center": {"position": {"x": 32.0, "y": 10.0}, "theta": 0.0}, "size_x": 20.0, "size_y": 8.0})
+    hyp = to_dict(get_message("vision_msgs/msg/ObjectHypothesisWithPose")())
+    hyp["hypothesis"] = {"class_id": "smoke", "score": 0.8}
+    det["results"] = [hyp]
+    node.feed("SMOKE_DETECTIONS", {"detections": [det]})
+    node.feed("SMOKE_SEGMENT", {"valid": True, "centroid_x": 0.25, "centroid_y": 0.75, "eh": -0.25, "ev": -0.25})
+    node.feed("MAVROS_LOCAL_POSE", {"pose": {"position": {"x": 1.0, "y": -40.0, "z": 4.0}}})
+    frame = view.frame()
+    w, h, src_w, src_h, flags = struct.unpack_from("<4xHHHHB", frame)
+    assert (w, h, src_w, src_h, flags) == (64, 48, 64, 48, 1)
+    rgb = np.frombuffer(frame, np.uint8, w * h * 3, 24).reshape(h, w, 3)
+    shown_mask = np.frombuffer(frame, np.uint8, w * h, 24 + w * h * 3).reshape(h, w)
+    assert (rgb[:, :, 1] == 200).all() and shown_mask[:24].all() and not shown_mask[24:].any(), "the mask scaled to the frame"
+    assert view.frame() is None, "one frame is sent once"
+    st = view.tick()
+    assert st["detections"] == [{"cx": 32.0, "cy": 10.0, "w": 20.0, "h": 8.0, "score": 0.8}]
+    assert st["segment"]["centroid_x"] == 0.25 and st["sample"]["eh"] == -0.25
+    assert st["point"] == {"x": 1.0, "y": -40.0, "inside": None} and st["hold_mode"] == "LOITER"
+    assert st["diagnostics"][0]["rate_hz"] == "20.000" and st["diagnostics"][0]["level"] == 1
+    assert st["topics"]["CAMERA_IMAGE"]["stale"] is False and st["topics"]["SIM_GROUND_TRUTH"]["age_s"] is None
+    json.dumps(st)  # what the page gets is JSON
+    node.feed("CAMERA_IMAGE", serialized(2, 2, "yuv422", bytes(8)))
+    assert view.frame() is None and "yuv422" in view.tick()["frame_error"], "a bad frame is named, not fatal"
+
+
+def dashboard(tmp_path, *args, token="t0ken-for-tests"):
+    port = free_tcp_port()
+    p = Proc([sys.executable, "-m", "plumetrack_ros.dashboard", "--port", port, "--token", token, *args], tmp_path=tmp_path,
+             name="dashboard", env={"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"})
+    assert p.wait_for("open http://", 30), p.text()
+    return p, port, token
+
+
+def test_another_address_than_loopback_needs_the_flag(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "plumetrack_ros.dashboard", "--host", "0.0.0.0", "--port", str(free_tcp_port())],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and "--allow-remote" in r.stderr, r.stderr
+
+
+class Supervisor:
+    """mission_supervisor alone, started (autostart): WAIT_FOR_GUIDED, since no vehicle is there."""
+
+    def __init__(self, tmp_path):
+        self.p = Proc([binary("mission_supervisor"), "--ros-args", "--params-file", ROOT / "params" / "mission_supervisor.yaml",
+                       "-p", "autostart:=true"], env={"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}, tmp_path=tmp_path,
+                      name="mission_supervisor")
+        assert self.p.wait_for("setpoints at", 30), self.p.text()
+        self.part = RosParticipant()
+        self.reader = self.part.subscriber("/supervisor/state", "plume_msgs/msg/MissionState", LATCHED)
+        assert wait_matched(self.reader, 20)
+        self.phase = None
+
+    def phases_for(self, seconds: float) -> set:
+        seen, end = set(), time.monotonic() + seconds
+        while time.monotonic() < end:
+            for s in self.reader.take(N=64):
+                self.phase = to_json("plume_msgs/msg/MissionState", s)["phase_name"]
+                seen.add(self.phase)
+            time.sleep(0.02)
+        return seen
+
+
+def handshake_status(port, path, headers) -> int:
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    try:
+        with connect(f"ws://127.0.0.1:{port}{path}", additional_headers=headers, open_timeout=10):
+            return 101
+    except InvalidStatus as e:
+        return e.response.status_code
+
+
+def test_refused_commands_never_reach_the_supervisor(isolated_net, tmp_path):
+    from websockets.sync.client import connect
+
+    sup = Supervisor(tmp_path)
+    dash, port, token = dashboard(tmp_path)
+    origin = f"http://127.0.0.1:{port}"
+    assert sup.phases_for(1.0) == {"WAIT_FOR_GUIDED"}
+    with pytest.raises(urllib.error.HTTPError) as e:
+        urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10)
+    assert e.value.code == 401
+    page = urllib.request.urlopen(f"http://127.0.0.1:{port}/?token={token}", timeout=10)
+    assert page.status == 200 and f"plumetrack_token_{port}={token}" in page.headers["Set-Cookie"]
+    assert "HttpOnly" in page.headers["Set-Cookie"] and "SameSite=Strict" in page.headers["Set-Cookie"]
+    abort = json.dumps({"op": "command", "id": 1, "name": "abort", "confirm": True})
+    refused = {
+        "no token": ("/ws", {"Origin": origin}),
+        "wrong token": ("/ws?token=guess", {"Origin": origin}),
+        "another site": (f"/ws?token={token}", {"Origin": "http://evil.example"}),
+        "another site's cookie": ("/ws", {"Origin": "http://evil.example", "Cookie": f"plumetrack_token_{port}={token}"}),
+        "rebinding Host": (f"/ws?token={token}", {"Origin": "http://evil.example", "Host": "evil.example"}),
+    }
+    for why, (path, headers) in refused.items():
+        assert handshake_status(port, path, headers) in (401, 403), why
+    assert sup.phases_for(1.5) == {"WAIT_FOR_GUIDED"}, "a refused command reached the supervisor"
+    assert dash.text().count("refused /ws") == len(refused), dash.text()
+    with connect(f"ws://127.0.0.1:{port}/ws?token={token}", additional_headers={"Origin": origin}, open_timeout=10) as ws:
+        ws.send(json.dumps({"op": "command", "id": 7, "name": "abort"}))
+        reply = _reply(ws, 7)
+        assert not reply["ok"] and "confirm" in reply["message"], reply
+        assert sup.phases_for(1.0) == {"WAIT_FOR_GUIDED"}
+        ws.send(abort.replace('"id": 1', '"id": 8'))
+        reply = _reply(ws, 8)
+        assert reply["ok"] and reply["service"] == "/supervisor/abort", reply
+    assert "IDLE" in sup.phases_for(2.0), "the allowed abort did not take effect"
+    assert dash.stop() in (0, -2) and sup.p.stop() in (0, -2)
+
+
+def _reply(ws, want_id, timeout_s=15.0) -> dict:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        m = ws.recv(timeout=timeout_s)
+        if isinstance(m, str):
+            m = json.loads(m)
+            if m.get("op") == "reply" and m.get("id") == want_id:
+                return m
+    raise AssertionError(f"no reply {want_id}")
+
+
+@pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="chromium is installed by scripts/setup.sh")
+def test_the_browser_sees_the_run_a_stale_camera_and_aborts_it(graph, tmp_path):
+    from playwright.sync_api import expect, sync_playwright
+
+    g = graph
+    dash, port, token = dashboard(tmp_path)
+    shots = [tmp_path / "dashboard.png", tmp_path / "dashboard-stale.png"]
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        page = browser.new_page(viewport={"width": 1400, "height": 1350})
+        errors = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(f"http://127.0.0.1:{port}/?token={token}")
+        expect(page.locator("#conn")).to_have_text("live", timeout=15_000)
+        page.wait_for_function("['TRACKING', 'SMOKE_LOST'].includes(document.getElementById('phase').textContent)", timeout=15_000)
+        frames = int(page.locator("#camera").get_attribute("data-frames"))
+        page.wait_for_function(f"Number(document.getElementById('camera').dataset.frames) >= {frames + 5}", timeout=15_000)
+        expect(page.locator("#link")).to_have_text("connected")
+        expect(page.locator("#mode")).to_have_text("GUIDED")
+        expect(page.locator("[data-badge-for=CAMERA_IMAGE]")).to_have_text("")
+        page.wait_for_timeout(3000)  # a few seconds of plots and map in the picture
+        page.screenshot(path=str(shots[0]), full_page=True)
+        # The camera stopped (0.1 Hz): the camera card greys out with a stale badge.
+        assert ParamClient("/plume_sim", g.part).set({"camera.rate_hz": 0.1}) == [(True, "")]
+        expect(page.locator("[data-badge-for=CAMERA_IMAGE]")).to_contain_text("stale", timeout=10_000)
+        expect(page.locator("section.camera")).to_have_class("card camera stale")
+        page.screenshot(path=str(shots[1]), full_page=True)
+        # Abort, confirmed: the supervisor ends the run.
+        page.click("#btn-abort")
+        expect(page.locator("#confirm")).to_be_visible()
+        page.click("#btn-abort-confirm")
+        g.wait_phase(["DONE"], 10)
+        expect(page.locator("#phase")).to_have_text("DONE", timeout=10_000)
+        expect(page.locator("#replies li").first).to_contain_text("abort (/supervisor/abort): ok")
+        browser.close()
+    assert not errors, errors
+    print("screenshots:", *shots)
+    keep = os.environ.get("PLUMETRACK_SCREENSHOTS")
+    if keep:
+        for s in shots:
+            shutil.copy(s, keep)
+    assert dash.stop() in (0, -2), dash.text()
