@@ -7,7 +7,7 @@
 //! ([`RosMessage::full_definition`]) for MCAP `ros2msg` schemas.
 //!
 //! Standard packages covered (subsets): builtin_interfaces, std_msgs, sensor_msgs,
-//! geometry_msgs, vision_msgs (4.x), mavros_msgs, diagnostic_msgs, rosgraph_msgs, std_srvs,
+//! geometry_msgs, vision_msgs (4.x), mavros_msgs, nav_msgs, diagnostic_msgs, rosgraph_msgs, std_srvs,
 //! rcl_interfaces. Our own: [`plume_msgs`].
 
 use serde::{de::DeserializeOwned, Serialize};
@@ -22,6 +22,7 @@ pub mod builtin_interfaces;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod mavros_msgs;
+pub mod nav_msgs;
 pub mod plume_msgs;
 pub mod rcl_interfaces;
 pub mod rosgraph_msgs;

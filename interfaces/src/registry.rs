@@ -5,8 +5,8 @@
 use serde_json::{json, Value};
 
 use crate::{
-    builtin_interfaces as bi, definitions, diagnostic_msgs as dm, from_cdr, geometry_msgs as gm, mavros_msgs as mm, plume_msgs as pm, rcl_interfaces as rcl,
-    rosgraph_msgs as rg, sensor_msgs as sm, std_msgs as st, std_srvs as ss, to_cdr, vision_msgs as vm, RosMessage,
+    builtin_interfaces as bi, definitions, diagnostic_msgs as dm, from_cdr, geometry_msgs as gm, mavros_msgs as mm, nav_msgs as nm, plume_msgs as pm,
+    rcl_interfaces as rcl, rosgraph_msgs as rg, sensor_msgs as sm, std_msgs as st, std_srvs as ss, to_cdr, vision_msgs as vm, RosMessage,
 };
 
 #[derive(Debug, thiserror::Error)]
@@ -98,6 +98,8 @@ registry!(
     dm::KeyValue,
     dm::DiagnosticStatus,
     dm::DiagnosticArray,
+    nm::MapMetaData,
+    nm::OccupancyGrid,
     rg::Clock,
     ss::TriggerRequest,
     ss::TriggerResponse,

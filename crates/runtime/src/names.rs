@@ -38,6 +38,9 @@ pub const CONTROLLER_ACTION: Topic = t("controller/action", "plume_msgs/msg/Cont
 pub const SUPERVISOR_STATE: Topic = t("supervisor/state", "plume_msgs/msg/MissionState", qos::LATCHED);
 pub const SIM_GROUND_TRUTH: Topic = t("sim/ground_truth", "plume_msgs/msg/SimGroundTruth", qos::RELIABLE);
 pub const SIM_METRICS: Topic = t("sim/metrics", "plume_msgs/msg/TrackingMetrics", qos::RELIABLE);
+/// The observer's top-down column density as a map (1 Hz, 64 kB): only the newest matters, and
+/// volatile so that no writer history builds up while nobody listens.
+pub const SIM_PLUME_MAP: Topic = t("sim/plume_map", "nav_msgs/msg/OccupancyGrid", qos::RELIABLE_LAST);
 
 pub const MAVROS_SETPOINT_VELOCITY: Topic = t("/mavros/setpoint_velocity/cmd_vel", "geometry_msgs/msg/TwistStamped", qos::SENSOR);
 pub const MAVROS_SETPOINT_VELOCITY_UNSTAMPED: Topic = t("/mavros/setpoint_velocity/cmd_vel_unstamped", "geometry_msgs/msg/Twist", qos::SENSOR);
@@ -70,7 +73,7 @@ pub const SRV_CONTROLLER_SELECT: Service = srv("controller/select", "plume_msgs/
 
 /// Every topic of the graph, by its constant's name: what `plume_graph` exports to the Python
 /// ground station (its one source of names, types and QoS).
-pub const TOPICS: [(&str, &Topic); 29] = [
+pub const TOPICS: [(&str, &Topic); 30] = [
     ("CAMERA_IMAGE", &CAMERA_IMAGE),
     ("CAMERA_INFO", &CAMERA_INFO),
     ("SMOKE_DETECTIONS", &SMOKE_DETECTIONS),
@@ -82,6 +85,7 @@ pub const TOPICS: [(&str, &Topic); 29] = [
     ("SUPERVISOR_STATE", &SUPERVISOR_STATE),
     ("SIM_GROUND_TRUTH", &SIM_GROUND_TRUTH),
     ("SIM_METRICS", &SIM_METRICS),
+    ("SIM_PLUME_MAP", &SIM_PLUME_MAP),
     ("MAVROS_SETPOINT_VELOCITY", &MAVROS_SETPOINT_VELOCITY),
     ("MAVROS_SETPOINT_VELOCITY_UNSTAMPED", &MAVROS_SETPOINT_VELOCITY_UNSTAMPED),
     ("MAVROS_STATE", &MAVROS_STATE),

@@ -10,6 +10,7 @@ use anyhow::{bail, Context};
 use log::{info, warn};
 use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::diagnostic_msgs::DiagnosticStatus;
+use plume_interfaces::nav_msgs::OccupancyGrid;
 use plume_interfaces::plume_msgs::{SimGroundTruth, TrackingMetrics};
 use plume_interfaces::rosgraph_msgs::Clock;
 use plume_interfaces::sensor_msgs::{CameraInfo, Image};
@@ -30,6 +31,7 @@ struct App {
     info: Publisher<CameraInfo>,
     truth: Publisher<SimGroundTruth>,
     metrics: Publisher<TrackingMetrics>,
+    plume_map: Publisher<OccupancyGrid>,
     clock: Option<Publisher<Clock>>,
     frame_rate: diagnostics::RateMonitor,
     step_rate: diagnostics::RateMonitor,
@@ -75,6 +77,9 @@ impl App {
         }
         if let Some(m) = out.metrics {
             publish(&self.metrics, m, "sim/metrics");
+        }
+        if let Some(m) = out.plume_map {
+            publish(&self.plume_map, m, "sim/plume_map");
         }
         for e in self.core.drain_events() {
             info!("t = {:.2} s: {}", e.time_s, e.text);
@@ -191,6 +196,7 @@ fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
         info: node.publisher(&names::CAMERA_INFO)?,
         truth: node.publisher(&names::SIM_GROUND_TRUTH)?,
         metrics: node.publisher(&names::SIM_METRICS)?,
+        plume_map: node.publisher(&names::SIM_PLUME_MAP)?,
         clock: if p.clock.publish { Some(node.publisher(&names::CLOCK)?) } else { None },
         frame_rate: diagnostics::RateMonitor::new(format!("{}: camera rate", node.name()), p.camera.rate_hz * 0.8, p.camera.rate_hz * 1.2, 5.0),
         step_rate: diagnostics::RateMonitor::new(format!("{}: physics rate", node.name()), 0.0, f64::INFINITY, 5.0),

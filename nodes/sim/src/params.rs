@@ -83,6 +83,8 @@ pub struct SimParams {
     pub real_time_factor: f64,
     pub physics_rate_hz: f64,
     pub ground_truth_rate_hz: f64,
+    /// `sim/plume_map` (the observer image as a map, 64 kB) per second; 0: not published.
+    pub plume_map_rate_hz: f64,
     /// Seconds of plume released before t = 0 (negative: one plume lifetime).
     pub spin_up_s: f64,
     pub clock: ClockParams,
@@ -107,6 +109,7 @@ impl Default for SimParams {
             real_time_factor: 1.0,
             physics_rate_hz: 100.0,
             ground_truth_rate_hz: 10.0,
+            plume_map_rate_hz: 1.0,
             spin_up_s: -1.0,
             clock: ClockParams::default(),
             run: RunParams::default(),
@@ -205,6 +208,9 @@ impl SimParams {
             ParamSpec::new("real_time_factor", "simulated seconds per wall second; 0 = as fast as possible (needs clock.publish)").double_range(0.0, 100.0),
             ParamSpec::new("physics_rate_hz", "vehicle, autopilot and plume step rate").double_range(20.0, 1000.0).read_only(),
             ParamSpec::new("ground_truth_rate_hz", "sim/ground_truth and sim/metrics rate").double_range(0.1, 100.0),
+            ParamSpec::new("plume_map_rate_hz", "sim/plume_map rate (the observer image as a nav_msgs/OccupancyGrid); 0: off")
+                .double_range(0.0, 10.0)
+                .read_only(),
             ParamSpec::new("spin_up_s", "seconds of plume released before t = 0 (negative: one lifetime)").double_range(-1.0, 3600.0).read_only(),
             ParamSpec::new("clock.publish", "publish /clock and stamp with simulated time").read_only(),
             ParamSpec::new("run.duration_s", "stop after this much simulated time (0: until stopped)").double_range(0.0, 1e6).read_only(),

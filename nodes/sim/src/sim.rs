@@ -6,7 +6,7 @@ use crate::appearance::Look;
 use crate::autopilot::{Autopilot, AutopilotEvent, Behaviour, Outgoing, UnknownCommand};
 use crate::camera::Intrinsics;
 use crate::metrics::{MetricsRun, Sample};
-use crate::observer::ObserverError;
+use crate::observer::{ObserverError, TopDown};
 use crate::params::SimParams;
 use crate::render::Renderer;
 use crate::rng::Rng;
@@ -15,6 +15,7 @@ use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::MavHeader;
 use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::geometry_msgs::{Point, Vector3};
+use plume_interfaces::nav_msgs::OccupancyGrid;
 use plume_interfaces::plume_msgs::{SimGroundTruth, TrackingMetrics};
 use plume_interfaces::sensor_msgs::{CameraInfo, Image, RegionOfInterest};
 use plume_interfaces::std_msgs::Header;
@@ -60,6 +61,7 @@ pub struct StepOutputs {
     pub frame: bool,
     pub ground_truth: Option<SimGroundTruth>,
     pub metrics: Option<TrackingMetrics>,
+    pub plume_map: Option<OccupancyGrid>,
     pub finished: Option<Finished>,
 }
 
@@ -77,6 +79,7 @@ pub struct SimCore {
     frames: u64,
     camera: FrameSchedule,
     next_truth_s: f64,
+    next_map_s: f64,
     rgb: Vec<u8>,
 }
 
@@ -139,6 +142,7 @@ impl SimCore {
             frames: 0,
             camera: FrameSchedule::new(p.camera.rate_hz),
             next_truth_s: 0.0,
+            next_map_s: 0.0,
             rgb: Vec::new(),
         })
     }
@@ -223,6 +227,11 @@ impl SimCore {
             self.next_truth_s = t + 1.0 / self.p.ground_truth_rate_hz;
             out.ground_truth = Some(self.ground_truth(stamp));
             out.metrics = Some(self.metrics.to_msg(Header { stamp, frame_id: "map".into() }));
+        }
+        if self.p.plume_map_rate_hz > 0.0 && t + 1e-9 >= self.next_map_s {
+            self.next_map_s = t + 1.0 / self.p.plume_map_rate_hz;
+            let image = TopDown::from_plume(self.world.plume(), self.world.wind().mean_velocity(), &self.p.observer);
+            out.plume_map = Some(image.occupancy(self.p.observer.threshold_kgpm2, Header { stamp, frame_id: "map".into() }));
         }
         let d = self.p.run.duration_s;
         if d > 0.0 && t + 1e-9 >= d {

@@ -116,11 +116,13 @@ pub const MAX_GRID_CELLS: usize = 4_000_000;
 pub const MIN_WIND_FOR_AXIS_MPS: f64 = 1e-6;
 
 mod grid;
+mod map;
 mod params;
 mod plot;
 mod shape;
 
 pub use grid::*;
+pub use map::*;
 pub use params::*;
 pub use plot::*;
 pub use shape::*;

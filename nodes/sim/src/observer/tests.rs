@@ -361,3 +361,33 @@ fn plot_draws_the_layers() {
     let _ = std::fs::remove_file(&path);
     assert!(matches!(plot_png(Path::new("/nonexistent-dir/x.png"), &plume, [0.0, 4.5, 0.0], &track, &p), Err(ObserverError::Io { .. })));
 }
+
+/// The map's cell holding an ENU point, by the OccupancyGrid convention alone (origin pose,
+/// yaw, resolution, x fastest): the independent reading of what `occupancy` wrote.
+fn map_value_at(m: &plume_interfaces::nav_msgs::OccupancyGrid, enu: [f64; 2]) -> i8 {
+    let o = &m.info.origin;
+    let yaw = 2.0 * o.orientation.z.atan2(o.orientation.w);
+    let (dx, dy) = (enu[0] - o.position.x, enu[1] - o.position.y);
+    let gx = dx * yaw.cos() + dy * yaw.sin();
+    let gy = -dx * yaw.sin() + dy * yaw.cos();
+    let res = f64::from(m.info.resolution);
+    let (ix, iy) = ((gx / res).floor() as i64, (gy / res).floor() as i64);
+    assert!(ix >= 0 && iy >= 0 && ix < i64::from(m.info.width) && iy < i64::from(m.info.height), "{enu:?} off the map");
+    m.data[(iy * i64::from(m.info.width) + ix) as usize]
+}
+
+#[test]
+fn the_plume_map_puts_the_smoke_where_it_is() {
+    for wind in [[0.0, 4.5, 0.0], [3.0, -3.0, 0.0], [-4.5, 0.0, 0.0]] {
+        let p = ObserverParams::default();
+        let mut image = TopDown::new(GridGeom::new(AxisFrame::from_wind([5.0, -3.0, 2.0], wind), &p));
+        let puff = [5.0 + 30.0 * wind[0] / 4.5 + 6.0, -3.0 + 30.0 * wind[1] / 4.5 - 2.0, 3.0];
+        image.add_puff(puff, 0.5, 1.0);
+        let m = image.occupancy(p.threshold_kgpm2, Default::default());
+        assert_eq!((m.info.width, m.info.height), (320, 200));
+        assert_eq!(m.data.len(), 320 * 200);
+        assert_eq!(map_value_at(&m, [puff[0], puff[1]]), MAP_SMOKE, "wind {wind:?}: the puff's cell is smoke");
+        assert_eq!(map_value_at(&m, [puff[0] + 8.0, puff[1] + 8.0]), 0, "wind {wind:?}: 11 m off, clear");
+        assert_eq!(m.data.iter().filter(|&&v| v == MAP_SMOKE).count(), image.threshold(p.threshold_kgpm2 * 0.995).count(), "values round to 100 from 99.5 %");
+    }
+}
