@@ -5,8 +5,8 @@ websocket: the camera frame with the segmentation mask, the detection boxes and 
 over it; the mission state and its transition log; link, mode, armed, battery, altitude, velocity;
 the active controller with its action; each node's ``/diagnostics`` statuses, and every topic's
 rate and age; plots of the tracking errors, of the inside-plume flag (simulation) and of commanded
-against measured velocity; a top-down map of the trajectory (over the source and the plume, as the
-simulator's ground truth sees it). Controls: start, abort (with a confirmation), hold (the
+against measured velocity; a top-down map of the trajectory over the plume (in simulation: the
+observer's smoke from ``sim/plume_map``, the source and the wind from ``sim/ground_truth``). Controls: start, abort (with a confirmation), hold (the
 autopilot's hold mode over ``/mavros/set_mode``) and the controller switch. A value whose topic has
 stopped is greyed with a stale badge.
 
@@ -25,18 +25,23 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import base64
 import collections
 import hmac
 import json
 import math
+import os
 import queue
 import secrets
+import stat
 import struct
 import sys
 import threading
 import time
 import urllib.parse
 from pathlib import Path
+
+import numpy as np
 
 from . import names
 from .serving import is_loopback
@@ -47,7 +52,7 @@ DEFAULT_PORT = 8780
 WEB = Path(__file__).resolve().parent / "web"
 STATIC = {"/dashboard.js": "text/javascript; charset=utf-8", "/dashboard.css": "text/css; charset=utf-8"}
 #: Topics the page shows besides the monitor's own; images stay serialized until drawn.
-EXTRA = ("SMOKE_DETECTIONS", "SIM_GROUND_TRUTH", "SIM_METRICS", "MAVROS_SETPOINT_VELOCITY", "MAVROS_REL_ALT")
+EXTRA = ("SMOKE_DETECTIONS", "SIM_GROUND_TRUTH", "SIM_METRICS", "SIM_PLUME_MAP", "MAVROS_SETPOINT_VELOCITY", "MAVROS_REL_ALT")
 RAW = ("CAMERA_IMAGE", "SMOKE_MASK")
 #: Frames are sent at most this often, and this wide (every k-th pixel), px.
 FRAME_RATE_HZ = 10.0
@@ -141,6 +146,11 @@ class Access:
         """None if the request may go on, else (HTTP status, why)."""
         url = urllib.parse.urlsplit(path)
         query = urllib.parse.parse_qs(url.query)
+        for name in ("Host", "Origin", "Cookie"):
+            try:
+                headers.get(name)
+            except LookupError:  # websockets' Headers: the header given more than once
+                return 400, f"{name} given more than once"
         host = headers.get("Host")
         if not self.host_ok(host):
             return 403, f"Host {host!r} is not this dashboard's (open it as http://127.0.0.1:{self.port}/)"
@@ -169,6 +179,7 @@ class View:
         self.trajectory: collections.deque = collections.deque(maxlen=TRAJECTORY)
         self.frame_error: str | None = None
         self._frame_seen = 0.0
+        self._map_seen = 0.0
         self.frames_sent = 0
 
     def _topics(self, now: float) -> dict:
@@ -260,6 +271,25 @@ class View:
         with self.lock:
             return {"op": "history", "samples": list(self.history), "trajectory": list(self.trajectory)}
 
+    def plume_map(self) -> dict | None:
+        """The simulator's plume map (``sim/plume_map``, an OccupancyGrid), if a new one came: its
+        geometry and its cells as base64 bytes (value + 1: 0 unknown, 1..101 for 0..100)."""
+        got = self.mon.newest.get("SIM_PLUME_MAP")
+        if got is None or got[0] <= self._map_seen:
+            return None
+        self._map_seen = got[0]
+        m = got[1]
+        info, o = m["info"], m["info"]["origin"]
+        q = o["orientation"]
+        cells = np.asarray(m["data"], np.int16)
+        if cells.size != info["width"] * info["height"]:
+            self.frame_error = f"sim/plume_map: {cells.size} cells for {info['width']}x{info['height']}"
+            return None
+        return {"op": "plume_map", "resolution": info["resolution"], "width": info["width"], "height": info["height"],
+                "origin": [o["position"]["x"], o["position"]["y"]],
+                "yaw": 2.0 * math.atan2(q["z"], q["w"]),
+                "data": base64.b64encode((np.clip(cells, -1, 100) + 1).astype(np.uint8).tobytes()).decode()}
+
     def frame(self) -> bytes | None:
         """The newest camera frame with the mask over it, if one came since the last: ``PTF1``,
         uint16 width, height (as sent), uint16 width, height (the camera's, the boxes' pixels),
@@ -311,6 +341,7 @@ class RosSide(threading.Thread):
         self.commands: queue.Queue = queue.Queue()
         self.state: dict | None = None
         self.frame: bytes | None = None
+        self.plume_map: str | None = None
         self.stopping = threading.Event()
 
     def submit(self, cmd: dict, done) -> None:
@@ -341,6 +372,9 @@ class RosSide(threading.Thread):
                     done(False, f"no reply within {CALL_TIMEOUT_S:.0f} s", service)
             if now >= next_state:
                 self.state = self.view.tick()
+                m = self.view.plume_map()
+                if m is not None:
+                    self.plume_map = json.dumps(m)
                 next_state = now + 0.2
             if now >= next_frame:
                 f = self.view.frame()
@@ -381,9 +415,10 @@ def _response(connection, status: int, body: bytes, content_type: str, extra: di
     return r
 
 
-async def serve(side: RosSide, access: Access, host: str, port: int, ready=None) -> None:
-    """Serves the page and the websocket until cancelled."""
-    from websockets.asyncio.server import broadcast
+async def serve(side: RosSide, access: Access, host: str, port: int, ready=None, unix: str | None = None) -> None:
+    """Serves the page and the websocket until cancelled: on host:port, or on the Unix socket
+    ``unix`` (that a :func:`plumetrack_ros.serving.forward` on ``port`` relays to)."""
+    from websockets.asyncio.server import broadcast, unix_serve
     from websockets.asyncio.server import serve as ws_serve
     from websockets.exceptions import ConnectionClosed
 
@@ -413,6 +448,8 @@ async def serve(side: RosSide, access: Access, host: str, port: int, ready=None)
         await connection.send(json.dumps(side.view.backlog()))
         if side.state is not None:
             await connection.send(json.dumps(side.state))
+        if side.plume_map is not None:
+            await connection.send(side.plume_map)
         clients.add(connection)
         try:
             async for message in connection:
@@ -443,13 +480,17 @@ async def serve(side: RosSide, access: Access, host: str, port: int, ready=None)
         except ConnectionClosed:
             pass
 
-    async with ws_serve(handler, host, port, process_request=process_request, max_size=2 ** 16, ping_interval=5):
+    opts = {"process_request": process_request, "max_size": 2 ** 16, "ping_interval": 5}
+    async with (unix_serve(handler, unix, **opts) if unix else ws_serve(handler, host, port, **opts)):
         if ready is not None:
             ready()
-        last_state, last_frame = None, None
+        last_state, last_frame, last_map = None, None, None
         while True:
             await asyncio.sleep(0.05)
-            st, fr = side.state, side.frame
+            st, fr, pm = side.state, side.frame, side.plume_map
+            if pm is not last_map and pm is not None:
+                broadcast(clients, pm)
+                last_map = pm
             if st is not last_state and st is not None:
                 broadcast(clients, json.dumps(st))
                 last_state = st
@@ -462,7 +503,10 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="plumetrack dashboard", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--ns", default="", help="the drone's namespace (e.g. /drone1)")
     ap.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1: this machine only)")
-    ap.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"TCP port (default {DEFAULT_PORT})")
+    ap.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"TCP port (default {DEFAULT_PORT}); with --unix, the forwarder's")
+    ap.add_argument("--unix", metavar="PATH", help="serve on this Unix socket instead, for a forwarder on 127.0.0.1:PORT outside a "
+                                                   "private network namespace (python -m plumetrack_ros.serving forward; "
+                                                   "scripts/launch_sim.sh --dashboard does both)")
     ap.add_argument("--allow-remote", action="store_true", help="allow a --host that is not loopback (read the warning)")
     ap.add_argument("--allow-origin", action="append", default=[], metavar="URL",
                     help="another page origin (scheme://host:port) allowed to use the websocket, e.g. behind a proxy")
@@ -477,6 +521,11 @@ def main(argv: list[str] | None = None) -> int:
     if not loopback:
         print(f"plumetrack dashboard: WARNING: serving on {a.host}, not loopback. The token alone guards the drone's controls, "
               "and it travels in clear over HTTP: use this only on a network you trust.", file=sys.stderr, flush=True)
+    if a.unix and os.path.exists(a.unix):
+        if not stat.S_ISSOCK(os.stat(a.unix).st_mode):
+            print(f"plumetrack dashboard: --unix {a.unix} exists and is not a socket", file=sys.stderr)
+            return 2
+        os.unlink(a.unix)  # a socket left by an earlier run
     token = a.token or secrets.token_urlsafe(24)
     access = Access(token, a.port, loopback, tuple(a.allow_origin))
     side = RosSide(a.ns, a.hold_mode)
@@ -488,11 +537,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"plumetrack dashboard: {side.ros.BACKEND}, namespace {a.ns or '/'}; open {url}", flush=True)
 
     try:
-        asyncio.run(serve(side, access, a.host, a.port, ready))
+        asyncio.run(serve(side, access, a.host, a.port, ready, a.unix))
     except KeyboardInterrupt:
         pass
     except OSError as e:
-        print(f"plumetrack dashboard: cannot serve on {a.host}:{a.port}: {e}", file=sys.stderr)
+        print(f"plumetrack dashboard: cannot serve on {a.unix or f'{a.host}:{a.port}'}: {e}", file=sys.stderr)
         return 2
     finally:
         side.stopping.set()

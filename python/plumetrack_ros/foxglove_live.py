@@ -48,7 +48,7 @@ from .serving import is_loopback
 #: The graph's topics relayed to Foxglove, each on a channel of its full name.
 RELAYED = ["CAMERA_IMAGE", "CAMERA_INFO", "SMOKE_MASK", "SMOKE_SEGMENT", "SMOKE_DETECTIONS", "SUPERVISOR_STATE",
            "CONTROLLER_ACTION", "MAVROS_STATE", "MAVROS_LOCAL_POSE", "MAVROS_LOCAL_VELOCITY", "DIAGNOSTICS",
-           "SIM_GROUND_TRUTH"]
+           "SIM_GROUND_TRUTH", "SIM_PLUME_MAP"]
 #: The derived transform channel's name, relative to the namespace.
 TF_TOPIC = "foxglove/tf"
 #: Child frame of the derived transform (the pose's frame_id, ``map``, is its parent).

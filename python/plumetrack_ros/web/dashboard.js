@@ -13,7 +13,7 @@ const fmt = (v, d = 1, unit = "") => (v === null || v === undefined || Number.is
 // The URL's ?token= (the page also has it as a cookie); kept before the address bar drops it.
 const QUERY = location.search;
 let ws = null, nextId = 1, lastStateAt = 0, state = null;
-let samples = [], trajectory = [];
+let samples = [], trajectory = [], plumeMap = null;
 
 function connect() {
   const url = `ws://${location.host}/ws${QUERY}`;
@@ -27,6 +27,7 @@ function connect() {
     if (m.op === "history") { samples = m.samples; trajectory = m.trajectory; }
     else if (m.op === "state") onState(m);
     else if (m.op === "reply") onReply(m);
+    else if (m.op === "plume_map") onPlumeMap(m);
   };
 }
 
@@ -38,6 +39,21 @@ function send(cmd) {
 }
 
 function onReply(m) { logReply(m); }
+
+// The simulator's plume map: one pixel per cell, orange as dense as the smoke (100 = the
+// observer's threshold), transparent where clear; drawn under the trajectory.
+function onPlumeMap(m) {
+  const cells = Uint8Array.from(atob(m.data), (c) => c.charCodeAt(0));
+  const off = new OffscreenCanvas(m.width, m.height), octx = off.getContext("2d");
+  const img = octx.createImageData(m.width, m.height);
+  for (let i = 0; i < cells.length; i++) {
+    const v = cells[i] - 1;
+    img.data[4 * i] = 234; img.data[4 * i + 1] = 88; img.data[4 * i + 2] = 12;
+    img.data[4 * i + 3] = v <= 0 ? 0 : Math.round(40 + 180 * v / 100);
+  }
+  octx.putImageData(img, 0, 0);
+  plumeMap = {...m, image: off, at: performance.now()};
+}
 
 function logReply(m) {
   const li = document.createElement("li");
@@ -283,6 +299,16 @@ function drawMap() {
   }
   ctx.fillText("east, m", W - M - 30, H - 4);
   ctx.save(); ctx.translate(12, H / 2 + 20); ctx.rotate(-Math.PI / 2); ctx.fillText("north, m", 0, 0); ctx.restore();
+  // the plume (simulation)
+  if (plumeMap) {
+    ctx.save();
+    ctx.beginPath(); ctx.rect(M - 6, M, W - 2 * M + 6, H - 2 * M + 8); ctx.clip();
+    ctx.translate(X(plumeMap.origin[0]), Y(plumeMap.origin[1]));
+    ctx.scale(sc, -sc); ctx.rotate(plumeMap.yaw); ctx.scale(plumeMap.resolution, plumeMap.resolution);
+    ctx.imageSmoothingEnabled = false;
+    ctx.drawImage(plumeMap.image, 0, 0);
+    ctx.restore();
+  }
   // trajectory
   ctx.lineWidth = 2;
   for (let i = 1; i < pts.length; i++) {
@@ -308,6 +334,7 @@ function drawMap() {
   // legend
   const items = [["#16a34a", "inside plume"], ["#dc2626", "outside"], ["#6b7280", "unknown"], ["#1d4ed8", "drone"]];
   if (tr) items.push(["#f97316", "source"]);
+  if (plumeMap) items.push(["#ea580c88", "smoke (observer)"]);
   let lx = M;
   ctx.font = "11px sans-serif";
   for (const [col, text] of items) {
