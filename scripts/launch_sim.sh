@@ -9,6 +9,7 @@
 #                         [--random-start]   (the start drawn from --seed as plume_eval draws it: start.* in params/sim.yaml)
 #                         [--model my_seg.onnx]   (a segmentation model in place of the shipped one)
 #                         [--sim-param NAME:=VALUE ...]   (plume_sim parameters, e.g. start.position_m:=[0.0,70.0,4.0])
+#                         [--dashboard PORT]   (the live web dashboard on http://127.0.0.1:PORT; its URL with the token is printed)
 #
 # Starts, each with its params/ file, waiting until each is up: plume_sim (params/sim.yaml +
 # params/scenarios/<scenario>.yaml, airborne in LOITER), mavlink_bridge, smoke_perception (segment
@@ -18,7 +19,10 @@
 # photo.png and observer.json (the simulator's run report), topdown.png (scripts/plot_eval.py: the
 # trajectory over both observers' views, axes in metres), logs/<node>.log, launch.log (every supervisor transition), and with
 # --bag a rosbag2 MCAP bag of the run (bag/: masks, segments, commands, states, pose, ground truth;
-# python -m plumetrack_ros.bag info/play reads it, as do rosbags and Foxglove).
+# python -m plumetrack_ros.bag info/play reads it, as do rosbags and Foxglove). With --dashboard,
+# plumetrack dashboard runs next to the nodes, on a Unix socket ($out/dashboard.sock) that a relay
+# started before the network namespace serves on 127.0.0.1:PORT, so a browser on this machine
+# reaches it (docs/ground_station.md).
 # DDS stays on loopback: outside a private network namespace the script re-runs itself inside one
 # (scripts/netns.sh). Exits 0 when the run ended in DONE, 1 on FAILSAFE, a node failing or a
 # timeout, 2 on bad arguments.
@@ -27,7 +31,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 
 usage() { sed -n '2,/^set -e/{/^#/p}' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
-scenario=S scenario_file="" controller=pid duration=60 seed=1 out="" bag=0 model="" sim_params=()
+scenario=S scenario_file="" controller=pid duration=60 seed=1 out="" bag=0 model="" sim_params=() dashboard=""
 BAG_TOPICS=(/smoke/mask /smoke/segment /controller/cmd_vel /controller/action /supervisor/state /mavros/state
   /mavros/local_position/pose /mavros/setpoint_velocity/cmd_vel /sim/ground_truth /sim/metrics)
 args=("$@")
@@ -43,6 +47,7 @@ while [[ $# -gt 0 ]]; do
     --bag) bag=1; shift ;;
     --model) model=${2:?}; shift 2 ;;
     --sim-param) sim_params+=(-p "${2:?}"); shift 2 ;;
+    --dashboard) dashboard=${2:?}; shift 2 ;;
     -h|--help) usage ;;
     *) echo "launch_sim: unknown argument $1" >&2; usage ;;
   esac
@@ -58,7 +63,17 @@ fi
 [[ $controller == pid ]] || { echo "launch_sim: controller $controller not available (pid only: the DRL controller is not in this build)" >&2; exit 2; }
 [[ $duration =~ ^[0-9]+([.][0-9]+)?$ ]] || { echo "launch_sim: --duration wants seconds, got $duration" >&2; exit 2; }
 [[ $seed =~ ^[0-9]+$ ]] || { echo "launch_sim: --seed wants a non-negative integer, got $seed" >&2; exit 2; }
+[[ -z $dashboard || $dashboard =~ ^[0-9]+$ ]] || { echo "launch_sim: --dashboard wants a TCP port, got $dashboard" >&2; exit 2; }
 out=${out:-runs/$scenario-$controller-$(date +%Y%m%d-%H%M%S)}
+
+if [[ -n $dashboard && ${PLUME_DASHBOARD_RELAYED:-} != 1 ]]; then
+  # outside the namespace the graph will run in: 127.0.0.1:PORT relayed to the dashboard's socket
+  # for as long as this launch (its process id stays through the exec below) runs
+  mkdir -p "$out/logs"
+  .venv/bin/python -m plumetrack_ros.serving forward --listen "127.0.0.1:$dashboard" --unix "$out/dashboard.sock" \
+    --while-pid $$ >"$out/logs/dashboard_relay.log" 2>&1 &
+  export PLUME_DASHBOARD_RELAYED=1
+fi
 
 ifaces=$(tail -n +3 /proc/net/dev | cut -d: -f1 | tr -d ' ' | sort | tr '\n' ' ')
 if [[ $ifaces != "lo " ]]; then
@@ -80,6 +95,14 @@ start mavlink_bridge "FCU link" --params-file params/mavlink_bridge.yaml
 start smoke_perception "mode Segment" --params-file params/smoke_perception.yaml -p mode:=segment ${model:+-p segment.model:="$model"}
 start plume_controller "commands at" --params-file params/plume_controller.yaml -p controller:="$controller"
 start mission_supervisor "setpoints at" --params-file params/mission_supervisor.yaml -p autostart:=true -p duration_s:="$duration"
+if [[ -n $dashboard ]]; then
+  STOP_ORDER=(dashboard "${STOP_ORDER[@]}")
+  $py -m plumetrack_ros.dashboard --unix "$out/dashboard.sock" --port "$dashboard" >"$out/logs/dashboard.log" 2>&1 &
+  pids[dashboard]=$!
+  for _ in $(seq 100); do grep -q "open http" "$out/logs/dashboard.log" && break; sleep 0.1; done
+  grep -q "open http" "$out/logs/dashboard.log" || { log "the dashboard did not start:"; cat "$out/logs/dashboard.log"; exit 1; }
+  log "dashboard: $(grep -o 'open http.*' "$out/logs/dashboard.log")"
+fi
 
 mission wait WAIT_FOR_GUIDED --timeout 20 | tee -a "$out/launch.log"
 if [[ $bag == 1 ]]; then record "${BAG_TOPICS[@]}"; fi

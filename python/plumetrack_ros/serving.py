@@ -1,7 +1,20 @@
-"""What the ground station's servers (dashboard, Foxglove relay) share about where they listen."""
+"""What the ground station's servers (dashboard, Foxglove relay) share about where they listen,
+and the loopback port that reaches a dashboard inside a private network namespace.
+
+A demo's graph runs in a network namespace of its own (``scripts/netns.sh``: loopback only), so a
+browser outside cannot reach a TCP port there. A Unix socket is a file, seen from both sides:
+the dashboard serves on one (``plumetrack dashboard --unix PATH``) and :func:`forward`, started
+outside, accepts on ``127.0.0.1:PORT`` and relays each connection to it byte for byte.
+
+    python -m plumetrack_ros.serving forward --listen 127.0.0.1:8780 --unix runs/demo/dashboard.sock [--while-pid PID]
+"""
 from __future__ import annotations
 
+import argparse
+import asyncio
 import ipaddress
+import os
+import sys
 
 
 def is_loopback(host: str) -> bool:
@@ -13,3 +26,81 @@ def is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host.strip("[]")).is_loopback
     except ValueError:
         return False
+
+
+async def _pump(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+    try:
+        while data := await reader.read(65536):
+            writer.write(data)
+            await writer.drain()
+    except (ConnectionError, asyncio.CancelledError):
+        pass
+    finally:
+        writer.close()
+
+
+async def forward(host: str, port: int, unix_path: str, while_pid: int | None = None, ready=None) -> None:
+    """Relays every connection to ``host:port`` to the Unix socket ``unix_path``; returns when
+    ``while_pid`` (if given) has ended."""
+    async def relay(reader, writer):
+        try:
+            up_reader, up_writer = await asyncio.open_unix_connection(unix_path)
+        except OSError as e:
+            try:  # the request read first: closing on unread bytes would reset the connection
+                await asyncio.wait_for(reader.readuntil(b"\r\n\r\n"), 5.0)
+            except (asyncio.IncompleteReadError, asyncio.LimitOverrunError, asyncio.TimeoutError, ConnectionError):
+                pass
+            writer.write(b"HTTP/1.1 502 Bad Gateway\r\nContent-Type: text/plain\r\nConnection: close\r\n\r\n"
+                         + f"plumetrack: the dashboard at {unix_path} is not up ({e.strerror})\n".encode())
+            try:
+                await writer.drain()
+            except ConnectionError:
+                pass
+            writer.close()
+            return
+        await asyncio.gather(_pump(reader, up_writer), _pump(up_reader, writer))
+
+    server = await asyncio.start_server(relay, host, port)
+    if ready is not None:
+        ready()
+    async with server:
+        while while_pid is None or _alive(while_pid):
+            await asyncio.sleep(0.5)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+        return True
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m plumetrack_ros.serving", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="verb", required=True)
+    f = sub.add_parser("forward", help="relay a loopback TCP port to a Unix socket")
+    f.add_argument("--listen", default="127.0.0.1:8780", help="HOST:PORT, loopback (default 127.0.0.1:8780)")
+    f.add_argument("--unix", required=True, help="the Unix socket to relay to")
+    f.add_argument("--while-pid", type=int, help="stop when this process has ended")
+    a = ap.parse_args(argv)
+    host, _, port = a.listen.rpartition(":")
+    if not is_loopback(host) or not port.isdigit():
+        print(f"serving: --listen {a.listen}: a loopback HOST:PORT", file=sys.stderr)
+        return 2
+    try:
+        asyncio.run(forward(host, int(port), a.unix, a.while_pid,
+                            lambda: print(f"serving: 127.0.0.1:{port} -> {a.unix}", flush=True)))
+    except OSError as e:
+        print(f"serving: cannot listen on {a.listen}: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        pass
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -3,9 +3,13 @@ its access rules and commands as functions, then as processes in the private net
 refused websockets (no token, wrong token, another site's Origin, a rebinding Host) never reach
 the supervisor while an allowed one does; and a real browser (Debian's chromium driven by
 Playwright) watches a simulated run, sees the camera go stale, and aborts the mission."""
+import base64
 import json
+import math
 import os
+import re
 import shutil
+import socket
 import struct
 import subprocess
 import sys
@@ -207,6 +211,15 @@ def test_the_monitor_notes_alarms_and_the_view_draws_what_came():
     assert st["diagnostics"][0]["rate_hz"] == "20.000" and st["diagnostics"][0]["level"] == 1
     assert st["topics"]["CAMERA_IMAGE"]["stale"] is False and st["topics"]["SIM_GROUND_TRUTH"]["age_s"] is None
     json.dumps(st)  # what the page gets is JSON
+    grid = to_dict(get_message("nav_msgs/msg/OccupancyGrid")())
+    grid["info"].update({"resolution": 0.5, "width": 3, "height": 2})
+    grid["info"]["origin"] = {"position": {"x": 1.0, "y": 2.0, "z": 0.0}, "orientation": {"x": 0.0, "y": 0.0, "z": math.sin(0.25), "w": math.cos(0.25)}}
+    grid["data"] = [0, 50, 100, -1, 0, 0]
+    node.feed("SIM_PLUME_MAP", grid)
+    pm = view.plume_map()
+    assert (pm["width"], pm["height"], pm["origin"], pm["resolution"]) == (3, 2, [1.0, 2.0], 0.5)
+    assert pm["yaw"] == pytest.approx(0.5) and list(base64.b64decode(pm["data"])) == [1, 51, 101, 0, 1, 1]
+    assert view.plume_map() is None, "sent once"
     node.feed("CAMERA_IMAGE", serialized(2, 2, "yuv422", bytes(8)))
     assert view.frame() is None and "yuv422" in view.tick()["frame_error"], "a bad frame is named, not fatal"
 
@@ -223,6 +236,28 @@ def test_another_address_than_loopback_needs_the_flag(tmp_path):
     r = subprocess.run([sys.executable, "-m", "plumetrack_ros.dashboard", "--host", "0.0.0.0", "--port", str(free_tcp_port())],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 2 and "--allow-remote" in r.stderr, r.stderr
+
+
+def test_a_dashboard_on_a_unix_socket_is_reached_through_the_relay(isolated_net, tmp_path):
+    """What launch_sim.sh --dashboard does across its network namespace, here in one."""
+    from websockets.sync.client import connect
+
+    sock, port = tmp_path / "dashboard.sock", free_tcp_port()
+    relay = Proc([sys.executable, "-m", "plumetrack_ros.serving", "forward", "--listen", f"127.0.0.1:{port}", "--unix", sock],
+                 tmp_path=tmp_path, name="relay")
+    assert relay.wait_for("->", 20), relay.text()
+    with pytest.raises(urllib.error.HTTPError) as e:
+        urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10)
+    assert e.value.code == 502 and "not up" in e.value.read().decode()
+    dash = Proc([sys.executable, "-m", "plumetrack_ros.dashboard", "--unix", sock, "--port", port, "--token", "tk"], tmp_path=tmp_path,
+                name="dashboard")
+    assert dash.wait_for(f"open http://127.0.0.1:{port}/?token=tk", 30), dash.text()
+    page = urllib.request.urlopen(f"http://127.0.0.1:{port}/?token=tk", timeout=10)
+    assert page.status == 200 and b"plumetrack dashboard" in page.read()
+    with connect(f"ws://127.0.0.1:{port}/ws?token=tk", additional_headers={"Origin": f"http://127.0.0.1:{port}"}, open_timeout=10) as ws:
+        assert json.loads(ws.recv(timeout=10))["op"] == "history"
+    assert handshake_status(port, "/ws?token=tk", {"Origin": "http://evil.example"}) == 403, "the same rules behind the relay"
+    assert dash.stop() in (0, -2) and relay.stop() in (0, -2)
 
 
 class Supervisor:
@@ -249,14 +284,14 @@ class Supervisor:
 
 
 def handshake_status(port, path, headers) -> int:
-    from websockets.exceptions import InvalidStatus
-    from websockets.sync.client import connect
-
-    try:
-        with connect(f"ws://127.0.0.1:{port}{path}", additional_headers=headers, open_timeout=10):
-            return 101
-    except InvalidStatus as e:
-        return e.response.status_code
+    """The HTTP status of a websocket opening handshake sent by hand (so that Host is what the
+    test says, and given once)."""
+    head = {"Host": f"127.0.0.1:{port}", "Upgrade": "websocket", "Connection": "Upgrade",
+            "Sec-WebSocket-Key": "dGhlIHNhbXBsZSBub25jZQ==", "Sec-WebSocket-Version": "13", **headers}
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        s.sendall((f"GET {path} HTTP/1.1\r\n" + "".join(f"{k}: {v}\r\n" for k, v in head.items()) + "\r\n").encode())
+        status_line = s.makefile("rb").readline().decode()
+    return int(status_line.split()[1])
 
 
 def test_refused_commands_never_reach_the_supervisor(isolated_net, tmp_path):
@@ -278,7 +313,8 @@ def test_refused_commands_never_reach_the_supervisor(isolated_net, tmp_path):
         "wrong token": ("/ws?token=guess", {"Origin": origin}),
         "another site": (f"/ws?token={token}", {"Origin": "http://evil.example"}),
         "another site's cookie": ("/ws", {"Origin": "http://evil.example", "Cookie": f"plumetrack_token_{port}={token}"}),
-        "rebinding Host": (f"/ws?token={token}", {"Origin": "http://evil.example", "Host": "evil.example"}),
+        "rebinding Host": (f"/ws?token={token}", {"Origin": "http://evil.example:80", "Host": "evil.example:80"}),
+        "rebinding Host, same origin": (f"/ws?token={token}", {"Origin": f"http://evil.example:{port}", "Host": f"evil.example:{port}"}),
     }
     for why, (path, headers) in refused.items():
         assert handshake_status(port, path, headers) in (401, 403), why
@@ -321,9 +357,12 @@ def test_the_browser_sees_the_run_a_stale_camera_and_aborts_it(graph, tmp_path):
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(f"http://127.0.0.1:{port}/?token={token}")
         expect(page.locator("#conn")).to_have_text("live", timeout=15_000)
-        page.wait_for_function("['TRACKING', 'SMOKE_LOST'].includes(document.getElementById('phase').textContent)", timeout=15_000)
-        frames = int(page.locator("#camera").get_attribute("data-frames"))
-        page.wait_for_function(f"Number(document.getElementById('camera').dataset.frames) >= {frames + 5}", timeout=15_000)
+        expect(page.locator("#phase")).to_have_text(re.compile(r"^(TRACKING|SMOKE_LOST)$"), timeout=15_000)
+        frames = lambda: int(page.locator("#camera").get_attribute("data-frames"))  # noqa: E731 (drawn by the page)
+        first, end = frames(), time.monotonic() + 15
+        while frames() < first + 5 and time.monotonic() < end:
+            page.wait_for_timeout(100)
+        assert frames() >= first + 5, f"{frames() - first} new frames drawn in 15 s"
         expect(page.locator("#link")).to_have_text("connected")
         expect(page.locator("#mode")).to_have_text("GUIDED")
         expect(page.locator("[data-badge-for=CAMERA_IMAGE]")).to_have_text("")

@@ -4,29 +4,79 @@ plume_controller, mission_supervisor) flies 60 s runs handed over in GUIDED.
 - scenario S with the PID, started 70 m downwind so that the source is not reached within the
   60 s: the drone stays inside the plume (t_R >= 80 %) and the run ends by its duration;
 - scenario UH (the unsteady wind), from the default start 40 m downwind: the run completes
-  without a failsafe (it reaches the source).
+  without a failsafe (it reaches the source); with --dashboard, the page at the URL the launch
+  prints answers during the run, and its websocket shows the mission tracking.
 Each run's report.json, timeseries.csv, topdown.png and logs are checked to exist."""
 import json
+import re
 import subprocess
+import threading
+import urllib.request
 
 import pytest
 
 from conftest import ROOT
+from plumetrack_ros.testing import free_tcp_port
 
 
-def launch(tmp_path, scenario: str, *extra: str, duration: int = 60):
+def launch(tmp_path, scenario: str, *extra: str, duration: int = 60, on_line=None):
+    """Runs launch_sim.sh; ``on_line(line)`` sees each line of its output as it comes."""
     out = tmp_path / f"run_{scenario}"
-    r = subprocess.run([str(ROOT / "scripts" / "launch_sim.sh"), "--scenario", scenario, "--controller", "pid", "--duration", str(duration),
-                        "--out", str(out), *extra], capture_output=True, text=True, timeout=duration + 120)
+    p = subprocess.Popen([str(ROOT / "scripts" / "launch_sim.sh"), "--scenario", scenario, "--controller", "pid", "--duration", str(duration),
+                          "--out", str(out), *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = []
+    reader = threading.Thread(target=lambda: [(lines.append(ln), on_line and on_line(ln)) for ln in p.stdout], daemon=True)
+    reader.start()
+    try:
+        p.wait(timeout=duration + 120)
+    finally:
+        p.kill()
+    reader.join(5)
+    r = subprocess.CompletedProcess(p.args, p.returncode, "".join(lines), p.stderr.read())
     print(r.stdout)
     report = json.loads((out / "report.json").read_text()) if (out / "report.json").exists() else None
     return r, out, report
 
 
+class DashboardCheck:
+    """Opens the dashboard the launch prints, during the run (from the launch's output thread)."""
+
+    def __init__(self):
+        self.port = free_tcp_port()
+        self.seen = None
+
+    def __call__(self, line: str) -> None:
+        m = re.search(r"dashboard: open (http://127\.0\.0\.1:(\d+)/\?token=(\S+))", line)
+        if not m or self.seen is not None:
+            return
+        from websockets.sync.client import connect
+
+        url, port, token = m.group(1), m.group(2), m.group(3)
+        try:
+            status = urllib.request.urlopen(url, timeout=10).status
+            phases = set()
+            with connect(f"ws://127.0.0.1:{port}/ws?token={token}", additional_headers={"Origin": f"http://127.0.0.1:{port}"},
+                         open_timeout=10) as ws:
+                for _ in range(200):
+                    msg = ws.recv(timeout=10)
+                    if isinstance(msg, str) and json.loads(msg)["op"] == "state":
+                        mission = json.loads(msg)["summary"]["mission"]
+                        phases.add(mission and mission["phase"])
+                        if "TRACKING" in phases:
+                            break
+            self.seen = (int(port), status, phases)
+        except Exception as e:  # reported by the test; the launch's output must still be read
+            self.seen = (int(port), None, repr(e))
+
+
 @pytest.mark.parametrize("scenario", ["S", "UH"])
 def test_a_60_s_tracking_run(isolated_net, tmp_path, scenario):
     extra = ["--sim-param", "start.position_m:=[0.0,70.0,4.0]"] if scenario == "S" else []
-    r, out, report = launch(tmp_path, scenario, *extra)
+    check = None
+    if scenario == "UH":
+        check = DashboardCheck()
+        extra += ["--dashboard", str(check.port)]
+    r, out, report = launch(tmp_path, scenario, *extra, on_line=check)
     assert r.returncode == 0, f"{r.stdout}\n{r.stderr}"
     assert "FAILSAFE" not in r.stdout
     assert report is not None, r.stdout
@@ -34,6 +84,10 @@ def test_a_60_s_tracking_run(isolated_net, tmp_path, scenario):
         assert (out / f).exists(), f
     assert report["scenario"] == scenario and report["controller"] == "pid"
     assert report["samples"] >= 150, f"{report['samples']} samples: the run did not last (5 Hz over 30 s is 150)"
+    if check is not None:
+        assert check.seen is not None, "no dashboard URL printed"
+        port, status, phases = check.seen
+        assert port == check.port and status == 200 and "TRACKING" in phases, check.seen
     if scenario == "S":
         log = (out / "launch.log").read_text()
         assert "DONE (duration of 60.0 s reached)" in log, log
