@@ -10,7 +10,9 @@ The subset: ``init``, ``ok``, ``shutdown``, ``create_node``, ``spin_once``, ``sp
 ``spin_until_future_complete``; ``Node`` with ``create_publisher``, ``create_subscription``,
 ``create_client``, ``create_timer``, ``get_clock``, ``get_logger``, ``get_name``,
 ``get_namespace``, ``get_fully_qualified_name``, ``count_publishers``, ``count_subscribers``,
-``destroy_node``; ``QoSProfile`` and its policies; ``Future``; message and service classes from
+``destroy_node`` (subscriptions with ``raw=True`` too; clients with ``call_async``, ``call``,
+``service_is_ready``, ``wait_for_service``, ``remove_pending_request``); ``QoSProfile`` and its
+policies; ``Future``; message and service classes from
 ``get_message`` / ``get_service`` (``rosidl_runtime_py.utilities`` in ROS 2). Callbacks run in
 the thread that spins, as with rclpy's single-threaded executor.
 """
@@ -200,6 +202,13 @@ class Client:
         self._futures[self._wire.send(request)] = future
         return future
 
+    def remove_pending_request(self, future: Future) -> None:
+        """Gives up on a call (rclpy's name): it is not sent again, and its reply is dropped."""
+        for seq, f in list(self._futures.items()):
+            if f is future:
+                del self._futures[seq]
+                self._wire.forget(seq)
+
     def call(self, request, timeout_sec: float | None = None):
         future = self.call_async(request)
         end = time.monotonic() + (timeout_sec if timeout_sec is not None else float("inf"))
@@ -213,7 +222,9 @@ class Client:
             return 0
         got = self._wire.poll()
         for seq, response in got.items():
-            self._futures.pop(seq).set_result(response)
+            future = self._futures.pop(seq, None)
+            if future is not None:
+                future.set_result(response)
         return len(got)
 
 

@@ -125,6 +125,10 @@ class ServiceClient:
                 self._pending[seq] = (sample, now + self.RESEND_S)
         return got
 
+    def forget(self, seq: int) -> None:
+        """Stops resending request ``seq`` (its caller gave up on it): a late reply is ignored."""
+        self._pending.pop(seq, None)
+
     def call(self, request: dict, timeout_s: float = 10.0) -> dict:
         if not (wait_matched(self.writer, timeout_s) and wait_matched(self.reader, timeout_s)):
             raise TimeoutError(f"service {self.name} not available")
@@ -135,7 +139,7 @@ class ServiceClient:
             if seq in got:
                 return to_json(self.srv_type + "_Response", got[seq])
             time.sleep(0.01)
-        self._pending.pop(seq, None)
+        self.forget(seq)
         raise TimeoutError(f"no reply from {self.name} within {timeout_s} s")
 
 
