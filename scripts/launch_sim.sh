@@ -97,11 +97,13 @@ start plume_controller "commands at" --params-file params/plume_controller.yaml 
 start mission_supervisor "setpoints at" --params-file params/mission_supervisor.yaml -p autostart:=true -p duration_s:="$duration"
 if [[ -n $dashboard ]]; then
   STOP_ORDER=(dashboard "${STOP_ORDER[@]}")
-  $py -m plumetrack_ros.dashboard --unix "$out/dashboard.sock" --port "$dashboard" >"$out/logs/dashboard.log" 2>&1 &
+  # its log holds the URL with the token: readable by this user only, and kept out of launch.log
+  (umask 077; exec $py -m plumetrack_ros.dashboard --unix "$out/dashboard.sock" --port "$dashboard" >"$out/logs/dashboard.log" 2>&1) &
   pids[dashboard]=$!
   for _ in $(seq 100); do grep -q "open http" "$out/logs/dashboard.log" && break; sleep 0.1; done
   grep -q "open http" "$out/logs/dashboard.log" || { log "the dashboard did not start:"; cat "$out/logs/dashboard.log"; exit 1; }
-  log "dashboard: $(grep -o 'open http.*' "$out/logs/dashboard.log")"
+  log "dashboard up on 127.0.0.1:$dashboard (its URL, with the token, is in $out/logs/dashboard.log)"
+  echo "$name: dashboard: $(grep -o 'open http.*' "$out/logs/dashboard.log")"
 fi
 
 mission wait WAIT_FOR_GUIDED --timeout 20 | tee -a "$out/launch.log"

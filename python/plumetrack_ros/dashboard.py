@@ -46,7 +46,7 @@ import numpy as np
 from . import names
 from .serving import is_loopback
 from .images import ImageError, mask_like, parse_image, to_rgb
-from .status import Monitor
+from .status import Monitor, finite, json_ready
 
 DEFAULT_PORT = 8780
 WEB = Path(__file__).resolve().parent / "web"
@@ -57,6 +57,8 @@ RAW = ("CAMERA_IMAGE", "SMOKE_MASK")
 #: Frames are sent at most this often, and this wide (every k-th pixel), px.
 FRAME_RATE_HZ = 10.0
 FRAME_WIDTH = 320
+#: A page whose connection has more than this waiting to be sent gets no new frame, bytes.
+FRAME_BACKLOG_BYTES = 1_000_000
 #: A mask older than this is not drawn over the newest frame, s (perception's own staleness limit).
 MASK_MAX_AGE_S = 0.5
 #: The plots' and the map's memory: 5 samples a second for 2 minutes; the trajectory for 10.
@@ -165,10 +167,6 @@ class Access:
         return None
 
 
-def _finite(v):
-    return v if isinstance(v, (int, float)) and math.isfinite(v) else None
-
-
 class View:
     """What the page shows, made from a :class:`Monitor` (called from the ROS thread)."""
 
@@ -178,9 +176,9 @@ class View:
         self.history: collections.deque = collections.deque(maxlen=HISTORY)
         self.trajectory: collections.deque = collections.deque(maxlen=TRAJECTORY)
         self.frame_error: str | None = None
+        self.map_error: str | None = None
         self._frame_seen = 0.0
         self._map_seen = 0.0
-        self.frames_sent = 0
 
     def _topics(self, now: float) -> dict:
         out = {}
@@ -205,12 +203,12 @@ class View:
         fresh = lambda k: not self.mon.stale(k, now)
         return {
             "t": round(time.time(), 2),
-            "eh": _finite(seg["eh"]) if seg and seg["valid"] and fresh("SMOKE_SEGMENT") else None,
-            "ev": _finite(seg["ev"]) if seg and seg["valid"] and fresh("SMOKE_SEGMENT") else None,
-            "dm": _finite(truth["distance_to_mean_line_m"]) if truth and fresh("SIM_GROUND_TRUTH") else None,
+            "eh": finite(seg["eh"]) if seg and seg["valid"] and fresh("SMOKE_SEGMENT") else None,
+            "ev": finite(seg["ev"]) if seg and seg["valid"] and fresh("SMOKE_SEGMENT") else None,
+            "dm": finite(truth["distance_to_mean_line_m"]) if truth and fresh("SIM_GROUND_TRUTH") else None,
             "inside": (1 if truth["inside_plume"] else 0) if truth and fresh("SIM_GROUND_TRUTH") else None,
-            "cmd": [_finite(sp["twist"]["linear"][k]) for k in "xyz"] if sp and fresh("MAVROS_SETPOINT_VELOCITY") else None,
-            "meas": [_finite(vel["twist"]["linear"][k]) for k in "xyz"] if vel and fresh("MAVROS_LOCAL_VELOCITY") else None,
+            "cmd": [finite(sp["twist"]["linear"][k]) for k in "xyz"] if sp and fresh("MAVROS_SETPOINT_VELOCITY") else None,
+            "meas": [finite(vel["twist"]["linear"][k]) for k in "xyz"] if vel and fresh("MAVROS_LOCAL_VELOCITY") else None,
         }
 
     def _point(self) -> dict | None:
@@ -218,6 +216,8 @@ class View:
         if pose is None:
             return None
         p = pose["pose"]["position"]
+        if finite(p["x"]) is None or finite(p["y"]) is None:
+            return None
         inside = None
         if truth is not None and not self.mon.stale("SIM_GROUND_TRUTH"):
             inside = bool(truth["inside_plume"])
@@ -245,23 +245,23 @@ class View:
             "t": sample["t"],
             "ns": self.mon.ns or "/",
             "summary": s,
-            "altitude_m": None if alt is None else _finite(alt["data"]),
-            "action": None if act is None else {"controller": act["controller"], "action": act["action"], "eh": _finite(act["eh"]),
-                                                "ev": _finite(act["ev"]), "inference_ms": _finite(act["inference_ms"])},
+            "altitude_m": None if alt is None else finite(alt["data"]),
+            "action": None if act is None else {"action": act["action"], "eh": finite(act["eh"]),
+                                                "ev": finite(act["ev"]), "inference_ms": finite(act["inference_ms"])},
             "hold_mode": self.hold_mode or hold_mode_for((s["link"] or {}).get("mode")),
             "topics": self._topics(now),
             "diagnostics": self._diagnostics(now),
-            "segment": None if seg is None else {k: _finite(seg[k]) if k != "valid" else seg[k]
+            "segment": None if seg is None else {k: finite(seg[k]) if k != "valid" else seg[k]
                                                  for k in ("valid", "centroid_x", "centroid_y", "eh", "ev", "area_fraction")},
             "detections": [] if det is None else [_box(d, det) for d in det["detections"]],
             "truth": None if truth is None else {"position": [truth["position"][k] for k in "xyz"],
                                                  "source": [truth["source"][k] for k in "xyz"],
                                                  "wind": [truth["wind"][k] for k in "xyz"],
-                                                 "inside": truth["inside_plume"], "dm_m": _finite(truth["distance_to_mean_line_m"]),
+                                                 "inside": truth["inside_plume"], "dm_m": finite(truth["distance_to_mean_line_m"]),
                                                  "scenario": truth["scenario"]},
-            "metrics": None if met is None else {k: _finite(met[k]) for k in ("t_r_pct", "mean_dm_pct", "max_dm_pct", "l_ref_m")},
+            "metrics": None if met is None else {k: finite(met[k]) for k in ("t_r_pct", "mean_dm_pct", "max_dm_pct", "l_ref_m")},
             "frame_error": self.frame_error,
-            "frames_sent": self.frames_sent,
+            "map_error": self.map_error,
             "sample": sample,
             "point": point,
         }
@@ -282,9 +282,14 @@ class View:
         info, o = m["info"], m["info"]["origin"]
         q = o["orientation"]
         cells = np.asarray(m["data"], np.int16)
-        if cells.size != info["width"] * info["height"]:
-            self.frame_error = f"sim/plume_map: {cells.size} cells for {info['width']}x{info['height']}"
+        geometry = [info["resolution"], o["position"]["x"], o["position"]["y"], q["z"], q["w"]]
+        if cells.size != info["width"] * info["height"] or cells.size == 0:
+            self.map_error = f"sim/plume_map: {cells.size} cells for {info['width']}x{info['height']}"
             return None
+        if any(finite(v) is None for v in geometry) or not info["resolution"] > 0:
+            self.map_error = f"sim/plume_map: resolution, origin or orientation not finite and positive: {geometry}"
+            return None
+        self.map_error = None
         return {"op": "plume_map", "resolution": info["resolution"], "width": info["width"], "height": info["height"],
                 "origin": [o["position"]["x"], o["position"]["y"]],
                 "yaw": 2.0 * math.atan2(q["z"], q["w"]),
@@ -309,9 +314,11 @@ class View:
         except ImageError as e:
             self.frame_error = f"{names.TOPICS['CAMERA_IMAGE']['name']} or smoke/mask: {e}"
             return None
-        self.frame_error = None
-        self.frames_sent += 1
         h, w = rgb.shape[:2]
+        if max(h, img.width, img.height) > 0xFFFF:
+            self.frame_error = f"{names.TOPICS['CAMERA_IMAGE']['name']}: {img.width}x{img.height} is too large to show"
+            return None
+        self.frame_error = None
         head = struct.pack("<4sHHHHB3xd", FRAME_MAGIC, w, h, img.width, img.height, 1 if mask is not None else 0, img.stamp_s)
         return head + rgb.tobytes() + (mask.tobytes() if mask is not None else b"")
 
@@ -320,8 +327,8 @@ def _box(d: dict, det: dict) -> dict:
     """A detection's box as the page draws it: pixels of the detector's image (the camera's)."""
     b = d["bbox"]
     score = max((r["hypothesis"]["score"] for r in d["results"]), default=None)
-    return {"cx": _finite(b["center"]["position"]["x"]), "cy": _finite(b["center"]["position"]["y"]),
-            "w": _finite(b["size_x"]), "h": _finite(b["size_y"]), "score": _finite(score)}
+    return {"cx": finite(b["center"]["position"]["x"]), "cy": finite(b["center"]["position"]["y"]),
+            "w": finite(b["size_x"]), "h": finite(b["size_y"]), "score": finite(score)}
 
 
 class RosSide(threading.Thread):
@@ -339,7 +346,7 @@ class RosSide(threading.Thread):
         self.clients = {sid: self.node.create_client(ros.get_service(names.SERVICES[sid]["type"]), names.service(sid, ns)[0])
                         for sid in ("SRV_SUPERVISOR_START", "SRV_SUPERVISOR_ABORT", "SRV_MAVROS_SET_MODE", "SRV_CONTROLLER_SELECT")}
         self.commands: queue.Queue = queue.Queue()
-        self.state: dict | None = None
+        self.state: str | None = None  # the newest state message, as JSON text
         self.frame: bytes | None = None
         self.plume_map: str | None = None
         self.stopping = threading.Event()
@@ -350,38 +357,50 @@ class RosSide(threading.Thread):
 
     def run(self) -> None:
         pending: list[tuple[str, object, float, object]] = []
-        next_state = next_frame = 0.0
+        self._next_state = self._next_frame = self._next_error_log = 0.0
         while not self.stopping.is_set():
-            self.ros.rclpy.spin_once(self.node, timeout_sec=0.01)
-            now = time.monotonic()
-            while True:
-                try:
-                    cmd, done = self.commands.get_nowait()
-                except queue.Empty:
-                    break
-                self._start_call(cmd, done, pending, now)
-            for item in list(pending):
-                sid, fut, deadline, done = item
-                service = names.service(sid, self.ns)[0]
-                if fut.done():
-                    pending.remove(item)
-                    ok, text = reply_ok(sid, self.ros.to_dict(fut.result()))
-                    done(ok, text, service)
-                elif now > deadline:
-                    pending.remove(item)
-                    done(False, f"no reply within {CALL_TIMEOUT_S:.0f} s", service)
-            if now >= next_state:
-                self.state = self.view.tick()
-                m = self.view.plume_map()
-                if m is not None:
-                    self.plume_map = json.dumps(m)
-                next_state = now + 0.2
-            if now >= next_frame:
-                f = self.view.frame()
-                if f is not None:
-                    self.frame = f
-                next_frame = now + 1.0 / FRAME_RATE_HZ
+            try:
+                self._once(pending)
+            except Exception as e:  # a message the view did not expect: logged, and the loop goes on
+                now = time.monotonic()
+                if now >= self._next_error_log:
+                    print(f"plumetrack dashboard: {type(e).__name__}: {e} (further errors in the next 10 s not shown)",
+                          file=sys.stderr, flush=True)
+                    self._next_error_log = now + 10.0
+                time.sleep(0.05)
         self.node.destroy_node()
+
+    def _once(self, pending: list) -> None:
+        self.ros.rclpy.spin_once(self.node, timeout_sec=0.01)
+        now = time.monotonic()
+        while True:
+            try:
+                cmd, done = self.commands.get_nowait()
+            except queue.Empty:
+                break
+            self._start_call(cmd, done, pending, now)
+        for item in list(pending):
+            sid, fut, deadline, done = item
+            service = names.service(sid, self.ns)[0]
+            if fut.done():
+                pending.remove(item)
+                ok, text = reply_ok(sid, self.ros.to_dict(fut.result()))
+                done(ok, text, service)
+            elif now > deadline:
+                pending.remove(item)
+                self.clients[sid].remove_pending_request(fut)  # not sent again: the operator was told it failed
+                done(False, f"no reply within {CALL_TIMEOUT_S:.0f} s (not retried)", service)
+        if now >= self._next_state:
+            self._next_state = now + 0.2
+            self.state = json.dumps(json_ready(self.view.tick()), allow_nan=False)
+            m = self.view.plume_map()
+            if m is not None:
+                self.plume_map = json.dumps(m, allow_nan=False)
+        if now >= self._next_frame:
+            self._next_frame = now + 1.0 / FRAME_RATE_HZ
+            f = self.view.frame()
+            if f is not None:
+                self.frame = f
 
     def _start_call(self, cmd: dict, done, pending: list, now: float) -> None:
         link = self.view.mon.msg("MAVROS_STATE")
@@ -445,9 +464,9 @@ async def serve(side: RosSide, access: Access, host: str, port: int, ready=None,
 
     async def handler(connection) -> None:
         peer = connection.remote_address[0] if connection.remote_address else "?"
-        await connection.send(json.dumps(side.view.backlog()))
+        await connection.send(json.dumps(json_ready(side.view.backlog()), allow_nan=False))
         if side.state is not None:
-            await connection.send(json.dumps(side.state))
+            await connection.send(side.state)
         if side.plume_map is not None:
             await connection.send(side.plume_map)
         clients.add(connection)
@@ -492,10 +511,11 @@ async def serve(side: RosSide, access: Access, host: str, port: int, ready=None,
                 broadcast(clients, pm)
                 last_map = pm
             if st is not last_state and st is not None:
-                broadcast(clients, json.dumps(st))
+                broadcast(clients, st)
                 last_state = st
             if fr is not last_frame and fr is not None:
-                broadcast(clients, fr)
+                # frames only to pages that keep up: a slow link gets fewer, not a growing buffer
+                broadcast([c for c in clients if c.transport.get_write_buffer_size() < FRAME_BACKLOG_BYTES], fr)
                 last_frame = fr
 
 
@@ -511,7 +531,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--allow-origin", action="append", default=[], metavar="URL",
                     help="another page origin (scheme://host:port) allowed to use the websocket, e.g. behind a proxy")
     ap.add_argument("--hold-mode", help="the mode the hold button sets (default: LOITER, or AUTO.LOITER on PX4)")
-    ap.add_argument("--token", help="use this token instead of a fresh one (scripts; keep it secret)")
+    ap.add_argument("--token", help="use this token instead of a fresh one (scripts; other users see it in ps: prefer "
+                                    "PLUMETRACK_DASHBOARD_TOKEN in the environment)")
     a = ap.parse_args(argv)
     loopback = is_loopback(a.host)
     if not loopback and not a.allow_remote:
@@ -526,7 +547,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"plumetrack dashboard: --unix {a.unix} exists and is not a socket", file=sys.stderr)
             return 2
         os.unlink(a.unix)  # a socket left by an earlier run
-    token = a.token or secrets.token_urlsafe(24)
+    token = a.token or os.environ.get("PLUMETRACK_DASHBOARD_TOKEN") or secrets.token_urlsafe(24)
     access = Access(token, a.port, loopback, tuple(a.allow_origin))
     side = RosSide(a.ns, a.hold_mode)
     side.start()

@@ -28,11 +28,28 @@ LEVELS = {0: "ok", 1: "warn", 2: "error", 3: "stale"}
 ALARM_PHASES = ("HOLD", "FAILSAFE")
 
 
+def finite(v):
+    """``v`` if it is a finite number, else None (JSON has no NaN; the page's parser refuses it)."""
+    return v if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) else None
+
+
+def json_ready(obj):
+    """``obj`` with every non-finite float replaced by None, for ``json.dumps(allow_nan=False)``."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: json_ready(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_ready(v) for v in obj]
+    return obj
+
+
 class Monitor:
     """Follows the graph's status topics on ``node`` (an rclpy node, or the stand-in's), and
-    ``extra`` ones; topics in ``raw`` keep their newest message serialized (images)."""
+    ``extra`` ones; topics in ``raw`` keep their newest message serialized (images). The last
+    ``history`` transitions and alarms are kept (None: all, for a run's summary)."""
 
-    def __init__(self, node, ns: str = "", extra: tuple[str, ...] = (), raw: tuple[str, ...] = ()):
+    def __init__(self, node, ns: str = "", extra: tuple[str, ...] = (), raw: tuple[str, ...] = (), history: int | None = 50):
         from . import ros
 
         self.ns = ns
@@ -41,8 +58,8 @@ class Monitor:
         self.arrivals: dict[str, collections.deque] = {k: collections.deque() for k in self.topics}
         self.nodes: dict[str, tuple[float, int, str]] = {}  # hardware id → (seen, worst level, message)
         self.statuses: dict[str, tuple[float, dict]] = {}  # status name → (seen, status)
-        self.transitions: collections.deque = collections.deque(maxlen=50)
-        self.alarms: collections.deque = collections.deque(maxlen=200)
+        self.transitions: collections.deque = collections.deque(maxlen=history)
+        self.alarms: collections.deque = collections.deque(maxlen=None if history is None else 4 * history)
         self._was_stale: dict[str, bool] = {}
         self._node_level: dict[str, int] = {}
         for topic_id in self.topics:
@@ -126,7 +143,6 @@ class Monitor:
         now = time.monotonic()
         st, bat, sup = self.msg("MAVROS_STATE"), self.msg("MAVROS_BATTERY"), self.msg("SUPERVISOR_STATE")
         act, pose, vel = self.msg("CONTROLLER_ACTION"), self.msg("MAVROS_LOCAL_POSE"), self.msg("MAVROS_LOCAL_VELOCITY")
-        finite = lambda v: v if isinstance(v, (int, float)) and math.isfinite(v) else None
         out = {
             "link": None if st is None else {"connected": st["connected"], "mode": st["mode"], "armed": st["armed"],
                                               "stale": self.stale("MAVROS_STATE", now)},
@@ -136,11 +152,11 @@ class Monitor:
                                                   "time_in_phase_s": finite(sup["time_in_phase_s"]), "smoke_visible": sup["smoke_visible"],
                                                   "stale": self.stale("SUPERVISOR_STATE", now)},
             "controller": None if act is None else {"name": act["controller"], "action": act["action"], "smoke_visible": act["smoke_visible"],
-                                                     "command_mps": [act["forward_mps"], act["left_mps"], act["up_mps"]],
+                                                     "command_mps": [finite(act[k]) for k in ("forward_mps", "left_mps", "up_mps")],
                                                      "stale": self.stale("CONTROLLER_ACTION", now)},
             "perception": {"segment_rate_hz": round(self.rate("SMOKE_SEGMENT", now), 1), "stale": self.stale("SMOKE_SEGMENT", now)},
-            "position_m": None if pose is None else [pose["pose"]["position"][k] for k in "xyz"],
-            "velocity_mps": None if vel is None else [vel["twist"]["linear"][k] for k in "xyz"],
+            "position_m": None if pose is None else [finite(pose["pose"]["position"][k]) for k in "xyz"],
+            "velocity_mps": None if vel is None else [finite(vel["twist"]["linear"][k]) for k in "xyz"],
             "nodes": {n: {"alive": now - seen <= STALE_S["DIAGNOSTICS"], "level": LEVELS.get(level, str(level)), "message": text}
                       for n, (seen, level, text) in sorted(self.nodes.items())},
             "rates_hz": {k: round(self.rate(k, now), 1) for k in self.topics},
@@ -172,8 +188,8 @@ def format_summary(s: dict) -> str:
     p = s["perception"]
     lines.append(f"perception:  smoke/segment {p['segment_rate_hz']:.1f} Hz{' (stale)' if p['stale'] else ''}")
     if s["position_m"] is not None:
-        x, y, z = s["position_m"]
-        lines.append(f"position:    x {x:.1f} m, y {y:.1f} m, z {z:.1f} m (map, ENU)")
+        x, y, z = ("?" if v is None else f"{v:.1f}" for v in s["position_m"])
+        lines.append(f"position:    x {x} m, y {y} m, z {z} m (map, ENU)")
     if not s["nodes"]:
         lines.append("nodes:       no /diagnostics")
     for n, d in s["nodes"].items():
@@ -230,14 +246,14 @@ def main(ns: str, wait_s: float, as_json: bool, watch_s: float = 0.0, until: lis
 
     ros.rclpy.init()
     node = ros.rclpy.create_node("plumetrack_status")
-    mon = Monitor(node, ns, extra=("SIM_METRICS",) if watch_s else ())
+    mon = Monitor(node, ns, extra=("SIM_METRICS",) if watch_s else (), history=None if watch_s else 50)
     if not watch_s:
         end = time.monotonic() + wait_s
         while time.monotonic() < end:
             ros.rclpy.spin_once(node, timeout_sec=0.05)
         s = mon.summary()
         node.destroy_node()
-        print(json.dumps(s, indent=1) if as_json else format_summary(s))
+        print(json.dumps(json_ready(s), indent=1, allow_nan=False) if as_json else format_summary(s))
         return 0 if s["link"] or s["mission"] else 1
     rec, end, next_sample, reached = RunRecord(mon), time.monotonic() + watch_s, 0.0, False
     seen_transitions = 0
@@ -256,9 +272,9 @@ def main(ns: str, wait_s: float, as_json: bool, watch_s: float = 0.0, until: lis
     except KeyboardInterrupt:
         pass
     rec.sample()
-    result = rec.result()
+    result = json_ready(rec.result())
     node.destroy_node()
-    text = json.dumps(result, indent=1)
+    text = json.dumps(result, indent=1, allow_nan=False)
     if out:
         with open(out, "w") as f:
             f.write(text + "\n")

@@ -26,7 +26,7 @@ function connect() {
     const m = JSON.parse(ev.data);
     if (m.op === "history") { samples = m.samples; trajectory = m.trajectory; }
     else if (m.op === "state") onState(m);
-    else if (m.op === "reply") onReply(m);
+    else if (m.op === "reply") logReply(m);
     else if (m.op === "plume_map") onPlumeMap(m);
   };
 }
@@ -37,8 +37,6 @@ function send(cmd) {
   if (!ws || ws.readyState !== WebSocket.OPEN) { logReply({ok: false, name: cmd.name, message: "not connected"}); return; }
   ws.send(JSON.stringify({op: "command", id: nextId++, ...cmd}));
 }
-
-function onReply(m) { logReply(m); }
 
 // The simulator's plume map: one pixel per cell, orange as dense as the smoke (100 = the
 // observer's threshold), transparent where clear; drawn under the trajectory.
@@ -97,13 +95,15 @@ function onState(m) {
   $("ctl-command").textContent = c ? `fwd ${fmt(c.command_mps[0], 2)}, left ${fmt(c.command_mps[1], 2)}, up ${fmt(c.command_mps[2], 2)} m/s` : "—";
   $("ctl-errors").textContent = a ? `eh ${fmt(a.eh, 3)}, ev ${fmt(a.ev, 3)}` : "—";
   $("ctl-inference").textContent = a ? fmt(a.inference_ms, 1, " ms") : "—";
-  $("ctl-probs").textContent = a && a.probabilities ? "" : "action probabilities: not published by this controller";
   document.querySelectorAll("button.select").forEach((btn) => {
     btn.classList.toggle("active", !!(mi && mi.controller && mi.controller.startsWith(btn.dataset.controller)));
   });
   $("btn-hold").title = `switch the autopilot to ${m.hold_mode}`;
   $("btn-hold").textContent = `Hold (${m.hold_mode})`;
   $("frame-error").textContent = m.frame_error || "";
+  $("map-error").textContent = m.map_error || "";
+  const mt = m.metrics;
+  $("metrics").textContent = mt ? `t_R ${fmt(mt.t_r_pct, 1, " %")}, mean d_m ${fmt(mt.mean_dm_pct, 1, " %")}, max d_m ${fmt(mt.max_dm_pct, 1, " %")} of L_ref ${fmt(mt.l_ref_m, 1, " m")}` : "—";
   // tables
   $("topics").tBodies[0].replaceChildren(...Object.entries(m.topics).map(([id, t]) => {
     const row = tr_(t.name, t.rate_hz === null ? "—" : `${t.rate_hz.toFixed(1)} Hz`, t.age_s === null ? "never" : `${t.age_s.toFixed(1)} s`,

@@ -10,11 +10,12 @@ use plume_interfaces::std_msgs::Header;
 pub const MAP_SMOKE: i8 = 100;
 
 impl TopDown {
-    /// The image as an occupancy grid in the ENU frame of `header`: x along the downwind axis, y
-    /// to its left, origin at the grid's upwind corner on that left side, so the grid's cell
-    /// (0, 0) is row 0 (nearest station) and the last column (farthest to the right of downwind
-    /// is the grid's last y). Value = 100·min(1, column density / `threshold_kgpm2`), rounded:
-    /// 100 is smoke as the observer counts it, lower values the fainter smoke around it.
+    /// The image as an occupancy grid in the ENU frame of `header`: grid x along the downwind
+    /// axis, grid y to its left; the origin is the image's upwind corner on the right of
+    /// downwind, so grid cell (0, 0) is row 0 (nearest station) in the last column (farthest
+    /// right), and column 0 (farthest left) is the grid's last y. Value = 100·min(1, column
+    /// density / `threshold_kgpm2`), rounded: 100 is smoke as the observer counts it, lower
+    /// values the fainter smoke around it.
     pub fn occupancy(&self, threshold_kgpm2: f64, header: Header) -> OccupancyGrid {
         let g = self.geom;
         let corner = g.frame.to_enu([g.station0_m, g.cross0_m + g.cols as f64 * g.cell_m]);
