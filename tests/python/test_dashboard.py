@@ -23,7 +23,7 @@ import pytest
 from conftest import Proc, binary, ROOT
 from plumetrack_ros import names
 from plumetrack_ros.dashboard import EXTRA, RAW, Access, CommandError, View, command_request, hold_mode_for, reply_ok
-from plumetrack_ros.status import Monitor
+from plumetrack_ros.status import Monitor, json_ready
 from plumetrack_ros.dds import LATCHED, RosParticipant, wait_matched
 from plumetrack_ros.images import ImageError, mask_like, parse_image, to_rgb
 from plumetrack_ros.msgdefs import to_json
@@ -113,6 +113,13 @@ def test_access_needs_the_token_a_loopback_host_and_the_pages_own_origin():
     assert status == 403 and "evil.example" in why
     assert a.check(ws, Headers(Host="evil.example:8780", Origin="http://evil.example:8780"))[0] == 403, "DNS rebinding"
     assert a.check(ws, Headers())[0] == 403, "no Host"
+    class Twice(Headers):
+        def get(self, k, default=None):
+            if k == "Host":
+                raise LookupError("Host given twice")  # as websockets' Headers does
+            return super().get(k, default)
+
+    assert a.check(ws, Twice(Host="127.0.0.1:8780", Origin="http://127.0.0.1:8780")) == (400, "Host given more than once")
     remote = Access("s3cret", 8780, loopback_only=False, allowed_origins=("https://gcs.example",))
     assert remote.check(ws, Headers(Host="10.0.0.5:8780", Origin="http://10.0.0.5:8780")) is None
     assert remote.check(ws, Headers(Host="10.0.0.5:8780", Origin="https://gcs.example")) is None
@@ -222,12 +229,35 @@ def test_the_monitor_notes_alarms_and_the_view_draws_what_came():
     assert view.plume_map() is None, "sent once"
     node.feed("CAMERA_IMAGE", serialized(2, 2, "yuv422", bytes(8)))
     assert view.frame() is None and "yuv422" in view.tick()["frame_error"], "a bad frame is named, not fatal"
+    node.feed("CAMERA_IMAGE", serialized(70000, 1, "mono8", bytes(70000)))
+    assert view.frame() is None and "too large" in view.tick()["frame_error"]
+    node.feed("MAVROS_LOCAL_POSE", {"pose": {"position": {"x": float("nan"), "y": 1.0, "z": 4.0}}})
+    node.feed("MAVROS_LOCAL_VELOCITY", {"twist": {"linear": {"x": float("inf"), "y": 0.0, "z": 0.0}}})
+    st = view.tick()
+    assert st["point"] is None and st["summary"]["position_m"][0] is None and st["sample"]["meas"][0] is None
+    json.dumps(json_ready(st), allow_nan=False)
+    grid["info"]["resolution"] = float("nan")
+    node.feed("SIM_PLUME_MAP", grid)
+    assert view.plume_map() is None and "not finite" in view.tick()["map_error"]
+
+
+def test_a_call_given_up_is_not_sent_again(isolated_net):
+    from plumetrack_ros import ros
+
+    ros.rclpy.init()
+    node = ros.rclpy.create_node("giving_up")
+    client = node.create_client(ros.get_service("std_srvs/srv/Trigger"), "/nobody/abort")
+    fut = client.call_async(ros.get_service("std_srvs/srv/Trigger").Request())
+    assert len(client._wire._pending) == 1
+    client.remove_pending_request(fut)
+    assert client._wire._pending == {} and not fut.done()
+    node.destroy_node()
 
 
 def dashboard(tmp_path, *args, token="t0ken-for-tests"):
     port = free_tcp_port()
-    p = Proc([sys.executable, "-m", "plumetrack_ros.dashboard", "--port", port, "--token", token, *args], tmp_path=tmp_path,
-             name="dashboard", env={"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"})
+    p = Proc([sys.executable, "-m", "plumetrack_ros.dashboard", "--port", port, *args], tmp_path=tmp_path, name="dashboard",
+             env={"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp", "PLUMETRACK_DASHBOARD_TOKEN": token})
     assert p.wait_for("open http://", 30), p.text()
     return p, port, token
 
@@ -239,7 +269,7 @@ def test_another_address_than_loopback_needs_the_flag(tmp_path):
 
 
 def test_a_dashboard_on_a_unix_socket_is_reached_through_the_relay(isolated_net, tmp_path):
-    """What launch_sim.sh --dashboard does across its network namespace, here in one."""
+    """What launch_sim.sh --dashboard does across its network namespace."""
     from websockets.sync.client import connect
 
     sock, port = tmp_path / "dashboard.sock", free_tcp_port()
@@ -249,8 +279,11 @@ def test_a_dashboard_on_a_unix_socket_is_reached_through_the_relay(isolated_net,
     with pytest.raises(urllib.error.HTTPError) as e:
         urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10)
     assert e.value.code == 502 and "not up" in e.value.read().decode()
-    dash = Proc([sys.executable, "-m", "plumetrack_ros.dashboard", "--unix", sock, "--port", port, "--token", "tk"], tmp_path=tmp_path,
-                name="dashboard")
+    # the dashboard in a network namespace of its own, as the graph's is in the demo: only the
+    # socket file joins them
+    ns = ["unshare", "--net"] + ([] if os.geteuid() == 0 else ["--map-root-user"])
+    dash = Proc([*ns, "sh", "-c", f'ip link set lo up && exec "{sys.executable}" -m plumetrack_ros.dashboard --unix {sock} --port {port}'],
+                tmp_path=tmp_path, name="dashboard", env={"PLUMETRACK_DASHBOARD_TOKEN": "tk"})
     assert dash.wait_for(f"open http://127.0.0.1:{port}/?token=tk", 30), dash.text()
     page = urllib.request.urlopen(f"http://127.0.0.1:{port}/?token=tk", timeout=10)
     assert page.status == 200 and b"plumetrack dashboard" in page.read()
@@ -313,13 +346,16 @@ def test_refused_commands_never_reach_the_supervisor(isolated_net, tmp_path):
         "wrong token": ("/ws?token=guess", {"Origin": origin}),
         "another site": (f"/ws?token={token}", {"Origin": "http://evil.example"}),
         "another site's cookie": ("/ws", {"Origin": "http://evil.example", "Cookie": f"plumetrack_token_{port}={token}"}),
+        "another dashboard's cookie": ("/ws", {"Origin": origin, "Cookie": f"plumetrack_token_{port + 1}={token}"}),
         "rebinding Host": (f"/ws?token={token}", {"Origin": "http://evil.example:80", "Host": "evil.example:80"}),
         "rebinding Host, same origin": (f"/ws?token={token}", {"Origin": f"http://evil.example:{port}", "Host": f"evil.example:{port}"}),
     }
     for why, (path, headers) in refused.items():
         assert handshake_status(port, path, headers) in (401, 403), why
+    assert handshake_status(port, "/ws", {"Origin": origin, "Cookie": f"plumetrack_token_{port}={token}"}) == 101, "the page's cookie"
     assert sup.phases_for(1.5) == {"WAIT_FOR_GUIDED"}, "a refused command reached the supervisor"
     assert dash.text().count("refused /ws") == len(refused), dash.text()
+    assert token not in dash.text().split("open http", 1)[1].split("\n", 1)[1], "the token is printed once, in the URL"
     with connect(f"ws://127.0.0.1:{port}/ws?token={token}", additional_headers={"Origin": origin}, open_timeout=10) as ws:
         ws.send(json.dumps({"op": "command", "id": 7, "name": "abort"}))
         reply = _reply(ws, 7)
@@ -349,6 +385,9 @@ def test_the_browser_sees_the_run_a_stale_camera_and_aborts_it(graph, tmp_path):
 
     g = graph
     dash, port, token = dashboard(tmp_path)
+    summary_file = tmp_path / "summary.json"
+    watch = Proc([sys.executable, "-m", "plumetrack_ros.cli", "status", "--watch", "120", "--until", "DONE,FAILSAFE", "--out",
+                  summary_file], tmp_path=tmp_path, name="status_watch")
     shots = [tmp_path / "dashboard.png", tmp_path / "dashboard-stale.png"]
     with sync_playwright() as pw:
         browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
@@ -382,6 +421,19 @@ def test_the_browser_sees_the_run_a_stale_camera_and_aborts_it(graph, tmp_path):
         expect(page.locator("#replies li").first).to_contain_text("abort (/supervisor/abort): ok")
         browser.close()
     assert not errors, errors
+    # The same run, summarised headless by plumetrack status --watch (it stopped at DONE).
+    watch.p.wait(20)
+    assert watch.p.returncode == 0, watch.text()
+    summary = json.loads(summary_file.read_text())
+    assert summary["final_phase"] == "DONE", summary["transitions"]
+    assert {"TRACKING", "HOLD", "DONE"} <= {t["phase"] for t in summary["transitions"]}, summary["transitions"]
+    assert summary["phases_s"]["TRACKING"] > 1.0, summary["phases_s"]
+    alarms = [a["text"] for a in summary["alarms"]]
+    assert "/smoke/segment stale" in alarms, alarms
+    assert any(a.startswith("mission HOLD: perception stale") for a in alarms), alarms
+    rates = summary["rates_hz"]
+    assert rates["/smoke/segment"]["max"] > 3.0 and rates["/mavros/state"]["samples"] >= 5, rates
+    assert summary["final"]["link"]["connected"] is True
     print("screenshots:", *shots)
     keep = os.environ.get("PLUMETRACK_SCREENSHOTS")
     if keep:

@@ -202,12 +202,19 @@ def test_relay_channels_under_a_namespace():
 
 
 def test_pose_transform_of_a_pose():
+    from foxglove.messages import FrameTransform, FrameTransforms, Quaternion, Timestamp, Vector3
+
     from plumetrack_ros import ros
 
     name, type_name = names.topic("MAVROS_LOCAL_POSE")
     pose = ros.from_dict(ros.get_message(type_name), {"header": {"stamp": {"sec": 3, "nanosec": 4}, "frame_id": "map"},
                                                       "pose": {"position": {"x": 1.0, "y": 2.0, "z": 3.0},
-                                                               "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0}}})
-    encoded = foxglove_live.pose_transform(pose).encode()
-    for text in (b"map", foxglove_live.BASE_FRAME.encode()):
-        assert text in encoded
+                                                               "orientation": {"x": 0.0, "y": 0.0, "z": 0.6, "w": 0.8}}})
+    want = FrameTransforms(transforms=[FrameTransform(timestamp=Timestamp(3, 4), parent_frame_id="map", child_frame_id="base_link",
+                                                      translation=Vector3(x=1.0, y=2.0, z=3.0),
+                                                      rotation=Quaternion(x=0.0, y=0.0, z=0.6, w=0.8))])
+    assert foxglove_live.pose_transform(pose).encode() == want.encode()
+    swapped = FrameTransforms(transforms=[FrameTransform(timestamp=Timestamp(3, 4), parent_frame_id="map", child_frame_id="base_link",
+                                                         translation=Vector3(x=2.0, y=1.0, z=3.0),
+                                                         rotation=Quaternion(x=0.0, y=0.0, z=0.6, w=0.8))])
+    assert foxglove_live.pose_transform(pose).encode() != swapped.encode(), "the encoding tells coordinates apart"
