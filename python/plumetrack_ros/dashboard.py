@@ -44,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 from . import names
-from .serving import is_loopback
+from .serving import interrupt_on_signals, is_loopback
 from .images import ImageError, mask_like, parse_image, to_rgb
 from .status import Monitor, finite, json_ready
 
@@ -534,6 +534,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--token", help="use this token instead of a fresh one (scripts; other users see it in ps: prefer "
                                     "PLUMETRACK_DASHBOARD_TOKEN in the environment)")
     a = ap.parse_args(argv)
+    interrupt_on_signals()
     loopback = is_loopback(a.host)
     if not loopback and not a.allow_remote:
         print(f"plumetrack dashboard: --host {a.host} is not loopback: anyone who can reach it could steer the drone; "

@@ -14,6 +14,7 @@ import argparse
 import asyncio
 import ipaddress
 import os
+import signal
 import sys
 
 
@@ -26,6 +27,17 @@ def is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host.strip("[]")).is_loopback
     except ValueError:
         return False
+
+
+def interrupt_on_signals() -> None:
+    """SIGINT and SIGTERM raise KeyboardInterrupt in the main thread, whatever this process
+    inherited: a non-interactive shell starts its background jobs with SIGINT ignored, and
+    Python then leaves it ignored (launch scripts stop their processes with SIGINT)."""
+    def stop(signum, frame):
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)
 
 
 async def _pump(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
@@ -87,6 +99,7 @@ def main(argv: list[str] | None = None) -> int:
     f.add_argument("--unix", required=True, help="the Unix socket to relay to")
     f.add_argument("--while-pid", type=int, help="stop when this process has ended")
     a = ap.parse_args(argv)
+    interrupt_on_signals()
     host, _, port = a.listen.rpartition(":")
     if not is_loopback(host) or not port.isdigit():
         print(f"serving: --listen {a.listen}: a loopback HOST:PORT", file=sys.stderr)

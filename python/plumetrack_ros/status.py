@@ -243,7 +243,9 @@ def main(ns: str, wait_s: float, as_json: bool, watch_s: float = 0.0, until: lis
     """One look (listen ``wait_s``, print), or with ``watch_s`` a run followed for up to that
     long, or until the mission is in one of ``until``, with its summary written to ``out``."""
     from . import ros
+    from .serving import interrupt_on_signals
 
+    interrupt_on_signals()  # a watch in a script's background stops on SIGINT/SIGTERM with its summary
     ros.rclpy.init()
     node = ros.rclpy.create_node("plumetrack_status")
     mon = Monitor(node, ns, extra=("SIM_METRICS",) if watch_s else (), history=None if watch_s else 50)
