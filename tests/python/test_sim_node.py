@@ -1,7 +1,7 @@
 """The plume_sim node as a process: camera and ground-truth topics over DDS to a Cyclone DDS
 subscriber, /clock in sim-time mode, its MAVLink endpoint flown by pymavlink, the run report at
-the end of a run, the camera rate tuned live from a Cyclone peer, and bad parameters failing with
-one line."""
+the end of a run, the camera rate tuned live from a Cyclone peer, SIGINT seen while the
+simulation is slower than real time, and bad parameters failing with one line."""
 import json
 import os
 import subprocess
@@ -152,6 +152,19 @@ def test_camera_rate_is_tuned_live_and_the_world_is_read_only(isolated_net, tmp_
         assert not ok and "read-only" in why, why
     finally:
         assert p.stop() in (0, -2), p.text()
+
+
+def test_a_simulation_slower_than_real_time_still_stops_on_sigint(isolated_net, tmp_path):
+    """1000 physics steps per simulated second at 100 times real time: no machine keeps up, so
+    the step timer is always behind; the loop must still see SIGINT (it once stepped on forever)."""
+    port = free_udp_port()
+    p = Proc([binary("plume_sim"), "--ros-args", *PARAMS, "-p", f"mavlink.bind:=127.0.0.1:{port}", "-p", "physics_rate_hz:=1000.0",
+              "-p", "real_time_factor:=100.0"], tmp_path=tmp_path, name="plume_sim")
+    assert p.wait_for(f"on 127.0.0.1:{port}", 20), p.text()
+    assert p.wait_for("behind real time", 20), "not overloaded: the test proves nothing\n" + p.text()
+    p.p.send_signal(2)
+    p.p.wait(timeout=5)
+    assert p.p.returncode in (0, -2) and "stopping at" in p.text(), p.text()[-2000:]
 
 
 def test_bad_parameters_fail_with_one_line(isolated_net):

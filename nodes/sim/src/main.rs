@@ -95,9 +95,11 @@ impl App {
         }
     }
 
-    /// The steps due now (one when running as fast as possible, so MAVLink and shutdown are
-    /// seen between steps).
+    /// The steps due now: one when running as fast as possible, and at most `MAX_STEPPING_S` of
+    /// wall time of them otherwise, so that MAVLink and shutdown are seen between batches even
+    /// when the simulation is slower than real time (then the pacer is never satisfied).
     fn steps(&mut self, ctx: &mut Ctx) {
+        let start_ns = self.wall_ns();
         loop {
             match self.pacer.due(self.wall_ns(), self.core.time_s()) {
                 Due::Wait => return,
@@ -105,12 +107,18 @@ impl App {
                 Due::Step => {}
             }
             self.step(ctx);
-            if self.pacer.rtf() <= 0.0 || self.finished.is_some() {
+            let stepping_s = (self.wall_ns() - start_ns) as f64 * 1e-9;
+            if self.pacer.rtf() <= 0.0 || self.finished.is_some() || stepping_s >= MAX_STEPPING_S {
                 return;
             }
         }
     }
 }
+
+/// Wall time one call of the step timer may spend catching up, s: the loop then handles what
+/// came (MAVLink, parameters, SIGINT) before the timer, still due, steps on. 50 ms is five
+/// physics steps at the default rate, and well inside the bridge's 1 s link timeouts.
+const MAX_STEPPING_S: f64 = 0.05;
 
 /// The step timer's period: one physics step of wall time at `rtf` (0: every loop turn).
 fn step_period(dt_s: f64, rtf: f64) -> Duration {
