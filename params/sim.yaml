@@ -8,7 +8,7 @@
     real_time_factor: 1.0         # simulated s per wall s; 0 = as fast as possible (needs clock.publish)
     physics_rate_hz: 100.0
     ground_truth_rate_hz: 10.0    # sim/ground_truth and sim/metrics
-    plume_map_rate_hz: 0.0        # sim/plume_map (nav_msgs/OccupancyGrid of the observer image); 0 = off (launch_sim --dashboard: 1)
+    plume_map_rate_hz: 1.0        # sim/plume_map (nav_msgs/OccupancyGrid of the observer image); 0 = off
     spin_up_s: -1.0               # plume released before t = 0; negative = one lifetime
     clock:
       publish: false              # publish /clock and stamp with sim time (others: use_sim_time:=true)

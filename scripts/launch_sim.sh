@@ -88,10 +88,7 @@ launch_setup plume_sim mavlink_bridge smoke_perception plume_controller mission_
 export ROS_LOCALHOST_ONLY=1
 
 log "scenario $scenario, controller $controller, $duration s; writing to $out"
-# the dashboard's map draws the plume from sim/plume_map, which is off by default
-map=()
-[[ -z $dashboard ]] || map=(-p plume_map_rate_hz:=1.0)
-start plume_sim "autopilot ready" --params-file params/sim.yaml --params-file "$scenario_file" -p scenario:="$scenario" "${map[@]}" \
+start plume_sim "autopilot ready" --params-file params/sim.yaml --params-file "$scenario_file" -p scenario:="$scenario" \
   -p seed:="$seed" -p autopilot.airborne_mode:=LOITER -p run.controller:="$controller" -p run.report_dir:="$out" \
   -p run.stop_at_source_m:=5.0 "${sim_params[@]}"
 start mavlink_bridge "FCU link" --params-file params/mavlink_bridge.yaml

@@ -75,9 +75,7 @@ def test_a_60_s_tracking_run(isolated_net, tmp_path, scenario):
     check = None
     if scenario == "UH":
         check = DashboardCheck()
-        # sim/plume_map (which --dashboard turns on) off again: with it, plume_sim failed on CI to
-        # stop within 10 s of SIGINT three times, and killed it writes no report (an open question)
-        extra += ["--dashboard", str(check.port), "--sim-param", "plume_map_rate_hz:=0.0"]
+        extra += ["--dashboard", str(check.port)]
     r, out, report = launch(tmp_path, scenario, *extra, on_line=check)
     assert r.returncode == 0, f"{r.stdout}\n{r.stderr}"
     assert "FAILSAFE" not in r.stdout

@@ -13,7 +13,7 @@
 //! | `camera/camera_info` | sensor_msgs/CameraInfo | sensor | out, with each image |
 //! | `sim/ground_truth` | plume_msgs/SimGroundTruth | reliable | out, 10 Hz |
 //! | `sim/metrics` | plume_msgs/TrackingMetrics | reliable | out, 10 Hz |
-//! | `sim/plume_map` | nav_msgs/OccupancyGrid (the observer image) | reliable, KeepLast 1 | out, `plume_map_rate_hz` (off) |
+//! | `sim/plume_map` | nav_msgs/OccupancyGrid (the observer image) | reliable, KeepLast 1 | out, 1 Hz |
 //! | `/clock` | rosgraph_msgs/Clock | clock | out, each physics step, when `clock.publish` |
 //! | `/diagnostics` | diagnostic_msgs/DiagnosticArray | reliable | out, 1 Hz |
 //! | MAVLink 2 over UDP, `mavlink.bind` | ArduCopter / PX4 autopilot | | in/out |

@@ -83,9 +83,7 @@ pub struct SimParams {
     pub real_time_factor: f64,
     pub physics_rate_hz: f64,
     pub ground_truth_rate_hz: f64,
-    /// `sim/plume_map` (the observer image as a map, 64 kB) per second; 0: not published. Off by
-    /// default: with it on, plume_sim failed three times on CI to stop within 10 s of SIGINT (never
-    /// here); `launch_sim.sh --dashboard` turns it on.
+    /// `sim/plume_map` (the observer image as a map, 64 kB) per second; 0: not published.
     pub plume_map_rate_hz: f64,
     /// Seconds of plume released before t = 0 (negative: one plume lifetime).
     pub spin_up_s: f64,
@@ -111,7 +109,7 @@ impl Default for SimParams {
             real_time_factor: 1.0,
             physics_rate_hz: 100.0,
             ground_truth_rate_hz: 10.0,
-            plume_map_rate_hz: 0.0,
+            plume_map_rate_hz: 1.0,
             spin_up_s: -1.0,
             clock: ClockParams::default(),
             run: RunParams::default(),
