@@ -18,8 +18,9 @@ warning: the token is then the only thing between the network and the drone's co
 travels in clear over HTTP.
 
 The ROS side runs in its own thread (rclpy, or the stand-in: :mod:`plumetrack_ros.ros`) and owns
-every subscription and service client; the asyncio side serves the page, sends the state at 5 Hz
-and frames at up to 10 Hz, and hands commands over to the ROS thread through a queue.
+every subscription and service client; it makes the state at 5 Hz and frames at up to 10 Hz and
+hands each to the asyncio side, which serves the page, sends them out, and hands commands over to
+the ROS thread through a queue.
 """
 from __future__ import annotations
 
@@ -44,9 +45,9 @@ from pathlib import Path
 import numpy as np
 
 from . import names
-from .serving import interrupt_on_signals, is_loopback
+from .serving import check_bind, interrupt_on_signals, is_loopback
 from .images import ImageError, mask_like, parse_image, to_rgb
-from .status import Monitor, finite, json_ready
+from .status import STALE_S, Monitor, finite, json_ready
 
 DEFAULT_PORT = 8780
 WEB = Path(__file__).resolve().parent / "web"
@@ -70,7 +71,6 @@ FRAME_MAGIC = b"PTF1"
 CONTROLLERS = ("pid", "drl", "auto")
 #: Modes that tell a PX4 autopilot from ArduPilot (their hold modes differ).
 PX4_MODES = ("OFFBOARD", "POSCTL", "ALTCTL", "MANUAL", "STABILIZED", "ACRO", "RATTITUDE")
-LOOPBACK_NAMES = ("localhost", "127.0.0.1", "[::1]", "::1")
 
 
 class CommandError(ValueError):
@@ -134,8 +134,7 @@ class Access:
             return False
         if not self.loopback_only:
             return True
-        name = host.rsplit(":", 1)[0] if not host.endswith("]") else host
-        return name in LOOPBACK_NAMES
+        return is_loopback(host.rsplit(":", 1)[0] if not host.endswith("]") else host)
 
     def origin_ok(self, origin: str | None, host: str | None) -> bool:
         """A browser always sends Origin on a websocket: it must be this page's (or one allowed
@@ -193,7 +192,8 @@ class View:
         for name, (seen, st) in sorted(self.mon.statuses.items()):
             values = {kv["key"]: kv["value"] for kv in st["values"]}
             out.append({"name": name, "hardware_id": st["hardware_id"], "level": st["level"], "message": st["message"],
-                        "rate_hz": values.get("rate_hz"), "age_s": round(now - seen, 1), "stale": now - seen > 3.0})
+                        "rate_hz": values.get("rate_hz"), "age_s": round(now - seen, 1),
+                        "stale": now - seen > STALE_S["DIAGNOSTICS"]})
         return out
 
     def _sample(self) -> dict:
@@ -346,9 +346,14 @@ class RosSide(threading.Thread):
         self.clients = {sid: self.node.create_client(ros.get_service(names.SERVICES[sid]["type"]), names.service(sid, ns)[0])
                         for sid in ("SRV_SUPERVISOR_START", "SRV_SUPERVISOR_ABORT", "SRV_MAVROS_SET_MODE", "SRV_CONTROLLER_SELECT")}
         self.commands: queue.Queue = queue.Queue()
-        self.state: str | None = None  # the newest state message, as JSON text
-        self.frame: bytes | None = None
+        self._pending: list[tuple[str, object, float, object]] = []  # (service id, future, deadline, done)
+        # the newest state and plume map, as JSON text, for pages that connect later
+        self.state: str | None = None
         self.plume_map: str | None = None
+        #: ``deliver(kind, payload)``, set by the server: hands each new state ("state", text),
+        #: plume map ("plume_map", text) and frame ("frame", bytes) to the pages.
+        self.deliver = None
+        self._next_state = self._next_frame = self._next_error_log = 0.0
         self.stopping = threading.Event()
 
     def submit(self, cmd: dict, done) -> None:
@@ -356,11 +361,9 @@ class RosSide(threading.Thread):
         self.commands.put((cmd, done))
 
     def run(self) -> None:
-        pending: list[tuple[str, object, float, object]] = []
-        self._next_state = self._next_frame = self._next_error_log = 0.0
         while not self.stopping.is_set():
             try:
-                self._once(pending)
+                self._once()
             except Exception as e:  # a message the view did not expect: logged, and the loop goes on
                 now = time.monotonic()
                 if now >= self._next_error_log:
@@ -370,7 +373,11 @@ class RosSide(threading.Thread):
                 time.sleep(0.05)
         self.node.destroy_node()
 
-    def _once(self, pending: list) -> None:
+    def _emit(self, kind: str, payload) -> None:
+        if self.deliver is not None:
+            self.deliver(kind, payload)
+
+    def _once(self) -> None:
         self.ros.rclpy.spin_once(self.node, timeout_sec=0.01)
         now = time.monotonic()
         while True:
@@ -378,31 +385,33 @@ class RosSide(threading.Thread):
                 cmd, done = self.commands.get_nowait()
             except queue.Empty:
                 break
-            self._start_call(cmd, done, pending, now)
-        for item in list(pending):
+            self._start_call(cmd, done, now)
+        for item in list(self._pending):
             sid, fut, deadline, done = item
             service = names.service(sid, self.ns)[0]
             if fut.done():
-                pending.remove(item)
+                self._pending.remove(item)
                 ok, text = reply_ok(sid, self.ros.to_dict(fut.result()))
                 done(ok, text, service)
             elif now > deadline:
-                pending.remove(item)
+                self._pending.remove(item)
                 self.clients[sid].remove_pending_request(fut)  # not sent again: the operator was told it failed
                 done(False, f"no reply within {CALL_TIMEOUT_S:.0f} s (not retried)", service)
         if now >= self._next_state:
             self._next_state = now + 0.2
             self.state = json.dumps(json_ready(self.view.tick()), allow_nan=False)
+            self._emit("state", self.state)
             m = self.view.plume_map()
             if m is not None:
                 self.plume_map = json.dumps(m, allow_nan=False)
+                self._emit("plume_map", self.plume_map)
         if now >= self._next_frame:
             self._next_frame = now + 1.0 / FRAME_RATE_HZ
             f = self.view.frame()
             if f is not None:
-                self.frame = f
+                self._emit("frame", f)
 
-    def _start_call(self, cmd: dict, done, pending: list, now: float) -> None:
+    def _start_call(self, cmd: dict, done, now: float) -> None:
         link = self.view.mon.msg("MAVROS_STATE")
         try:
             sid, request = command_request(cmd, link["mode"] if link else None, self.view.hold_mode)
@@ -416,7 +425,7 @@ class RosSide(threading.Thread):
             return
         srv = self.ros.get_service(names.SERVICES[sid]["type"])
         fut = client.call_async(self.ros.from_dict(srv.Request, request))
-        pending.append((sid, fut, now + CALL_TIMEOUT_S, done))
+        self._pending.append((sid, fut, now + CALL_TIMEOUT_S, done))
 
 
 def _response(connection, status: int, body: bytes, content_type: str, extra: dict | None = None):
@@ -499,24 +508,26 @@ async def serve(side: RosSide, access: Access, host: str, port: int, ready=None,
         except ConnectionClosed:
             pass
 
+    def send_out(kind: str, payload) -> None:
+        # frames only to pages that keep up: a slow link gets fewer, not a growing buffer
+        to = [c for c in clients if kind != "frame" or c.transport.get_write_buffer_size() < FRAME_BACKLOG_BYTES]
+        broadcast(to, payload)
+
+    def deliver(kind: str, payload) -> None:  # called from the ROS thread
+        try:
+            loop.call_soon_threadsafe(send_out, kind, payload)
+        except RuntimeError:  # the loop has closed: shutting down
+            pass
+
     opts = {"process_request": process_request, "max_size": 2 ** 16, "ping_interval": 5}
     async with (unix_serve(handler, unix, **opts) if unix else ws_serve(handler, host, port, **opts)):
+        side.deliver = deliver
         if ready is not None:
             ready()
-        last_state, last_frame, last_map = None, None, None
-        while True:
-            await asyncio.sleep(0.05)
-            st, fr, pm = side.state, side.frame, side.plume_map
-            if pm is not last_map and pm is not None:
-                broadcast(clients, pm)
-                last_map = pm
-            if st is not last_state and st is not None:
-                broadcast(clients, st)
-                last_state = st
-            if fr is not last_frame and fr is not None:
-                # frames only to pages that keep up: a slow link gets fewer, not a growing buffer
-                broadcast([c for c in clients if c.transport.get_write_buffer_size() < FRAME_BACKLOG_BYTES], fr)
-                last_frame = fr
+        try:
+            await asyncio.Future()  # until cancelled (SIGINT, SIGTERM)
+        finally:
+            side.deliver = None
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -535,21 +546,17 @@ def main(argv: list[str] | None = None) -> int:
                                     "PLUMETRACK_DASHBOARD_TOKEN in the environment)")
     a = ap.parse_args(argv)
     interrupt_on_signals()
-    loopback = is_loopback(a.host)
-    if not loopback and not a.allow_remote:
-        print(f"plumetrack dashboard: --host {a.host} is not loopback: anyone who can reach it could steer the drone; "
-              "add --allow-remote if that is what you want", file=sys.stderr)
-        return 2
-    if not loopback:
-        print(f"plumetrack dashboard: WARNING: serving on {a.host}, not loopback. The token alone guards the drone's controls, "
-              "and it travels in clear over HTTP: use this only on a network you trust.", file=sys.stderr, flush=True)
+    refused = check_bind("plumetrack dashboard", a.host, a.allow_remote,
+                         "anyone who can reach it and has the token can steer the drone, and the token travels in clear over HTTP")
+    if refused is not None:
+        return refused
     if a.unix and os.path.exists(a.unix):
         if not stat.S_ISSOCK(os.stat(a.unix).st_mode):
             print(f"plumetrack dashboard: --unix {a.unix} exists and is not a socket", file=sys.stderr)
             return 2
         os.unlink(a.unix)  # a socket left by an earlier run
     token = a.token or os.environ.get("PLUMETRACK_DASHBOARD_TOKEN") or secrets.token_urlsafe(24)
-    access = Access(token, a.port, loopback, tuple(a.allow_origin))
+    access = Access(token, a.port, is_loopback(a.host), tuple(a.allow_origin))
     side = RosSide(a.ns, a.hold_mode)
     side.start()
     shown = "127.0.0.1" if a.host in ("127.0.0.1", "0.0.0.0") else a.host

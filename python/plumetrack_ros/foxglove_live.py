@@ -43,7 +43,7 @@ from typing import Any, Callable
 
 from . import names
 from .msgdefs import full_definition
-from .serving import is_loopback
+from .serving import check_bind
 
 #: The graph's topics relayed to Foxglove, each on a channel of its full name.
 RELAYED = ["CAMERA_IMAGE", "CAMERA_INFO", "SMOKE_MASK", "SMOKE_SEGMENT", "SMOKE_DETECTIONS", "SUPERVISOR_STATE",
@@ -173,14 +173,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--allow-remote", action="store_true", help="allow a non-loopback --host (no authentication: anyone who reaches it sees the drone)")
     ap.add_argument("--backlog", type=int, default=DEFAULT_BACKLOG, help="outgoing messages buffered per client; the oldest is dropped")
     a = ap.parse_args(argv)
-    if not is_loopback(a.host):
-        if not a.allow_remote:
-            print(f"foxglove: refusing to bind {a.host}, which is not a loopback address: the Foxglove protocol has no "
-                  "authentication, so anyone who reaches the port sees the camera and the vehicle's state; "
-                  "pass --allow-remote to do it anyway", file=sys.stderr)
-            return 2
-        print(f"foxglove: WARNING: serving on {a.host}:{a.port}, reachable from other machines, without authentication",
-              file=sys.stderr, flush=True)
+    refused = check_bind("foxglove", a.host, a.allow_remote, "the Foxglove protocol has no authentication, so anyone who "
+                         "reaches the port sees the camera and the vehicle's state")
+    if refused is not None:
+        return refused
 
     import foxglove
 

@@ -29,6 +29,18 @@ def is_loopback(host: str) -> bool:
         return False
 
 
+def check_bind(prog: str, host: str, allow_remote: bool, risk: str) -> int | None:
+    """The servers' rule for where they listen: loopback, or another address only with
+    ``--allow-remote``, then with a warning naming ``risk``. An exit status when refused."""
+    if is_loopback(host):
+        return None
+    if not allow_remote:
+        print(f"{prog}: --host {host} is not loopback: {risk}; add --allow-remote if that is what you want", file=sys.stderr)
+        return 2
+    print(f"{prog}: WARNING: serving on {host}, not loopback: {risk}", file=sys.stderr, flush=True)
+    return None
+
+
 def interrupt_on_signals() -> None:
     """SIGINT and SIGTERM raise KeyboardInterrupt in the main thread, whatever this process
     inherited: a non-interactive shell starts its background jobs with SIGINT ignored, and
