@@ -289,3 +289,7 @@ def main(ns: str, wait_s: float, as_json: bool, watch_s: float = 0.0, until: lis
         print(f"plumetrack status: the mission was not {'/'.join(until)} within {watch_s:.0f} s", file=sys.stderr)
         return 1
     return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main("", 3.0, "--json" in sys.argv))
