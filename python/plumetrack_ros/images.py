@@ -3,8 +3,9 @@
 pixels into Python objects, and made into an RGB array the page can draw.
 
 The generic decoder (``get_message("sensor_msgs/msg/Image").deserialize``) is the test oracle for
-:func:`parse_image`; this one exists because the generic one builds a list of ints per frame
-(~25 ms for 640x480 rgb8 here, at 30 frames per second).
+:func:`parse_image`; this one exists because the generic one builds a list of ints per frame:
+68 ms per 640x480 rgb8 frame with the step to numpy, against 0.7 ms here, while the camera sends 30
+frames a second (``scripts/bench_dashboard.py``, docs/results.md).
 """
 from __future__ import annotations
 
