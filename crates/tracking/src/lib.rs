@@ -8,8 +8,11 @@
 //! - [`drl`]: the 7 discrete actions (numbered as `plume_msgs/ControllerAction`), the body
 //!   velocity of each and the paper's reward. Used by the simulator's tracking environment and the
 //!   DRL controller.
+//! - [`observation`]: the policy's input — a mask reduced to the policy's side by area averaging,
+//!   and the stack of the last few. Used by the tracking environment and the DRL controller.
 //!
 //! No DDS, no I/O: plain functions, tested here.
 
 pub mod drl;
+pub mod observation;
 pub mod segment;
