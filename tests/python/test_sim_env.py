@@ -291,3 +291,60 @@ def test_following_the_centroid_keeps_the_smoke_hard_left_loses_it():
     assert visible_f >= 0.9 * steps_f, (visible_f, steps_f)
     assert visible_f >= 3 * visible_l, (visible_f, visible_l)
     assert total_f > total_l
+
+
+def block_majority(mask, side):
+    """An independent oracle for an integer ratio: each output pixel is the majority (at least half)
+    of its block."""
+    k = mask.shape[0] // side
+    blocks = (mask > 0).reshape(side, k, side, k).mean(axis=(1, 3))
+    return np.where(blocks >= 0.5, 255, 0).astype(np.uint8)
+
+
+def test_the_observation_is_the_rendered_mask_reduced_by_the_controllers_function():
+    env = TrackingEnv(seed=3, obs_size=64, frame_stack=3, scenarios=["UH"])
+    assert env.params["render_side"] == 320
+    for i in range(25):
+        obs, _, term, trunc, info = env.step(i % 7)
+        if term or trunc:
+            env.reset()
+            continue
+        rendered = np.frombuffer(env.rendered_mask(), np.uint8).reshape(320, 320)
+        newest = np.frombuffer(obs, np.uint8).reshape(3, 64, 64)[-1]
+        reduced = np.frombuffer(plumetrack_sim.reduce_mask(env.rendered_mask(), 320, 320, 64), np.uint8).reshape(64, 64)
+        assert np.array_equal(reduced, block_majority(rendered, 64))
+        if info["smoke_visible"]:
+            assert np.array_equal(newest, reduced), f"step {i}: the newest frame is the reduction of what was rendered"
+    with pytest.raises(ValueError, match="reduce_mask: 10 bytes is not 4 x 4"):
+        plumetrack_sim.reduce_mask(b"\0" * 10, 4, 4, 2)
+
+
+def test_perception_errors_and_random_winds_change_the_episodes_they_are_asked_to():
+    base = dict(obs_size=32, scenarios=["UH"], max_episode_s=20)
+
+    def rendered(**extra):
+        env = TrackingEnv(seed=5, **base, **extra)
+        return [np.frombuffer(env.rendered_mask(), np.uint8).copy()] + [
+            np.frombuffer((env.step(NONE), env.rendered_mask())[1], np.uint8).copy() for _ in range(10)]
+
+    exact = rendered()
+    assert all(np.array_equal(a, b) for a, b in zip(exact, rendered(noise={})))
+    grown = rendered(noise={"boundary_px_mean": 3.0})
+    assert sum(int((g > 0).sum()) for g in grown) > sum(int((e > 0).sum()) for e in exact), "a dilated mask has more smoke"
+    missed = rendered(noise={"miss_prob": 1.0})
+    assert all(not m.any() for m in missed[1:]), "every frame missed"
+    late = TrackingEnv(seed=5, **base, noise={"latency_s": 0.05})
+    assert late.params["noise"]["latency_s"] == 0.05
+    with pytest.raises(ValueError, match="noise.miss_prob must be within"):
+        TrackingEnv(**base, noise={"miss_prob": 2.0})
+    with pytest.raises(ValueError, match="latency_s"):
+        TrackingEnv(**base, dt_s=0.1, noise={"latency_s": 0.2})
+    with pytest.raises(ValueError, match="unknown field `blur`"):
+        TrackingEnv(**base, noise={"blur": 1.0})
+
+    def positions(**extra):
+        env = TrackingEnv(seed=9, **base, **extra)
+        return [env.step(NONE)[4]["position"] for _ in range(40)]
+
+    assert positions() == positions(), "same seed, same episode"
+    assert positions() != positions(randomise_wind=True), "a drawn wind moves the vehicle otherwise"

@@ -2,10 +2,12 @@
 //! training and evaluation step the same physics as the node, with no DDS or sockets. The Python
 //! binding (`nodes/sim/python`) wraps it as a `gymnasium.Env`.
 //!
-//! - Observation: the ground-truth "dense smoke" mask seen by the forward gimbal camera, square
-//!   `obs_size`×`obs_size` (the camera's 4:3 view resized, as the paper resizes its mask to
-//!   320×320), 0/255, optionally the last `frame_stack` masks stacked. While smoke is lost the last
-//!   mask with smoke is kept (the authors' behaviour).
+//! - Observation: the ground-truth "dense smoke" mask seen by the forward gimbal camera, rendered
+//!   square at `render_side` (the camera's 4:3 view resized, as perception resizes `smoke/mask` to
+//!   320×320), optionally given perception's errors ([`MaskNoise`]), then reduced to
+//!   `obs_size`×`obs_size` by [`reduce_mask`] — the function the DRL controller applies to
+//!   `smoke/mask` — 0/255; the last `frame_stack` masks stacked ([`FrameStack`]). While smoke is
+//!   lost the last mask with smoke is kept (the authors' behaviour).
 //! - Actions ([`plume_tracking::drl`], shared with the DRL controller; plume_msgs/ControllerAction
 //!   numbering): 0 none, 1 up, 2 hard left, 3 left, 4 right, 5 hard right, 6 down; body-frame
 //!   velocities with a constant forward speed, lateral speed `lateral_mps` (hard = `hard_factor`
@@ -13,6 +15,10 @@
 //!   vehicle flies slowly forward whatever the action.
 //! - Reward: [`reward`], the paper's region table, for the action taken on the observation the
 //!   agent saw; 0 while smoke is lost.
+//! - Winds: the scenario's, with a random phase when `randomise`; with `randomise_wind` also a
+//!   random mean speed, sinusoid amplitudes and frequencies, an extra crosswind sinusoid, a
+//!   crosswind step (the wind turns) and gusts (see [`randomise_wind`] for the ranges), so that a
+//!   policy meets more winds in training than the four it is scored on.
 //! - Termination: smoke lost for more than `lost_timeout_s` (the authors' end condition; in the
 //!   graph mission_supervisor's `smoke_lost_timeout_s` alone makes that call), or the
 //!   vehicle reached the source region; truncation at `max_episode_s`.
@@ -22,22 +28,29 @@
 //!   ~200 px of 320×320).
 
 use crate::camera::Intrinsics;
+use crate::mask_noise::MaskNoise;
 use crate::render::Renderer;
 use crate::rng::Rng;
 use crate::vehicle::Target;
 use crate::wind;
 use crate::world::{World, WorldConfig, WorldError};
 use serde::{Deserialize, Serialize};
-use std::collections::VecDeque;
 
 pub use plume_tracking::drl::{reward, Action, ActionSpeeds};
+pub use plume_tracking::observation::{reduce_mask, FrameStack};
 pub use plume_tracking::segment::Segment;
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct EnvParams {
+    /// Side of the policy's input, px.
     pub obs_size: i64,
+    /// Side the mask is rendered at before it is reduced to `obs_size`, px: perception's
+    /// `smoke/mask` side (320), so the reduction is the controller's.
+    pub render_side: i64,
     pub frame_stack: i64,
+    /// Perception's errors given to the rendered mask (all zero: exact masks).
+    pub noise: MaskNoise,
     /// Decision period, s (the paper's DRL runs at 10 Hz).
     pub dt_s: f64,
     pub forward_mps: f64,
@@ -56,8 +69,11 @@ pub struct EnvParams {
     pub mask_threshold_kgpm2: f64,
     /// Scenarios drawn from at each reset (names of `wind::scenario`).
     pub scenarios: Vec<String>,
-    /// Draw a random start (distance downwind, crosswind offset, height) and wind phase at reset.
+    /// Draw a random start (distance downwind, crosswind offset, height, heading) and wind phase
+    /// at reset.
     pub randomise: bool,
+    /// Also draw the wind itself around the scenario's ([`randomise_wind`]).
+    pub randomise_wind: bool,
     /// The episode ends when the vehicle is this close (horizontally) to the source.
     pub source_reached_m: f64,
 }
@@ -66,7 +82,9 @@ impl Default for EnvParams {
     fn default() -> Self {
         EnvParams {
             obs_size: 64,
+            render_side: 320,
             frame_stack: 1,
+            noise: MaskNoise::default(),
             dt_s: 0.1,
             forward_mps: 1.0,
             lateral_mps: 1.5,
@@ -81,6 +99,7 @@ impl Default for EnvParams {
             mask_threshold_kgpm2: crate::render::DEFAULT_MASK_THRESHOLD_KGPM2,
             scenarios: wind::SCENARIOS.iter().map(|s| s.to_string()).collect(),
             randomise: true,
+            randomise_wind: false,
             source_reached_m: 5.0,
         }
     }
@@ -112,6 +131,13 @@ impl EnvParams {
         let bad = |s: String| Err(EnvError::Invalid(s));
         if !(8..=512).contains(&self.obs_size) {
             return bad(format!("obs_size must be within 8..512, got {}", self.obs_size));
+        }
+        if !(self.obs_size..=2048).contains(&self.render_side) {
+            return bad(format!("render_side must be within obs_size ({})..2048, got {}", self.obs_size, self.render_side));
+        }
+        self.noise.validate().map_err(EnvError::Invalid)?;
+        if self.noise.latency_s >= self.dt_s {
+            return bad(format!("noise.latency_s ({}) must be less than dt_s ({})", self.noise.latency_s, self.dt_s));
         }
         if !(1..=16).contains(&self.frame_stack) {
             return bad(format!("frame_stack must be within 1..16, got {}", self.frame_stack));
@@ -188,22 +214,135 @@ pub struct StepResult {
 
 /// Vehicle dynamics sub-step inside one decision period, s.
 const VEHICLE_DT_S: f64 = 0.02;
-/// Downwind start distance from the source drawn at reset, m ("tens of metres downwind").
-const START_DOWNWIND_M: (f64, f64) = (25.0, 60.0);
-/// Start height drawn at reset, m ("a few metres up").
-const START_HEIGHT_M: (f64, f64) = (2.5, 5.0);
+/// Downwind start distance from the source drawn at reset, m: wider on both sides than the
+/// evaluation's 30–70 m (DESIGN §3), so that no start the harness draws is new to a policy.
+const START_DOWNWIND_M: (f64, f64) = (20.0, 75.0);
+/// Start height drawn at reset, m (the evaluation's 2–6 m).
+const START_HEIGHT_M: (f64, f64) = (2.0, 6.0);
 /// Standard deviation of the start's crosswind offset from the plume's centre, m.
 const START_CROSSWIND_SD_M: f64 = 1.0;
+/// Largest heading error at the start, rad (the evaluation's ±15°).
+const START_HEADING_ERROR_RAD: f64 = 15.0 * std::f64::consts::PI / 180.0;
+
+/// [`randomise_wind`]'s ranges. The mean speed is scaled by a factor drawn from this range
+/// (2.7–6.3 m/s for the paper's 4.5).
+const WIND_MEAN_SCALE: (f64, f64) = (0.6, 1.4);
+/// The scenario's sinusoids: amplitude and frequency factors.
+const WIND_AMPLITUDE_SCALE: (f64, f64) = (0.5, 1.5);
+const WIND_FREQUENCY_SCALE: (f64, f64) = (0.5, 2.0);
+/// Probability of an extra crosswind sinusoid (so that S, too, meanders), its amplitude (m/s)
+/// and frequency (Hz; the paper's UL and UH are 0.01 and 0.02).
+const WIND_EXTRA_SINE_PROB: f64 = 0.5;
+const WIND_EXTRA_SINE_MPS: (f64, f64) = (0.3, 2.0);
+const WIND_EXTRA_SINE_HZ: (f64, f64) = (0.005, 0.05);
+/// Probability of a crosswind step (the wind turns by 6–18° at 4.5 m/s) at a time drawn over the
+/// episode, its size either way (m/s) and its ramp (s).
+const WIND_STEP_PROB: f64 = 0.3;
+const WIND_STEP_MPS: (f64, f64) = (0.5, 1.5);
+const WIND_STEP_RAMP_S: f64 = 2.0;
+/// Gusts: a Poisson number per minute, each a triangular pulse along a random horizontal
+/// direction, its peak (m/s) and its length (s).
+const WIND_GUSTS_PER_MIN: f64 = 1.0;
+const WIND_GUST_MPS: (f64, f64) = (0.5, 2.0);
+const WIND_GUST_S: (f64, f64) = (2.0, 6.0);
+/// Spacing of the series that carries the steps and gusts, s.
+const WIND_SERIES_DT_S: f64 = 0.25;
+
+/// Draws a wind around `w` for an episode of `duration_s` (the ranges are the `WIND_*`
+/// constants): the mean speed scaled, each sinusoid's amplitude and frequency scaled, maybe an
+/// extra crosswind sinusoid, maybe a crosswind step, and gusts; everything added to what `w`
+/// already has. The mean direction stays `w`'s (the plume's axis and the start follow it).
+pub fn randomise_wind(w: &mut wind::WindParams, rng: &mut Rng, duration_s: f64) {
+    let scale = rng.range(WIND_MEAN_SCALE.0, WIND_MEAN_SCALE.1);
+    w.base_mps.iter_mut().for_each(|v| *v *= scale);
+    for sines in [&mut w.sine_x, &mut w.sine_y, &mut w.sine_z] {
+        for term in sines.chunks_mut(3) {
+            term[0] *= rng.range(WIND_AMPLITUDE_SCALE.0, WIND_AMPLITUDE_SCALE.1);
+            term[1] *= rng.range(WIND_FREQUENCY_SCALE.0, WIND_FREQUENCY_SCALE.1);
+        }
+    }
+    // crosswind: perpendicular to the mean, in the horizontal plane
+    let (bx, by) = (w.base_mps[0], w.base_mps[1]);
+    let norm = bx.hypot(by).max(1e-9);
+    let cross = [by / norm, -bx / norm];
+    if rng.uniform() < WIND_EXTRA_SINE_PROB {
+        let (a, f, phase) = (
+            rng.range(WIND_EXTRA_SINE_MPS.0, WIND_EXTRA_SINE_MPS.1),
+            rng.range(WIND_EXTRA_SINE_HZ.0, WIND_EXTRA_SINE_HZ.1),
+            rng.range(0.0, std::f64::consts::TAU),
+        );
+        w.sine_x.extend([a * cross[0], f, phase]);
+        w.sine_y.extend([a * cross[1], f, phase]);
+    }
+    let step = (rng.uniform() < WIND_STEP_PROB).then(|| {
+        let size = rng.range(WIND_STEP_MPS.0, WIND_STEP_MPS.1) * if rng.uniform() < 0.5 { -1.0 } else { 1.0 };
+        (rng.range(0.0, duration_s), size)
+    });
+    let mut gusts = Vec::new();
+    let mut t = 0.0;
+    loop {
+        // Poisson arrivals: exponential gaps
+        t += -(1.0 - rng.uniform()).ln() * 60.0 / WIND_GUSTS_PER_MIN;
+        if t >= duration_s {
+            break;
+        }
+        let dir = rng.range(0.0, std::f64::consts::TAU);
+        let peak = rng.range(WIND_GUST_MPS.0, WIND_GUST_MPS.1);
+        gusts.push((t, rng.range(WIND_GUST_S.0, WIND_GUST_S.1), [peak * dir.cos(), peak * dir.sin()]));
+    }
+    if step.is_none() && gusts.is_empty() {
+        return;
+    }
+    let n = (duration_s / WIND_SERIES_DT_S).ceil() as usize + 1;
+    let s = &mut w.series;
+    let had = s.t_s.len();
+    let at = |t: f64| -> [f64; 2] {
+        let mut v = [0.0; 2];
+        if let Some((t0, size)) = step {
+            let f = ((t - t0) / WIND_STEP_RAMP_S).clamp(0.0, 1.0);
+            v = [size * cross[0] * f, size * cross[1] * f];
+        }
+        for (t0, len, peak) in &gusts {
+            let f = 1.0 - ((t - t0 - len / 2.0).abs() / (len / 2.0));
+            if f > 0.0 {
+                v = [v[0] + peak[0] * f, v[1] + peak[1] * f];
+            }
+        }
+        v
+    };
+    if had == 0 {
+        s.t_s = (0..n).map(|i| i as f64 * WIND_SERIES_DT_S).collect();
+        let v: Vec<[f64; 2]> = s.t_s.iter().map(|&t| at(t)).collect();
+        s.x_mps = v.iter().map(|v| v[0]).collect();
+        s.y_mps = v.iter().map(|v| v[1]).collect();
+        s.z_mps = vec![];
+    } else {
+        // a scenario with a series of its own keeps its samples; ours is added at them
+        let v: Vec<[f64; 2]> = s.t_s.iter().map(|&t| at(t)).collect();
+        for (axis, k) in [(&mut s.x_mps, 0), (&mut s.y_mps, 1)] {
+            if axis.is_empty() {
+                *axis = vec![0.0; had];
+            }
+            for (a, v) in axis.iter_mut().zip(&v) {
+                *a += v[k];
+            }
+        }
+    }
+}
 
 pub struct TrackingEnv {
     p: EnvParams,
     base: WorldConfig,
     world: World,
     renderer: Renderer,
-    obs_k: Intrinsics,
+    render_k: Intrinsics,
     rng: Rng,
+    /// The noise draws' own stream, so that turning noise on leaves the episodes' draws alone.
+    noise_rng: Rng,
     scenario: String,
-    frames: VecDeque<Vec<u8>>,
+    frames: FrameStack,
+    /// The rendered mask (`render_side`², after the noise) and its reduction (`obs_size`²).
+    rendered: Vec<u8>,
     mask: Vec<u8>,
     segment: Segment,
     /// Decisions in a row without smoke (the lost time is this × dt, free of summing error).
@@ -216,18 +355,20 @@ impl TrackingEnv {
     pub fn new(p: &EnvParams, base: &WorldConfig, seed: u64) -> Result<TrackingEnv, EnvError> {
         p.validate()?;
         let world = World::new(base, seed)?;
-        let n = p.obs_size as u32;
-        let obs_k = world.intrinsics().scaled(n, n);
-        let renderer = Renderer::new(obs_k);
+        let n = p.render_side as u32;
+        let render_k = world.intrinsics().scaled(n, n);
+        let renderer = Renderer::new(render_k);
         let mut env = TrackingEnv {
             p: p.clone(),
             base: base.clone(),
             world,
             renderer,
-            obs_k,
+            render_k,
             rng: Rng::derive(seed, 0x0045_4e56),
+            noise_rng: Rng::derive(seed, 0x4e4f_4953),
             scenario: String::new(),
-            frames: VecDeque::new(),
+            frames: FrameStack::new(p.obs_size as usize, p.frame_stack as usize),
+            rendered: vec![],
             mask: vec![],
             segment: Segment::NONE,
             lost_steps: 0,
@@ -258,6 +399,7 @@ impl TrackingEnv {
     pub fn reset(&mut self, seed: Option<u64>) -> Result<Vec<u8>, EnvError> {
         if let Some(s) = seed {
             self.rng = Rng::derive(s, 0x0045_4e56);
+            self.noise_rng = Rng::derive(s, 0x4e4f_4953);
         }
         self.episodes += 1;
         let pick = (self.rng.uniform() * self.p.scenarios.len() as f64) as usize;
@@ -272,6 +414,9 @@ impl TrackingEnv {
                 }
             }
         }
+        if self.p.randomise_wind {
+            randomise_wind(&mut c.wind, &mut self.rng, self.p.max_episode_s);
+        }
         c.spin_up_s = -1.0;
         let world_seed = self.rng.next_u64();
         let mut world = World::new(&c, world_seed)?;
@@ -279,20 +424,21 @@ impl TrackingEnv {
         let mean = world.wind().mean_velocity();
         let speed = (mean[0] * mean[0] + mean[1] * mean[1]).sqrt().max(1e-6);
         let dir = [mean[0] / speed, mean[1] / speed];
-        let (down, height, off) = if self.p.randomise {
+        let (down, height, off, heading_error) = if self.p.randomise {
             (
                 self.rng.range(START_DOWNWIND_M.0, START_DOWNWIND_M.1),
                 self.rng.range(START_HEIGHT_M.0, START_HEIGHT_M.1),
                 START_CROSSWIND_SD_M * self.rng.normal(),
+                self.rng.range(-START_HEADING_ERROR_RAD, START_HEADING_ERROR_RAD),
             )
         } else {
-            (40.0, 4.0, 0.0)
+            (40.0, 4.0, 0.0, 0.0)
         };
         // Start on the plume's current centre line at that distance, plus the offset.
         let centre = crate::world::crosswind_centre(world.plume(), src, dir, down);
         let cross = [dir[1], -dir[0]];
         let pos = [src[0] + dir[0] * down + cross[0] * (centre + off), src[1] + dir[1] * down + cross[1] * (centre + off), height];
-        let yaw = (-dir[1]).atan2(-dir[0]);
+        let yaw = (-dir[1]).atan2(-dir[0]) + heading_error;
         world.vehicle_mut().set_gimbal_pitch(0.0);
         world.vehicle_mut().teleport(pos, yaw);
         world.set_target(Target::Hold { pos, yaw });
@@ -301,15 +447,24 @@ impl TrackingEnv {
         self.frames.clear();
         self.render();
         self.segment = self.current_segment();
-        for _ in 0..self.p.frame_stack {
-            self.frames.push_back(self.mask.clone());
-        }
+        self.frames.push(self.mask.clone());
         Ok(self.observation())
     }
 
+    /// The mask of what the camera sees now: rendered at `render_side`, given the noise, reduced.
     fn render(&mut self) {
         let pose = self.world.camera_pose();
-        self.renderer.render_mask(self.world.plume(), &pose, &self.obs_k, self.p.mask_threshold_kgpm2, &mut self.mask);
+        self.renderer.render_mask(self.world.plume(), &pose, &self.render_k, self.p.mask_threshold_kgpm2, &mut self.rendered);
+        let side = self.p.render_side as usize;
+        if !self.p.noise.is_exact() {
+            self.p.noise.apply(&mut self.rendered, side, &mut self.noise_rng);
+        }
+        self.mask = reduce_mask(&self.rendered, side, side, self.p.obs_size as usize);
+    }
+
+    /// The newest rendered mask before its reduction, `render_side`², 0/255 (after the noise).
+    pub fn rendered_mask(&self) -> &[u8] {
+        &self.rendered
     }
 
     fn current_segment(&self) -> Segment {
@@ -320,11 +475,7 @@ impl TrackingEnv {
 
     /// The stacked observation, oldest frame first.
     pub fn observation(&self) -> Vec<u8> {
-        let mut out = Vec::with_capacity(self.observation_len());
-        for f in &self.frames {
-            out.extend_from_slice(f);
-        }
-        out
+        self.frames.observation()
     }
 
     pub fn step(&mut self, action: i64) -> Result<(Vec<u8>, StepResult), EnvError> {
@@ -340,16 +491,18 @@ impl TrackingEnv {
         }
         let vel = [body[0] * cy - body[1] * sy, body[0] * sy + body[1] * cy, up];
         self.world.set_target(Target::Velocity { vel, yaw_rate: Some(0.0), yaw: s.yaw });
-        self.world.step_substeps(self.p.dt_s, VEHICLE_DT_S);
+        // the camera's view `latency_s` before the next decision: what perception hands over then
+        let latency = self.p.noise.latency_s;
+        self.world.step_substeps(self.p.dt_s - latency, VEHICLE_DT_S);
         self.render();
+        if latency > 0.0 {
+            self.world.step_substeps(latency, VEHICLE_DT_S);
+        }
         let now = self.current_segment();
         if now.valid {
             self.lost_steps = 0;
             self.segment = now;
-            self.frames.push_back(self.mask.clone());
-            if self.frames.len() > self.p.frame_stack as usize {
-                self.frames.pop_front();
-            }
+            self.frames.push(self.mask.clone());
         } else {
             self.lost_steps += 1;
             self.segment = Segment { valid: false, ..self.segment };

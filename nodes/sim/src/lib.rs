@@ -5,7 +5,7 @@
 //! `geo`), the gimbal camera and renderer (`camera`, `appearance`, `render`), the autopilot (`autopilot`,
 //! and `mavlink_link`, its UDP endpoint), the observers and Table 1 metrics (`observer`, `photo`,
 //! `metrics`), all on one clock in `world`; `pace` keeps it in step with wall time; `env` is the in-plume tracking task as a gymnasium-style
-//! environment and `sim` the node's loop body. The binary (`main.rs`) wires `sim` to ROS 2.
+//! environment (`mask_noise`: perception's errors given to its masks) and `sim` the node's loop body. The binary (`main.rs`) wires `sim` to ROS 2.
 //!
 //! | interface | type | QoS | direction |
 //! |---|---|---|---|
@@ -31,6 +31,7 @@ pub mod autopilot;
 pub mod camera;
 pub mod env;
 pub mod geo;
+pub mod mask_noise;
 pub mod mavlink_link;
 pub mod metrics;
 pub mod observer;

@@ -13,7 +13,8 @@ fn env_err(e: EnvError) -> PyErr {
 }
 
 /// A Python option value as JSON, so that serde checks it against `EnvParams` like a parameter
-/// file. Accepts None, bool, int, float, str, lists/tuples of those, and numpy scalars.
+/// file. Accepts None, bool, int, float, str, lists/tuples and dicts (str keys) of those, and
+/// numpy scalars.
 fn to_json(v: &Bound<'_, PyAny>, key: &str) -> PyResult<Value> {
     if v.is_none() {
         return Ok(Value::Null);
@@ -44,6 +45,15 @@ fn to_json(v: &Bound<'_, PyAny>, key: &str) -> PyResult<Value> {
             out.push(to_json(&item?, key)?);
         }
         return Ok(Value::Array(out));
+    }
+    if let Ok(d) = v.cast::<PyDict>() {
+        let mut out = Map::new();
+        for (k, x) in d.iter() {
+            let k: String = k.extract().map_err(|_| PyTypeError::new_err(format!("option '{key}': dict keys must be str")))?;
+            let x = to_json(&x, &format!("{key}.{k}"))?;
+            out.insert(k, x);
+        }
+        return Ok(Value::Object(out));
     }
     // numpy integers have __index__, numpy floats __float__.
     if let Ok(i) = v.extract::<i64>() {
@@ -161,6 +171,13 @@ impl PyTrackingEnv {
         PyBytes::new(py, &self.env.observation())
     }
 
+    /// rendered_mask() -> bytes: the newest mask as rendered, render_side × render_side bytes
+    /// (0/255, perception's errors applied when `noise` asks for them), before reduce_mask made it
+    /// the observation's newest frame.
+    fn rendered_mask<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, self.env.rendered_mask())
+    }
+
     /// (frame_stack, obs_size, obs_size).
     #[getter]
     fn observation_shape(&self) -> (usize, usize, usize) {
@@ -202,6 +219,22 @@ fn reward(eh: f64, ev: f64, action: i64) -> PyResult<f64> {
     Ok(plume_sim::env::reward(eh, ev, a))
 }
 
+/// reduce_mask(mask: bytes, width, height, side) -> bytes: a width × height mask (non-zero is
+/// smoke) reduced to side × side, 0/255, by area averaging (at least half covered → 255): what the
+/// environment does to its rendered mask and the DRL controller to `smoke/mask`
+/// (plume_tracking::observation::reduce_mask).
+#[pyfunction]
+fn reduce_mask<'py>(py: Python<'py>, mask: &[u8], width: usize, height: usize, side: usize) -> PyResult<Bound<'py, PyBytes>> {
+    if width == 0 || height == 0 || side == 0 {
+        return Err(PyValueError::new_err(format!("reduce_mask: sizes must be > 0, got {width} x {height} -> {side}")));
+    }
+    if width.checked_mul(height) != Some(mask.len()) {
+        return Err(PyValueError::new_err(format!("reduce_mask: {} bytes is not {width} x {height}", mask.len())));
+    }
+    let out = py.detach(|| plume_sim::env::reduce_mask(mask, width, height, side));
+    Ok(PyBytes::new(py, &out))
+}
+
 /// default_params() -> dict: every option with its default.
 #[pyfunction]
 fn default_params(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
@@ -220,14 +253,15 @@ fn default_params(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
 ///
 /// info: eh, ev, cx, cy, area_px, segment_valid, smoke_visible, lost_s, time_s, position (x, y, z
 /// ENU m), scenario, end ("running", "smoke_lost", "source_reached", "time_limit").
-/// reward(eh, ev, action) is the reward table; ACTION_NAMES, SCENARIOS, OPTION_NAMES and
+/// reward(eh, ev, action) is the reward table, reduce_mask(mask, width, height, side) the
+/// reduction of a mask to the policy's input; ACTION_NAMES, SCENARIOS, OPTION_NAMES and
 /// default_params() describe the rest. Errors raise ValueError; unknown options TypeError.
 /// step() releases the GIL.
 #[pymodule]
 mod _native {
     use super::*;
     #[pymodule_export]
-    use super::{default_params, reward, PyTrackingEnv};
+    use super::{default_params, reduce_mask, reward, PyTrackingEnv};
 
     #[pymodule_init]
     fn init(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -20,10 +20,11 @@ from ._native import (
     SCENARIOS,
     TrackingEnv,
     default_params,
+    reduce_mask,
     reward,
 )
 
-__all__ = ["ACTION_NAMES", "N_ACTIONS", "OPTION_NAMES", "SCENARIOS", "TrackingEnv", "default_params", "reward", "ENV_ID"]
+__all__ = ["ACTION_NAMES", "N_ACTIONS", "OPTION_NAMES", "SCENARIOS", "TrackingEnv", "default_params", "reduce_mask", "reward", "ENV_ID"]
 
 #: The gymnasium id of PlumeTrackEnv.
 ENV_ID = "PlumeTrack-v0"

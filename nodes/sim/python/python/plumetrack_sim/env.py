@@ -18,14 +18,20 @@ Use::
 or ``plumetrack_sim.PlumeTrackEnv(seed=0, render_mode=None, **options)`` directly.
 
 - Options: any field of plume_sim's ``EnvParams`` (``plumetrack_sim.OPTION_NAMES``, defaults in
-  ``plumetrack_sim.default_params()``): obs_size, frame_stack, dt_s, forward_mps, lateral_mps,
-  hard_factor, lateral_max_mps, vertical_mps, lost_forward_mps, lost_timeout_s, max_episode_s,
-  min_height_m, min_area_fraction, mask_threshold_kgpm2, scenarios, randomise, source_reached_m.
-  An unknown option raises ``TypeError`` naming it; a bad value ``ValueError``.
+  ``plumetrack_sim.default_params()``): obs_size, render_side, frame_stack, noise, dt_s,
+  forward_mps, lateral_mps, hard_factor, lateral_max_mps, vertical_mps, lost_forward_mps,
+  lost_timeout_s, max_episode_s, min_height_m, min_area_fraction, mask_threshold_kgpm2, scenarios,
+  randomise, randomise_wind, source_reached_m. ``noise`` is a dict of perception's errors given to
+  the rendered mask (miss_prob, boundary_px_mean, boundary_px_sd, shift_px_sd, latency_s; all 0 by
+  default). An unknown option (or noise key) raises ``TypeError``/``ValueError`` naming it; a bad
+  value ``ValueError``.
 - Actions (``Discrete(7)``, plume_msgs/ControllerAction numbering): 0 none, 1 up, 2 hard left,
   3 left, 4 right, 5 hard right, 6 down.
-- Observation: the gimbal camera's dense-smoke mask, the newest of the stack last; while smoke is
-  lost the last mask with smoke is kept.
+- Observation: the gimbal camera's dense-smoke mask rendered at ``render_side`` (320: perception's
+  ``smoke/mask``), with ``noise`` applied, reduced to ``obs_size`` by ``plumetrack_sim.reduce_mask``
+  (the DRL controller's own reduction of ``smoke/mask``); the newest of the stack last; while smoke
+  is lost the last mask with smoke is kept. ``TrackingEnv.rendered_mask()`` gives the mask before
+  its reduction.
 - Reward: DESIGN §3's region table (``plumetrack_sim.reward(eh, ev, action)``), 0 while smoke is lost.
 - Ends: terminated when smoke has been lost longer than ``lost_timeout_s`` (``info["end"] ==
   "smoke_lost"``) or the source is reached (``"source_reached"``); truncated at ``max_episode_s``
