@@ -3,7 +3,8 @@
 #   plume_controller --ros-args --params-file params/plume_controller.yaml -p pid.kh:=2.0
 /**/plume_controller:
   ros__parameters:
-    controller: "pid"            # pid (drl and auto arrive with the DRL controller)
+    controller: "pid"            # pid, drl (the PPO policy) or auto (switches by plume unsteadiness);
+                                 # controller/select changes it at run time
     rate_hz: 20.0                # controller/cmd_vel and controller/action
     max_input_age_s: 0.5         # hover when no smoke/segment is newer than this (by stamp)
     mask_side: 320               # smoke/mask images of another size are refused
@@ -24,4 +25,23 @@
       forward_mps: 2.5
       lateral_mps: 2.5
       vertical_mps: 4.0
+    drl:
+      model: "models/ppo_policy.onnx"  # scripts/train_ppo.py export; relative to the working directory
+      rate_hz: 10.0              # policy decisions per second, each on the newest smoke/mask
+      sample: false              # true: draw the action from the policy's probabilities (arg-max otherwise)
+      seed: 0                    # seed of the draws
+      forward_mps: 1.0           # the action speeds the policy was trained with (DESIGN section 3)
+      lateral_mps: 1.5           # left / right
+      hard_factor: 2.0           # hard left / right = 2 x 1.5, clamped to lateral_max_mps
+      lateral_max_mps: 2.5
+      vertical_mps: 2.0          # up / down
+      min_area_fraction: 0.001953125  # a mask shows smoke from 200 px of 320 x 320 (as in training)
+    auto:
+      window_s: 5.0              # unsteadiness signal: sd of the segments' eh over this window
+      drl_above: 0.08            # pid active: hand over to the policy above this
+      pid_below: 0.04            # policy active: hand back to the pid below this
+      min_dwell_s: 5.0           # least time between two switches
+    switch_blend_s: 0.5          # a switch ramps the command from the old controller's over this long
+    onnxruntime:
+      library: ""                # libonnxruntime.so; "" reads ORT_DYLIB_PATH (.local/env.sh sets it)
     diagnostics_period_s: 1.0

@@ -9,6 +9,10 @@
   prototypes output1 [1, 32, 16, 16] from the image at quarter resolution.
 - tiny_det_96x64.onnx: tiny_det at another input size (W 96, H 64), as a user's own model would be.
 - not_yolo.onnx: images [1, 3, 64, 64] -> [1, 12288] (a flattened image: not a YOLOv8 export).
+- tiny_policy.onnx: the PPO policy's interface (scripts/train_ppo.py export) at a small size:
+  obs uint8 [N, 2, 16, 16] -> logits, probs float32 [N, 7]. It steers toward the smoke of the
+  newest frame: smoke left of centre makes "left" the most probable action, right of centre
+  "right", none at all "none" (the controller's tests over DDS switch to it).
 
     .venv/bin/pip install -r requirements-train.txt
     .venv/bin/python scripts/make_test_models.py
@@ -82,10 +86,44 @@ def not_yolo():
     return m
 
 
+def tiny_policy(stack=2, side=16):
+    """Logits: a linear map of the newest frame's pixels (0..1): each smoke pixel left of centre adds
+    to "left" (3) and takes from "right" (4), right of centre the other way round, and "none" (0) has
+    a bias that wins when there is no smoke."""
+    n_act, npx = 7, stack * side * side
+    w = np.zeros((npx, n_act), np.float32)
+    newest = (stack - 1) * side * side
+    for y in range(side):
+        for x in range(side):
+            k = 1.0 if x < side // 2 else -1.0
+            w[newest + y * side + x, 3] = 0.1 * k
+            w[newest + y * side + x, 4] = -0.1 * k
+    b = np.zeros(n_act, np.float32)
+    b[0] = 0.5
+    inits = [const("w", w), const("b", b), const("scale", np.array(1.0 / 255.0)),
+             numpy_helper.from_array(np.array([-1, npx], np.int64), "flat_shape")]
+    nodes = [
+        helper.make_node("Cast", ["obs"], ["obs_f"], to=TensorProto.FLOAT),
+        helper.make_node("Mul", ["obs_f", "scale"], ["x"]),
+        helper.make_node("Reshape", ["x", "flat_shape"], ["flat"]),
+        helper.make_node("MatMul", ["flat", "w"], ["mm"]),
+        helper.make_node("Add", ["mm", "b"], ["logits"]),
+        helper.make_node("Softmax", ["logits"], ["probs"], axis=-1),
+    ]
+    graph = helper.make_graph(nodes, "tiny_policy", [helper.make_tensor_value_info("obs", TensorProto.UINT8, ["n", stack, side, side])],
+                              [helper.make_tensor_value_info("logits", TensorProto.FLOAT, ["n", n_act]),
+                               helper.make_tensor_value_info("probs", TensorProto.FLOAT, ["n", n_act])], inits)
+    m = helper.make_model(graph, opset_imports=[helper.make_opsetid("", 17)], producer_name="plumetrack make_test_models.py")
+    m.ir_version = 8
+    onnx.checker.check_model(m)
+    return m
+
+
 def main():
     OUT.mkdir(parents=True, exist_ok=True)
     for name, m in [("tiny_det", model("tiny_det", 64, 64, False)), ("tiny_seg", model("tiny_seg", 64, 64, True)),
-                    ("tiny_det_96x64", model("tiny_det_96x64", 96, 64, False)), ("not_yolo", not_yolo())]:
+                    ("tiny_det_96x64", model("tiny_det_96x64", 96, 64, False)), ("not_yolo", not_yolo()),
+                    ("tiny_policy", tiny_policy())]:
         path = OUT / f"{name}.onnx"
         onnx.save(m, path)
         print(f"{path.relative_to(OUT.parents[2])}: {path.stat().st_size} bytes")

@@ -48,6 +48,9 @@ pub struct ControllerAction {
     pub ev: f32,
     pub smoke_visible: bool,
     pub inference_ms: f32,
+    pub mode: String,
+    pub probabilities: Vec<f32>,
+    pub switch_reason: String,
 }
 
 impl ControllerAction {
@@ -73,6 +76,7 @@ pub struct MissionState {
     pub smoke_visible: bool,
     pub time_in_phase_s: f32,
     pub upwind_heading_rad: f32,
+    pub controller_reason: String,
 }
 
 impl MissionState {

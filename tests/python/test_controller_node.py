@@ -2,7 +2,9 @@
 Cyclone DDS, as an rclpy peer would send it), controller/cmd_vel and controller/action out on
 each segment (repeated at 20 Hz when none comes) with the PID law of params/plume_controller.yaml; smoke lost → slow forward; perception
 silent → hover; malformed segments and masks ignored and counted in /diagnostics (the node
-lives on); controller/select answers, refusing drl; a bad parameter is one line at start."""
+lives on); controller/select without a policy refuses drl and auto with the reason; with a policy
+file (the steering fixture tests/fixtures/models/tiny_policy.onnx) it switches pid → drl → auto →
+pid, each switch ramped and named in controller/action; a bad parameter is one line at start."""
 import subprocess
 import time
 
@@ -30,10 +32,15 @@ def segment(cx: float, cy: float, valid: bool = True, **over):
     return from_json("plume_msgs/msg/SmokeSegment", m)
 
 
-def mask(encoding: str = "mono8", side: int = 320):
+def mask(encoding: str = "mono8", side: int = 320, smoke_x=None):
+    """An empty mask, or one with smoke in columns `smoke_x` (a range)."""
+    data = bytearray(side * side)
+    if smoke_x is not None:
+        for y in range(side):
+            data[y * side + smoke_x.start:y * side + smoke_x.stop] = b"\xff" * len(smoke_x)
     return from_json("sensor_msgs/msg/Image", {
         "header": {"stamp": stamp(time.time()), "frame_id": "camera_optical_frame"}, "height": side, "width": side,
-        "encoding": encoding, "is_bigendian": 0, "step": side, "data": bytes(side * side)})
+        "encoding": encoding, "is_bigendian": 0, "step": side, "data": bytes(data)})
 
 
 def newest(reader, type_name: str, window_s: float):
@@ -46,9 +53,14 @@ def newest(reader, type_name: str, window_s: float):
     return out
 
 
+NO_POLICY = "/nonexistent/ppo_policy.onnx"
+TINY_POLICY = ROOT / "tests" / "fixtures" / "models" / "tiny_policy.onnx"
+
+
 @pytest.fixture
-def graph(isolated_net, tmp_path):
-    node = Proc([binary("plume_controller"), "--ros-args", "--params-file", str(ROOT / "params" / "plume_controller.yaml")],
+def graph(isolated_net, tmp_path, request):
+    extra = getattr(request, "param", ["-p", f"drl.model:={NO_POLICY}"])
+    node = Proc([binary("plume_controller"), "--ros-args", "--params-file", str(ROOT / "params" / "plume_controller.yaml"), *extra],
                 env=CYCLONE, tmp_path=tmp_path, name="controller")
     try:
         assert node.wait_for("commands at 20 Hz", 20), node.text()
@@ -154,13 +166,65 @@ def test_gains_are_tuned_live_and_the_controller_choice_is_read_only(graph):
     assert params.get(["pid.kh"]) == [6.0]
 
 
-def test_select_keeps_pid_and_refuses_drl(graph):
+def test_select_without_a_policy_keeps_pid_and_says_why(graph):
     _, part, _ = graph
     client = ServiceClient(part, "/controller/select", "plume_msgs/srv/SelectController")
     r = client.call({"controller": "pid"})
     assert r["success"] and r["active"] == "pid", r
+    for name in ("drl", "auto"):
+        r = client.call({"controller": name})
+        assert not r["success"] and r["active"] == "pid" and "not available" in r["message"] and NO_POLICY in r["message"], r
+    r = client.call({"controller": "mpc"})
+    assert not r["success"] and "unknown controller 'mpc'" in r["message"], r
+
+
+def fly(e, seconds: float, cx: float, smoke_x) -> list:
+    """Segments (centroid cx) and masks (smoke in columns smoke_x) at 30 Hz for `seconds`; the
+    controller/action messages meanwhile."""
+    got = []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        e["mask"].write(mask(smoke_x=smoke_x))
+        e["seg"].write(segment(cx, 0.5))
+        time.sleep(1 / 30)
+        got += [to_json("plume_msgs/msg/ControllerAction", m) for m in e["action"].take(N=64)]
+    return got
+
+
+@pytest.mark.parametrize("graph", [["-p", f"drl.model:={TINY_POLICY}", "-p", "auto.window_s:=2.0", "-p", "auto.min_dwell_s:=2.0"]], indirect=True)
+def test_select_pid_drl_auto_pid_switches_bumplessly_over_dds(graph):
+    node, part, e = graph
+    assert node.wait_for("policy " + str(TINY_POLICY) + ": 2 masks of 16x16", 5), node.text()
+    client = ServiceClient(part, "/controller/select", "plume_msgs/srv/SelectController")
+    # the PID on a segment right of centre (eh 0.3: left -0.9); the masks show smoke on the left,
+    # where the fixture policy steers (left +1.5): the two disagree by 2.4 m/s
+    before = fly(e, 1.5, 0.8, range(0, 100))
+    assert before and all(a["controller"] == "pid" and a["mode"] == "pid" and a["probabilities"] == [] for a in before), before[-1]
+    assert abs(before[-1]["left_mps"] + 0.9) < 1e-5, before[-1]
     r = client.call({"controller": "drl"})
-    assert not r["success"] and r["active"] == "pid" and "not available" in r["message"], r
+    assert r["success"] and r["active"] == "drl", r
+    after = fly(e, 1.5, 0.8, range(0, 100))
+    drl = [a for a in after if a["controller"] == "drl"]
+    assert drl and drl[-1]["action"] == 3 and abs(drl[-1]["left_mps"] - 1.5) < 1e-5, drl[-1]
+    assert len(drl[-1]["probabilities"]) == 7 and max(drl[-1]["probabilities"]) == drl[-1]["probabilities"][3], drl[-1]
+    assert drl[-1]["inference_ms"] > 0 and drl[-1]["switch_reason"] == "operator selected drl", drl[-1]
+    lefts = [before[-1]["left_mps"]] + [a["left_mps"] for a in after]
+    biggest = max(abs(b - a) for a, b in zip(lefts, lefts[1:]))
+    # the 2.4 m/s ramped over switch_blend_s (0.5 s) in commands at 20 Hz or faster
+    assert biggest < 0.5, (biggest, lefts)
+    rates = feed(e["seg"], lambda: segment(0.8, 0.5), 1.0, e["cmd"])
+    assert len(rates) >= 18, f"{len(rates)} commands in 1 s: 20 Hz kept by the repeats between the policy's 10 Hz"
+    # auto from the policy; the eh of the segments is steady (sd 0): back to the PID after the dwell
+    r = client.call({"controller": "auto"})
+    assert r["success"] and r["active"] == "auto(drl)", r
+    actions = fly(e, 4.0, 0.8, range(0, 100))
+    assert actions[-1]["controller"] == "pid" and actions[-1]["mode"] == "auto", actions[-1]
+    assert actions[-1]["switch_reason"].startswith("auto: plume steady"), actions[-1]
+    assert node.wait_for("auto(drl) -> auto(pid): auto: plume steady", 2), node.text()
+    r = client.call({"controller": "pid"})
+    assert r["success"] and r["active"] == "pid", r
+    last = fly(e, 0.5, 0.8, range(0, 100))[-1]
+    assert (last["controller"], last["mode"], last["switch_reason"]) == ("pid", "pid", "operator selected pid"), last
 
 
 def test_bad_parameters_are_one_line(isolated_net):
@@ -168,7 +232,9 @@ def test_bad_parameters_are_one_line(isolated_net):
         return subprocess.run([binary("plume_controller"), "--ros-args", *sum((["-p", p] for p in params), [])],
                               capture_output=True, text=True, timeout=30)
 
-    r = run("controller:=drl")
-    assert r.returncode == 2 and "parameter 'controller'" in r.stderr and "not available" in r.stderr, r.stderr
+    r = run("controller:=drl", f"drl.model:={NO_POLICY}")
+    assert r.returncode == 2 and "controller drl: no policy" in r.stderr and NO_POLICY in r.stderr, r.stderr
+    r = run("controller:=ppo")
+    assert r.returncode == 2 and "parameter 'controller'" in r.stderr and "expected pid, drl or auto" in r.stderr, r.stderr
     r = run("pid.kh:=1000.0")
     assert r.returncode == 2 and "pid.kh" in r.stderr, r.stderr

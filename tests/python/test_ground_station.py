@@ -103,8 +103,8 @@ def test_status_echo_and_calls_against_the_simulated_mission(graph):
 
     r = plumetrack("call", "controller/select", "pid")
     assert r.returncode == 0 and json.loads(r.stdout)["success"] is True, (r.stdout, r.stderr)
-    r = plumetrack("call", "controller/select", "drl")
-    assert r.returncode == 1 and json.loads(r.stdout)["active"] == "pid", r.stdout
+    r = plumetrack("call", "controller/select", "mpc")
+    assert r.returncode == 1 and json.loads(r.stdout)["active"] == "pid" and "unknown controller" in r.stdout, r.stdout
     r = plumetrack("call", "supervisor/abort")
     assert r.returncode == 0, (r.stdout, r.stderr)
     phase, reason, _, _ = g.wait_phase(["DONE"], 5)

@@ -6,12 +6,14 @@
 //! | module | what |
 //! |---|---|
 //! | [`config`] | the graph's parameter files and any scenario file, resolved as the nodes resolve them |
+//! | [`fidelity`] | the model's masks against the ground truth, frame by frame (`--mask-fidelity`) |
 //! | [`run`] | one run, and where its time went |
 //! | [`table`] | per-(scenario, controller) aggregates, the table beside the paper's, JSON and CSV |
 //!
 //! The same arguments give byte-identical `results.json` (the runs are independent and seeded;
 //! wall-clock figures go to `timing.json`, not the results).
 pub mod config;
+pub mod fidelity;
 pub mod run;
 pub mod table;
 

@@ -3,7 +3,7 @@
 //!   plume_eval [--scenario S|UL|UH|U3D ...] [--scenario-file PATH ...] [--seeds N | --seed-list 1,2,3]
 //!              [--controller pid ...] [--perception model|ideal] [--model PATH] [--duration S]
 //!              [--latency-ms MS] [--handover-s S] [--fixed-start] [--jobs N] [--params DIR] [--sim-param NAME:=VALUE ...]
-//!              [--out DIR]
+//!              [--mask-fidelity] [--out DIR]
 //!   plume_eval --check-scenario PATH     (checks a scenario file; prints its name, or one line naming the file and key)
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -26,7 +26,7 @@ const DEFAULT_LATENCY_MS: f64 = 50.0;
 
 const USAGE: &str = "usage: plume_eval [--scenario NAME ...] [--scenario-file PATH ...] [--seeds N | --seed-list A,B,...] \
 [--controller pid ...] [--perception model|ideal] [--model PATH] [--duration S] [--latency-ms MS] [--handover-s S] [--fixed-start] \
-[--jobs N] [--params DIR] [--sim-param NAME:=VALUE ...] [--out DIR] | --check-scenario PATH";
+[--jobs N] [--params DIR] [--sim-param NAME:=VALUE ...] [--mask-fidelity] [--out DIR] | --check-scenario PATH";
 
 struct Args {
     scenarios: Vec<String>,
@@ -44,6 +44,7 @@ struct Args {
     sim_params: Vec<(String, ParamValue)>,
     out: Option<PathBuf>,
     check: Option<PathBuf>,
+    mask_fidelity: bool,
 }
 
 fn number<T: std::str::FromStr>(flag: &str, v: &str) -> anyhow::Result<T> {
@@ -67,6 +68,7 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
         sim_params: Vec::new(),
         out: None,
         check: None,
+        mask_fidelity: false,
     };
     let mut it = argv.iter();
     while let Some(flag) = it.next() {
@@ -98,6 +100,7 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
             }
             "--out" => a.out = Some(PathBuf::from(value()?)),
             "--check-scenario" => a.check = Some(PathBuf::from(value()?)),
+            "--mask-fidelity" => a.mask_fidelity = true,
             "-h" | "--help" => {
                 println!("{USAGE}");
                 std::process::exit(0);
@@ -116,6 +119,9 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
     }
     if !["model", "ideal"].contains(&a.perception.as_str()) {
         bail!("--perception wants model or ideal, got '{}'", a.perception);
+    }
+    if a.mask_fidelity && a.perception != "model" {
+        bail!("--mask-fidelity compares the model's masks with the ground truth: it needs --perception model");
     }
     if a.controllers.is_empty() {
         a.controllers.push("pid".into());
@@ -190,7 +196,7 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
             }
             let controller = files.controller_params(&[("controller".to_owned(), ParamValue::String(ctrl.clone()))])?;
             let supervisor = files.supervisor_params(&[("duration_s".to_owned(), ParamValue::Double(a.duration_s))])?;
-            let setup = RunSetup { sim, controller, supervisor, latency_s: a.latency_ms * 1e-3, handover_s: a.handover_s };
+            let setup = RunSetup { sim, controller, supervisor, latency_s: a.latency_ms * 1e-3, handover_s: a.handover_s, mask_fidelity: a.mask_fidelity };
             for &seed in &a.seeds {
                 jobs.push(Job { setup: setup.clone(), seed });
             }
@@ -275,6 +281,20 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
         }
     }
 
+    if a.mask_fidelity {
+        let mut all = plume_eval::fidelity::Fidelity::default();
+        for f in runs.iter().filter_map(|r| r.fidelity.as_ref()) {
+            all.merge(f);
+        }
+        let s = all.summary();
+        let text = serde_json::to_string_pretty(&serde_json::json!({"mask_side": smoke_perception::segment::POLICY_MASK_SIDE, "pooled": s}))? + "\n";
+        write(&out.join("mask_fidelity.json"), &text)?;
+        println!(
+            "mask fidelity over {} frames ({} with smoke in the truth): miss rate {:.4}, false alarms {:.4}, IoU pooled {:.3} / mean {:.3}, boundary offset {:.2} ± {:.2} px, centroid offset x {:.2} ± {:.2} px, y {:.2} ± {:.2} px, speckle {:.4} (px of smoke/mask's 320 x 320; {}/mask_fidelity.json)",
+            s.frames, s.truth_seen, s.miss_rate, s.false_alarm_rate, s.iou_pooled, s.iou_mean, s.boundary_px_mean, s.boundary_px_sd,
+            s.centroid_dx_px[0], s.centroid_dx_px[1], s.centroid_dy_px[0], s.centroid_dy_px[1], s.speckle_fraction, out.display()
+        );
+    }
     let mut total = Timing::default();
     for r in &runs {
         total += r.timing;

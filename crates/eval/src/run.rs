@@ -21,13 +21,14 @@ use mavlink_wire::modes::arducopter;
 use mission_supervisor::machine::State;
 use mission_supervisor::node::{Publish, SupervisorNode};
 use mission_supervisor::params::SupervisorParams;
-use plume_controller::node::ControllerNode;
+use plume_controller::node::{ControllerNode, Step};
 use plume_controller::params::ControllerParams;
-use plume_controller::tracker::Step;
+use plume_controller::policy::{OnnxPolicy, Policy};
 use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::geometry_msgs::{Point, Pose, PoseStamped, Quaternion, Twist, TwistStamped, Vector3};
 use plume_interfaces::mavros_msgs::State as FcuState;
 use plume_interfaces::plume_msgs::SmokeSegment;
+use plume_interfaces::sensor_msgs::Image;
 use plume_interfaces::std_msgs::Header;
 use plume_sim::metrics::Summary;
 use plume_sim::params::SimParams;
@@ -38,7 +39,9 @@ use serde::Serialize;
 use smoke_perception::decode::{DecodeParams, Mask};
 use smoke_perception::onnx::YoloModel;
 use smoke_perception::pipeline::segment_frame;
-use smoke_perception::segment::{segment_msg, Chosen};
+use smoke_perception::segment::{segment_msg, Chosen, POLICY_MASK_SIDE};
+
+use crate::fidelity::Fidelity;
 
 /// MAVLink ids the harness's "bridge" uses: MAVROS's companion defaults (system 1, component 191).
 const BRIDGE_HEADER: MavHeader = MavHeader { system_id: 1, component_id: 191, sequence: 0 };
@@ -82,6 +85,9 @@ pub struct RunSetup {
     /// then and is switched to GUIDED (COMMAND_LONG DO_SET_MODE, as the bridge sends it) — what
     /// `launch_sim.sh` does once the graph is up (ArduPilot flavour only).
     pub handover_s: f64,
+    /// With the model: also compare each frame's `smoke/mask` with the ground truth
+    /// ([`crate::fidelity`]).
+    pub mask_fidelity: bool,
 }
 
 /// Why a run ended.
@@ -172,6 +178,11 @@ pub struct RunResult {
     pub trajectory: Vec<[f64; 4]>,
     /// Supervisor transitions: `[t_s, from, to, reason]`.
     pub transitions: Vec<(f64, String, String, String)>,
+    /// `auto`'s unsteadiness signal (the controller's sd of eh), once a second while defined:
+    /// `[t_s, signal]`.
+    pub unsteadiness: Vec<[f64; 2]>,
+    /// The controller's switches: `[t_s, from, to, reason]`.
+    pub switches: Vec<(f64, String, String, String)>,
     #[serde(skip)]
     pub timing: Timing,
     /// The observer image at the end of the run (for the figures: `observer::write_snapshot`).
@@ -180,6 +191,9 @@ pub struct RunResult {
     /// The photo observer's last photo.
     #[serde(skip)]
     pub final_photo: Option<plume_sim::photo::Photo>,
+    /// The model's masks against the ground truth (`RunSetup::mask_fidelity`).
+    #[serde(skip)]
+    pub fidelity: Option<Fidelity>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -188,6 +202,8 @@ pub enum RunError {
     Sim(#[from] plume_sim::sim::SimError),
     #[error("perception: {0}")]
     Perception(#[from] smoke_perception::pipeline::FrameError),
+    #[error("controller: {0}")]
+    Controller(String),
 }
 
 fn ns(t_s: f64) -> i64 {
@@ -268,7 +284,7 @@ impl Graph {
         let c = step.command;
         let twist = Twist { linear: Vector3 { x: c.forward_mps, y: c.left_mps, z: c.up_mps }, angular: Vector3::default() };
         let cmd = TwistStamped { header: Header::new(Time::from_nanos(now), "base_link"), twist };
-        self.sup.on_controller(self.ctrl.tracker().controller());
+        self.sup.on_controller(&self.ctrl.action(&step));
         self.vehicle(core, now);
         if let Ok(o) = self.sup.on_command(&cmd, now) {
             self.cmd_basis = self.ctrl_basis;
@@ -315,10 +331,26 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
     let mut mask_buf = Vec::new();
     // the ground-truth masks' frames, on the schedule SimCore renders the camera's on
     let mut ideal_frames = FrameSchedule::new(sim.camera.rate_hz);
+    // the ground truth as `smoke/mask` would show it: the fidelity figures' reference, and the
+    // policy's input with ideal perception
+    let truth_k = intrinsics.scaled(POLICY_MASK_SIDE as u32, POLICY_MASK_SIDE as u32);
+    let mut truth_renderer = Renderer::new(truth_k);
+    let mut truth_buf = Vec::new();
+    let mut fidelity = (setup.mask_fidelity && matches!(perception, Perception::Model { .. })).then(Fidelity::default);
     let mut sup_params = setup.supervisor.clone();
     sup_params.autostart = true;
+    // the policy, for drl and auto (each run its own session, as each worker has its own model)
+    let policy: Result<Box<dyn Policy + Send>, String> = if setup.controller.controller == "pid" {
+        Err("pid run".into())
+    } else {
+        OnnxPolicy::load(&setup.controller.onnxruntime.library, std::path::Path::new(&setup.controller.drl.model))
+            .map(|p| Box::new(p) as Box<dyn Policy + Send>)
+            .map_err(|e| e.to_string())
+    };
+    let ctrl = ControllerNode::new(setup.controller.clone(), "plume_controller", policy).map_err(RunError::Controller)?;
+    let uses_masks = ctrl.policy_input().is_some();
     let mut g = Graph {
-        ctrl: ControllerNode::new(setup.controller.clone(), "plume_controller"),
+        ctrl,
         sup: SupervisorNode::new(sup_params.clone(), 0, "mission_supervisor"),
         ctrl_basis: None,
         cmd_basis: None,
@@ -328,12 +360,18 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
         sequence: 0,
     };
     let ctrl_period = ns(1.0 / setup.controller.rate_hz);
+    let decision_period = ns(1.0 / setup.controller.drl.rate_hz);
+    let mut next_decision = phase_ns(seed, 3, decision_period);
     let sup_period = ns(1.0 / sup_params.rate_hz);
     let mut next_ctrl = phase_ns(seed, 1, ctrl_period);
     let mut next_sup = phase_ns(seed, 2, sup_period);
     let latency_ns = ns(setup.latency_s);
-    let mut pending: VecDeque<(i64, SmokeSegment)> = VecDeque::new();
+    let mut pending: VecDeque<(i64, SmokeSegment, Option<Image>)> = VecDeque::new();
     let (mut frames, mut valid) = (0u64, 0u64);
+    let mut unsteadiness = Vec::new();
+    let mut next_signal_s = 1.0;
+    let mut switches = Vec::new();
+    let mut label = g.ctrl.label();
     let limit_s = setup.handover_s.max(0.0) + if sup_params.duration_s > 0.0 { sup_params.duration_s + OVERRUN_S } else { OVERRUN_S };
     let end = loop {
         if !handed_over && core.time_s() + 1e-9 >= setup.handover_s {
@@ -360,38 +398,75 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
         if frame_due {
             frames += 1;
             let stamp = Time::from_nanos(now);
-            let seg = match &mut perception {
+            let (seg, mask) = match &mut perception {
                 Perception::Model { model, decode, min_area_px } => {
                     let t1 = Instant::now();
-                    let (seg, _mask, t) = segment_frame(model, &core.image(stamp), *decode, *min_area_px, smoke_perception::segment::POLICY_MASK_SIDE)?;
+                    let (seg, mask, t) = segment_frame(model, &core.image(stamp), *decode, *min_area_px, POLICY_MASK_SIDE)?;
                     timing.perception_s += t1.elapsed().as_secs_f64();
                     timing.inference_s += t.infer_ms * 1e-3;
-                    seg
+                    if let Some(f) = fidelity.as_mut() {
+                        let pose = core.world().camera_pose();
+                        truth_renderer.render_mask(core.world().plume(), &pose, &truth_k, sim.render.mask_threshold_kgpm2, &mut truth_buf);
+                        // min_area_px is of the camera's image; in the square mask's pixels
+                        let k = (POLICY_MASK_SIDE * POLICY_MASK_SIDE) as f64 / (intrinsics.width * intrinsics.height) as f64;
+                        f.add(&mask.data, &truth_buf, POLICY_MASK_SIDE, (*min_area_px as f64 * k).ceil() as usize);
+                    }
+                    (seg, uses_masks.then_some(mask))
                 }
                 Perception::Ideal { min_area_px } => {
                     let t1 = Instant::now();
                     let pose = core.world().camera_pose();
                     renderer.render_mask(core.world().plume(), &pose, &mask_k, sim.render.mask_threshold_kgpm2, &mut mask_buf);
                     let mask = Mask { width: mask_k.width as usize, height: mask_k.height as usize, data: mask_buf.iter().map(|&v| v > 0).collect() };
-                    timing.mask_s += t1.elapsed().as_secs_f64();
                     let min_area = min_area_px.div_ceil((IDEAL_MASK_SCALE * IDEAL_MASK_SCALE) as usize);
                     let chosen = (mask.count() >= min_area).then_some(Chosen { mask: &mask, confidence: 1.0 });
-                    segment_msg(chosen.as_ref(), mask.width, mask.height, stamp, &sim.render.frame_id)
+                    let seg = segment_msg(chosen.as_ref(), mask.width, mask.height, stamp, &sim.render.frame_id);
+                    // the policy's input: the ground truth as smoke/mask shows it (320 x 320)
+                    let policy_mask = uses_masks.then(|| {
+                        truth_renderer.render_mask(core.world().plume(), &pose, &truth_k, sim.render.mask_threshold_kgpm2, &mut truth_buf);
+                        Image {
+                            header: seg.header.clone(),
+                            height: POLICY_MASK_SIDE as u32,
+                            width: POLICY_MASK_SIDE as u32,
+                            encoding: "mono8".into(),
+                            is_bigendian: 0,
+                            step: POLICY_MASK_SIDE as u32,
+                            data: truth_buf.clone(),
+                        }
+                    });
+                    timing.mask_s += t1.elapsed().as_secs_f64();
+                    (seg, policy_mask)
                 }
             };
             valid += u64::from(seg.valid);
-            pending.push_back((now + latency_ns, seg));
+            pending.push_back((now + latency_ns, seg, mask));
         }
         let t2 = Instant::now();
-        while pending.front().is_some_and(|(due, _)| *due <= now) {
-            let Some((_, seg)) = pending.pop_front() else { break };
+        while pending.front().is_some_and(|(due, _, _)| *due <= now) {
+            let Some((_, seg, mask)) = pending.pop_front() else { break };
             g.sup.on_segment(&seg);
             // the library refuses what the node would refuse; nothing here is malformed
+            if let Some(m) = &mask {
+                let _ = g.ctrl.on_mask(m);
+            }
             if let Ok(step) = g.ctrl.on_segment(&seg, now) {
                 if seg.valid {
                     g.ctrl_basis = Some(seg.header.stamp.as_nanos());
                 }
-                g.command(step, now, &mut core, t_s);
+                if let Some(step) = step {
+                    g.command(step, now, &mut core, t_s);
+                }
+            }
+        }
+        if now >= next_decision {
+            next_decision += decision_period;
+            match g.ctrl.on_decision_timer(now) {
+                Ok(Some(step)) => {
+                    g.ctrl_basis = step.decision.map(|d| d.stamp_ns).or(g.ctrl_basis);
+                    g.command(step, now, &mut core, t_s);
+                }
+                Ok(None) => {}
+                Err(e) => return Err(RunError::Controller(e.to_string())),
             }
         }
         if now >= next_ctrl {
@@ -407,6 +482,16 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
             g.setpoint(o, now, &mut core, t_s);
         }
         timing.rest_s += t2.elapsed().as_secs_f64();
+        if t_s >= next_signal_s {
+            next_signal_s += 1.0;
+            if let Some(v) = g.ctrl.unsteadiness() {
+                unsteadiness.push([t_s, v]);
+            }
+        }
+        if g.ctrl.label() != label {
+            let now_label = g.ctrl.label();
+            switches.push((t_s, std::mem::replace(&mut label, now_label.clone()), now_label, g.ctrl.reason().to_owned()));
+        }
         let sup = g.sup.supervisor();
         match sup.state() {
             State::Done => break End::Done(sup.reason().to_owned()),
@@ -427,7 +512,7 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
     timing.wall_s = wall.elapsed().as_secs_f64();
     Ok(RunResult {
         scenario: sim.scenario.clone(),
-        controller: g.ctrl.tracker().controller().to_owned(),
+        controller: setup.controller.controller.clone(),
         perception: perception.name(),
         seed,
         start: core.world().drawn_start(),
@@ -440,8 +525,11 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
         comparison: metrics.comparison().iter().map(observer_summary).chain(metrics.photo().map(photo_summary)).collect(),
         trajectory: metrics.samples().iter().map(|s| [s.t_s, s.drone_enu_m[0], s.drone_enu_m[1], f64::from(u8::from(s.inside))]).collect(),
         transitions: g.transitions,
+        unsteadiness,
+        switches,
         timing,
         final_image: Some(final_image),
         final_photo: metrics.photo().and_then(|p| p.last.clone()),
+        fidelity,
     })
 }

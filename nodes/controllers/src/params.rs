@@ -1,6 +1,89 @@
 //! The `plume_controller` node's parameters, defaults the authors' values (DESIGN §3).
 use plume_runtime::{NodeParams, ParamSpec};
+use plume_tracking::drl::ActionSpeeds;
 use serde::{Deserialize, Serialize};
+
+/// The controllers `controller` and `controller/select` take.
+pub const CONTROLLERS: [&str; 3] = ["pid", "drl", "auto"];
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DrlParams {
+    /// The policy file (`scripts/train_ppo.py export`); relative paths from the working directory.
+    pub model: String,
+    /// Policy decisions per second (DESIGN §3: 10).
+    pub rate_hz: f64,
+    /// Draw the action from the policy's probabilities instead of taking the most probable.
+    pub sample: bool,
+    /// Seed of the draws.
+    pub seed: i64,
+    /// The action speeds the policy was trained with (the shared crate's defaults, DESIGN §3).
+    pub forward_mps: f64,
+    pub lateral_mps: f64,
+    pub hard_factor: f64,
+    pub lateral_max_mps: f64,
+    pub vertical_mps: f64,
+    /// A mask counts as smoke when its reduction's largest region covers this fraction of the
+    /// policy's input (the training environment's `min_area_fraction`: 200 px of 320 x 320).
+    pub min_area_fraction: f64,
+}
+
+impl Default for DrlParams {
+    fn default() -> Self {
+        let s = ActionSpeeds::default();
+        DrlParams {
+            model: "models/ppo_policy.onnx".into(),
+            rate_hz: 10.0,
+            sample: false,
+            seed: 0,
+            forward_mps: s.forward_mps,
+            lateral_mps: s.lateral_mps,
+            hard_factor: s.hard_factor,
+            lateral_max_mps: s.lateral_max_mps,
+            vertical_mps: s.vertical_mps,
+            min_area_fraction: 200.0 / (320.0 * 320.0),
+        }
+    }
+}
+
+impl DrlParams {
+    pub fn speeds(&self) -> ActionSpeeds {
+        ActionSpeeds {
+            forward_mps: self.forward_mps,
+            lateral_mps: self.lateral_mps,
+            hard_factor: self.hard_factor,
+            lateral_max_mps: self.lateral_max_mps,
+            vertical_mps: self.vertical_mps,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AutoParams {
+    /// Window of the unsteadiness signal (the standard deviation of the segments' eh), s.
+    pub window_s: f64,
+    /// With the PID active, switch to the policy when the signal rises above this.
+    pub drl_above: f64,
+    /// With the policy active, switch back to the PID when it falls below this (< drl_above:
+    /// the hysteresis).
+    pub pid_below: f64,
+    /// Least time between two switches, s.
+    pub min_dwell_s: f64,
+}
+
+impl Default for AutoParams {
+    fn default() -> Self {
+        AutoParams { window_s: 5.0, drl_above: 0.08, pid_below: 0.04, min_dwell_s: 5.0 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OnnxRuntimeParams {
+    /// libonnxruntime.so path; "" reads ORT_DYLIB_PATH.
+    pub library: String,
+}
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -57,7 +140,7 @@ impl Default for LimitParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerParams {
-    /// The active in-plume controller: `pid` (`drl` and `auto` arrive with the DRL controller).
+    /// The in-plume controller at start: `pid`, `drl` or `auto` (`controller/select` changes it).
     pub controller: String,
     /// `controller/cmd_vel` and `controller/action` rate, Hz (DESIGN §2: 20).
     pub rate_hz: f64,
@@ -68,6 +151,12 @@ pub struct ControllerParams {
     pub pid: PidParams,
     pub lost: LostParams,
     pub limits: LimitParams,
+    pub drl: DrlParams,
+    pub auto: AutoParams,
+    /// A switch of controller ramps the command from the old controller's to the new one's over
+    /// this long, s (bumpless; 0 switches at once).
+    pub switch_blend_s: f64,
+    pub onnxruntime: OnnxRuntimeParams,
     pub diagnostics_period_s: f64,
 }
 
@@ -81,6 +170,10 @@ impl Default for ControllerParams {
             pid: PidParams::default(),
             lost: LostParams::default(),
             limits: LimitParams::default(),
+            drl: DrlParams::default(),
+            auto: AutoParams::default(),
+            switch_blend_s: 0.5,
+            onnxruntime: OnnxRuntimeParams::default(),
             diagnostics_period_s: 1.0,
         }
     }
@@ -94,7 +187,7 @@ impl NodeParams for ControllerParams {
         let speed = |name: &'static str, what: &'static str| ParamSpec::new(name, what).double_range(0.0, 20.0);
         let gain = |name: &'static str, what: &'static str| ParamSpec::new(name, what).double_range(-100.0, 100.0);
         vec![
-            ParamSpec::new("controller", "in-plume controller at start: pid (drl and auto arrive with the DRL controller)").read_only(),
+            ParamSpec::new("controller", "in-plume controller at start: pid, drl or auto (controller/select switches at run time)").read_only(),
             ParamSpec::new("rate_hz", "lowest command rate: the repeat period when no segment comes").double_range(1.0, 200.0),
             ParamSpec::new("max_input_age_s", "hover when no segment is newer than this (by stamp)").double_range(0.01, 60.0),
             ParamSpec::new("mask_side", "side of the smoke/mask images accepted, px").integer_range(8, 4096).read_only(),
@@ -111,15 +204,37 @@ impl NodeParams for ControllerParams {
             speed("limits.forward_mps", "largest forward/backward speed, m/s").capped_at_startup(),
             speed("limits.lateral_mps", "largest lateral speed, m/s").capped_at_startup(),
             speed("limits.vertical_mps", "largest vertical speed, m/s").capped_at_startup(),
+            ParamSpec::new("drl.model", "PPO policy file (ONNX, scripts/train_ppo.py export)").read_only(),
+            ParamSpec::new("drl.rate_hz", "policy decisions per second").double_range(0.5, 100.0).read_only(),
+            ParamSpec::new("drl.sample", "draw the action from the policy's probabilities instead of the arg-max"),
+            ParamSpec::new("drl.seed", "seed of the draws").read_only(),
+            speed("drl.forward_mps", "forward speed of every action, m/s"),
+            speed("drl.lateral_mps", "lateral speed of left/right, m/s"),
+            ParamSpec::new("drl.hard_factor", "hard left/right: this times lateral_mps").double_range(0.01, 10.0),
+            speed("drl.lateral_max_mps", "clamp on the lateral speeds, m/s"),
+            speed("drl.vertical_mps", "vertical speed of up/down, m/s"),
+            ParamSpec::new("drl.min_area_fraction", "a mask counts as smoke from this fraction of the policy's input").double_range(0.0, 1.0).read_only(),
+            ParamSpec::new("auto.window_s", "window of the unsteadiness signal (sd of eh), s").double_range(0.5, 120.0),
+            ParamSpec::new("auto.drl_above", "PID active: switch to the policy above this signal").double_range(0.0, 1.0),
+            ParamSpec::new("auto.pid_below", "policy active: switch to the PID below this signal").double_range(0.0, 1.0),
+            ParamSpec::new("auto.min_dwell_s", "least time between two switches, s").double_range(0.0, 600.0),
+            ParamSpec::new("switch_blend_s", "a switch ramps the command over this long, s").double_range(0.0, 10.0),
+            ParamSpec::new("onnxruntime.library", "libonnxruntime.so path (\"\": ORT_DYLIB_PATH)").read_only(),
             ParamSpec::new("diagnostics_period_s", "/diagnostics period").double_range(0.1, 60.0).read_only(),
         ]
     }
 
     fn validate(&self) -> Result<(), (String, String)> {
-        match self.controller.as_str() {
-            "pid" => Ok(()),
-            "drl" | "auto" => Err(("controller".into(), format!("{}: not available in this build (no PPO policy controller yet); use pid", self.controller))),
-            other => Err(("controller".into(), format!("expected pid, drl or auto, got '{other}'"))),
+        if !CONTROLLERS.contains(&self.controller.as_str()) {
+            return Err(("controller".into(), format!("expected pid, drl or auto, got '{}'", self.controller)));
         }
+        self.drl.speeds().validate().map_err(|e| ("drl".into(), e))?;
+        if self.auto.pid_below > self.auto.drl_above {
+            return Err((
+                "auto.pid_below".into(),
+                format!("{} is above auto.drl_above ({}): the hysteresis needs pid_below <= drl_above", self.auto.pid_below, self.auto.drl_above),
+            ));
+        }
+        Ok(())
     }
 }

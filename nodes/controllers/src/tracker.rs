@@ -1,7 +1,7 @@
 //! The controller's logic with no DDS in it: it takes `smoke/segment` and `smoke/mask` messages
 //! and the clock, and gives the command of each 20 Hz step. Inputs are checked first; a bad one
 //! is refused with the reason and changes nothing.
-use plume_interfaces::plume_msgs::{ControllerAction, SelectControllerResponse, SmokeSegment};
+use plume_interfaces::plume_msgs::SmokeSegment;
 use plume_interfaces::sensor_msgs::Image;
 
 use crate::params::ControllerParams;
@@ -43,7 +43,7 @@ impl Status {
     }
 }
 
-/// One step's decision.
+/// One step's decision of the PID.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Step {
     pub status: Status,
@@ -51,24 +51,6 @@ pub struct Step {
     /// The errors the command was made on (the last valid segment's; 0 before any).
     pub eh: f64,
     pub ev: f64,
-}
-
-impl Step {
-    /// As a `controller/action` message.
-    pub fn action(&self, controller: &str) -> ControllerAction {
-        ControllerAction {
-            header: Default::default(),
-            controller: controller.to_owned(),
-            action: ControllerAction::ACTION_CONTINUOUS,
-            forward_mps: self.command.forward_mps as f32,
-            left_mps: self.command.left_mps as f32,
-            up_mps: self.command.up_mps as f32,
-            eh: self.eh as f32,
-            ev: self.ev as f32,
-            smoke_visible: self.status == Status::Tracking,
-            inference_ms: 0.0,
-        }
-    }
 }
 
 /// The newest segment the controller holds.
@@ -120,9 +102,9 @@ impl Tracker {
         self.params = params;
     }
 
-    /// The active controller's name (`controller/action`'s `controller`).
-    pub fn controller(&self) -> &str {
-        &self.params.controller
+    /// The speed limits every command is clamped to.
+    pub fn limits(&self) -> Limits {
+        self.pid.limits
     }
 
     /// Takes a segment. Refuses malformed ones and ones older than the newest held.
@@ -152,9 +134,8 @@ impl Tracker {
         self.lost_since_ns.map_or(0, |t| now_ns - t)
     }
 
-    /// Checks a mask (mono8, `mask_side` square, 0/255 only). The PID tracks on the segment;
-    /// the mask is the DRL policy's input, checked here so that a bad one shows in the
-    /// diagnostics.
+    /// Checks a mask (mono8, `mask_side` square, 0/255 only): the DRL policy's input, refused
+    /// here with the reason before it reaches the policy.
     pub fn check_mask(&self, m: &Image) -> Result<(), InputError> {
         let side = self.params.mask_side as u32;
         let fail = |why: String| Err(InputError::Mask(why));
@@ -197,21 +178,6 @@ impl Tracker {
             Status::NoInput => hover,
         };
         Step { status, command, eh, ev }
-    }
-
-    /// The `controller/select` service. Only the PID exists so far: `drl` and `auto` are
-    /// refused, saying so.
-    pub fn select(&mut self, name: &str) -> SelectControllerResponse {
-        let active = self.params.controller.clone();
-        match name {
-            "pid" => SelectControllerResponse { success: true, message: "pid active".into(), active },
-            "drl" | "auto" => SelectControllerResponse {
-                success: false,
-                message: format!("{name}: not available — this build has no PPO policy controller yet; {active} stays active"),
-                active,
-            },
-            other => SelectControllerResponse { success: false, message: format!("unknown controller '{other}': expected pid, drl or auto"), active },
-        }
     }
 }
 

@@ -1,9 +1,9 @@
-//! The controller's logic driven directly: tracking, smoke lost, no input, bad input, select.
+//! The PID tracker's logic driven directly: tracking, smoke lost, no input, bad input, parameters.
 use plume_controller::params::ControllerParams;
 use plume_controller::pid::BodyVelocity;
 use plume_controller::tracker::{InputError, Status, Tracker};
 use plume_interfaces::builtin_interfaces::Time;
-use plume_interfaces::plume_msgs::{ControllerAction, SmokeSegment};
+use plume_interfaces::plume_msgs::SmokeSegment;
 use plume_interfaces::sensor_msgs::Image;
 use plume_interfaces::std_msgs::Header;
 use plume_runtime::NodeParams;
@@ -50,9 +50,7 @@ fn tracks_a_valid_segment_with_the_authors_gains() {
     assert_eq!(s.status, Status::Tracking);
     // eh = 0.2 → left −0.6; ev = 0.1 → up 0.5; forward 1.
     assert!(close(s.command, BodyVelocity { forward_mps: 1.0, left_mps: -0.6, up_mps: 0.5 }), "{s:?}");
-    let a = s.action("pid");
-    assert_eq!((a.controller.as_str(), a.action, a.smoke_visible), ("pid", ControllerAction::ACTION_CONTINUOUS, true));
-    assert!((a.eh - 0.2).abs() < 1e-6 && (a.ev - 0.1).abs() < 1e-6);
+    assert!((s.eh - 0.2).abs() < 1e-6 && (s.ev - 0.1).abs() < 1e-6);
 }
 
 #[test]
@@ -65,7 +63,6 @@ fn smoke_lost_goes_slow_forward_on_the_last_estimate_however_long_and_recovers()
     let lost = t.step(10 * S + S / 30 + S / 4);
     assert!(matches!(lost.status, Status::Lost { for_s } if (for_s - 0.25).abs() < 1e-6), "{lost:?}");
     assert!(close(lost.command, BodyVelocity { forward_mps: p.lost.forward_mps, left_mps: tracking.left_mps, up_mps: tracking.up_mps }), "{lost:?}");
-    assert!(!lost.action("pid").smoke_visible);
     // Invalid segments keep coming: past the authors' 2 s it still goes slow forward (ending the
     // run is the supervisor's call).
     for k in 2..=70 {
@@ -165,26 +162,16 @@ fn masks_are_checked() {
 }
 
 #[test]
-fn select_keeps_pid_and_says_drl_is_not_available() {
-    let mut t = Tracker::new(ControllerParams::default());
-    let r = t.select("pid");
-    assert!(r.success && r.active == "pid", "{r:?}");
-    for name in ["drl", "auto"] {
-        let r = t.select(name);
-        assert!(!r.success && r.active == "pid" && r.message.contains("not available"), "{r:?}");
-    }
-    let r = t.select("ppo");
-    assert!(!r.success && r.message.contains("unknown controller 'ppo'"), "{r:?}");
-}
-
-#[test]
-fn parameters_refuse_an_unavailable_controller() {
+fn parameters_name_the_controller_and_the_hysteresis() {
     let mut p = ControllerParams::default();
     assert!(p.validate().is_ok());
-    p.controller = "drl".into();
-    let (key, why) = p.validate().unwrap_err();
-    assert_eq!(key, "controller");
-    assert!(why.contains("not available"), "{why}");
+    for name in ["drl", "auto"] {
+        p.controller = name.into();
+        assert!(p.validate().is_ok(), "{name}: the policy file is checked when the node loads it");
+    }
     p.controller = "fuzzy".into();
     assert!(p.validate().unwrap_err().1.contains("'fuzzy'"));
+    let mut p = ControllerParams::default();
+    p.auto.pid_below = p.auto.drl_above + 0.01;
+    assert_eq!(p.validate().unwrap_err().0, "auto.pid_below");
 }

@@ -62,7 +62,7 @@ fn run(mut node: RosNode<SupervisorParams>) -> anyhow::Result<()> {
         Ok::<_, String>(())
     })?;
     ex.subscribe(&mut node, &names::CONTROLLER_ACTION, Delivery::Newest, |a: &mut App, m: ControllerAction, _: &mut Ctx| {
-        a.logic.on_controller(&m.controller);
+        a.logic.on_controller(&m);
         Ok::<_, String>(())
     })?;
     ex.serve::<Trigger, _>(&mut node, &names::SRV_SUPERVISOR_START, |a: &mut App, _, _| {

@@ -9,7 +9,7 @@
 use plume_interfaces::diagnostic_msgs::DiagnosticStatus;
 use plume_interfaces::geometry_msgs::{PoseStamped, Twist, TwistStamped};
 use plume_interfaces::mavros_msgs::{MountControl, State as FcuState};
-use plume_interfaces::plume_msgs::{MissionState, SmokeSegment};
+use plume_interfaces::plume_msgs::{ControllerAction, MissionState, SmokeSegment};
 use plume_interfaces::std_srvs::TriggerResponse;
 use plume_runtime::diagnostics::{kv, RateMonitor};
 
@@ -124,8 +124,12 @@ impl SupervisorNode {
         Ok(self.step(now_ns, true))
     }
 
-    pub fn on_controller(&mut self, name: &str) {
-        self.sup.on_controller(name);
+    /// `controller/action`: the active controller and why; a change is published with the next
+    /// step's `supervisor/state`.
+    pub fn on_controller(&mut self, a: &ControllerAction) {
+        if self.sup.on_controller(a) {
+            self.next_state_ns = i64::MIN;
+        }
     }
 
     pub fn start(&mut self) -> TriggerResponse {

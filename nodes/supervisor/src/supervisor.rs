@@ -5,7 +5,7 @@
 //! in a guided mode with the link up.
 use plume_interfaces::geometry_msgs::{PoseStamped, Twist, TwistStamped, Vector3};
 use plume_interfaces::mavros_msgs::{MountControl, State as FcuState};
-use plume_interfaces::plume_msgs::{MissionState, SmokeSegment};
+use plume_interfaces::plume_msgs::{ControllerAction, MissionState, SmokeSegment};
 use plume_interfaces::std_srvs::TriggerResponse;
 
 use crate::machine::{fire, next, Event, State};
@@ -67,6 +67,7 @@ pub struct Supervisor {
     /// Newest controller command: when received, and the body-frame twist.
     command: Option<(i64, Twist)>,
     controller: String,
+    controller_reason: String,
 }
 
 impl Supervisor {
@@ -86,6 +87,7 @@ impl Supervisor {
             lost_since_ns: None,
             command: None,
             controller: String::new(),
+            controller_reason: String::new(),
         }
     }
 
@@ -146,9 +148,15 @@ impl Supervisor {
         Ok(())
     }
 
-    /// The controller's name as `controller/action` gives it.
-    pub fn on_controller(&mut self, name: &str) {
-        name.clone_into(&mut self.controller);
+    /// The active controller as `controller/action` gives it: `pid` or `drl`, `auto(pid)` or
+    /// `auto(drl)` when the operator chose `auto`, and why it is the active one. True when either
+    /// changed.
+    pub fn on_controller(&mut self, a: &ControllerAction) -> bool {
+        let label = if a.mode == "auto" { format!("auto({})", a.controller) } else { a.controller.clone() };
+        let changed = label != self.controller || a.switch_reason != self.controller_reason;
+        self.controller = label;
+        a.switch_reason.clone_into(&mut self.controller_reason);
+        changed
     }
 
     /// `supervisor/start`: begins a run from IDLE or DONE (on the next step).
@@ -329,6 +337,7 @@ impl Supervisor {
             smoke_visible: self.segment.is_some_and(|(_, v)| v),
             time_in_phase_s: ((now_ns - self.entered_ns) as f64 / NS) as f32,
             upwind_heading_rad: f32::NAN,
+            controller_reason: if tracking { self.controller_reason.clone() } else { String::new() },
         }
     }
 }

@@ -8,7 +8,7 @@ use mission_supervisor::supervisor::{Output, Supervisor};
 use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::geometry_msgs::{Point, Pose, PoseStamped, Quaternion, Twist, TwistStamped, Vector3};
 use plume_interfaces::mavros_msgs::{MountControl, State as FcuState};
-use plume_interfaces::plume_msgs::{MissionState, SmokeSegment};
+use plume_interfaces::plume_msgs::{ControllerAction, MissionState, SmokeSegment};
 use plume_interfaces::std_msgs::Header;
 
 const MS: i64 = 1_000_000;
@@ -69,7 +69,7 @@ impl World {
                 let c =
                     TwistStamped { header: Header::new(Time::from_nanos(t), "base_link"), twist: Twist { linear: self.command, angular: Vector3::default() } };
                 self.sup.on_command(&c, t).unwrap();
-                self.sup.on_controller("pid");
+                self.sup.on_controller(&ControllerAction { controller: "pid".into(), mode: "pid".into(), ..Default::default() });
             }
             if t % (50 * MS) == 0 {
                 out.push((t, self.sup.tick(t)));
@@ -304,4 +304,17 @@ fn autostart_and_determinism() {
     let started = a.iter().find_map(|(_, o)| o.transition.clone()).unwrap();
     assert_eq!((started.event, started.reason.as_str()), (Event::Start, "started by autostart"));
     assert_eq!(a, trace(), "same inputs, same outputs");
+}
+
+#[test]
+fn the_state_names_the_active_controller_and_why() {
+    let mut sup = Supervisor::new(SupervisorParams::default(), 0);
+    let auto = |active: &str, why: &str| ControllerAction { controller: active.into(), mode: "auto".into(), switch_reason: why.into(), ..Default::default() };
+    assert!(sup.on_controller(&auto("pid", "operator selected auto (pid active)")));
+    assert!(!sup.on_controller(&auto("pid", "operator selected auto (pid active)")), "nothing new");
+    assert!(sup.on_controller(&auto("drl", "auto: plume unsteady")));
+    // outside the in-plume phase the state leaves the controller out
+    let m = sup.state_msg(0);
+    assert_eq!((m.controller.as_str(), m.controller_reason.as_str()), ("", ""));
+    assert_eq!(sup.state(), State::Idle);
 }

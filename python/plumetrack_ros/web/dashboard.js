@@ -95,6 +95,18 @@ function onState(m) {
   $("ctl-command").textContent = c ? `fwd ${fmt(c.command_mps[0], 2)}, left ${fmt(c.command_mps[1], 2)}, up ${fmt(c.command_mps[2], 2)} m/s` : "—";
   $("ctl-errors").textContent = a ? `eh ${fmt(a.eh, 3)}, ev ${fmt(a.ev, 3)}` : "—";
   $("ctl-inference").textContent = a ? fmt(a.inference_ms, 1, " ms") : "—";
+  $("ctl-reason").textContent = a && a.switch_reason ? a.switch_reason : "—";
+  const probs = $("ctl-probs");
+  probs.replaceChildren(...(a && a.probabilities && a.probabilities.length ? a.probabilities : []).map((p, i) => {
+    const tr = document.createElement("tr"), th = document.createElement("th"), td = document.createElement("td");
+    const bar = document.createElement("span");
+    th.textContent = ACTIONS[i];
+    bar.className = "bar" + (i === a.action ? " chosen" : "");
+    bar.style.width = `${Math.round(100 * Math.max(0, Math.min(1, p || 0)))}%`;
+    td.append(bar, ` ${fmt(p, 2)}`);
+    tr.append(th, td);
+    return tr;
+  }));
   document.querySelectorAll("button.select").forEach((btn) => {
     btn.classList.toggle("active", !!(mi && mi.controller && mi.controller.startsWith(btn.dataset.controller)));
   });

@@ -9,7 +9,7 @@ uint8 ACTION_DOWN=6
 # for the PID controller, which has no discrete action
 uint8 ACTION_CONTINUOUS=255
 std_msgs/Header header
-# "pid" or "drl"
+# the controller that made this command: "pid" or "drl"
 string controller
 uint8 action
 # body-frame FLU velocity command, m/s
@@ -22,3 +22,9 @@ float32 ev
 bool smoke_visible
 # policy inference time (DRL), milliseconds; 0 for PID
 float32 inference_ms
+# what the operator selected: "pid", "drl" or "auto" (which then picks `controller`)
+string mode
+# the policy's probability of each action, indexed by ACTION_* (DRL); empty for PID
+float32[] probabilities
+# why `controller` is the active one: the last switch's reason (operator, auto's signal, a policy failure)
+string switch_reason

@@ -28,3 +28,5 @@ bool smoke_visible
 float32 time_in_phase_s
 # heading the vehicle faces to look upwind (ENU, radians); NaN until surveyed
 float32 upwind_heading_rad
+# why the controller is the one it is (controller/action's switch_reason); empty outside the in-plume phase
+string controller_reason

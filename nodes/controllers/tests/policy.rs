@@ -1,0 +1,37 @@
+//! The errors a policy file that is missing or not a policy gets, and a library that is not there.
+use std::path::{Path, PathBuf};
+
+use plume_controller::policy::{OnnxPolicy, Policy, PolicyError};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+/// The library setup.sh installs (scripts/test.sh also exports ORT_DYLIB_PATH).
+fn library() -> String {
+    std::env::var("ORT_DYLIB_PATH").unwrap_or_else(|_| root().join(".local/lib/libonnxruntime.so.1.31.1").display().to_string())
+}
+
+#[test]
+fn a_missing_or_foreign_file_is_named() {
+    let e = OnnxPolicy::load(&library(), Path::new("/nonexistent/policy.onnx")).err().unwrap();
+    assert!(matches!(e, PolicyError::Missing(_)) && e.to_string().contains("scripts/train_ppo.py"), "{e}");
+    // a YOLOv8 export is an ONNX model but not a policy
+    let e = OnnxPolicy::load(&library(), &root().join("tests/fixtures/models/tiny_seg.onnx")).err().unwrap();
+    assert!(matches!(e, PolicyError::NotPolicy { .. }) && e.to_string().contains("uint8"), "{e}");
+    let e = OnnxPolicy::load("/nonexistent/libonnxruntime.so", &root().join("tests/fixtures/models/tiny_seg.onnx")).err().unwrap();
+    assert!(e.to_string().contains("/nonexistent/libonnxruntime.so"), "{e}");
+}
+
+#[test]
+fn a_policy_file_gives_its_input_and_probabilities() {
+    // the fixture steers toward the smoke (scripts/make_test_models.py)
+    let mut p = OnnxPolicy::load(&library(), &root().join("tests/fixtures/models/tiny_policy.onnx")).unwrap();
+    assert_eq!(p.input(), (2, 16));
+    let left: Vec<u8> = (0..2 * 16 * 16).map(|i| if i % 16 < 6 { 255 } else { 0 }).collect();
+    let probs = p.probabilities(&left).unwrap();
+    assert!((probs.iter().sum::<f32>() - 1.0).abs() < 1e-5, "{probs:?}");
+    assert_eq!(plume_controller::drl::arg_max(&probs), plume_tracking::drl::Action::Left, "{probs:?}");
+    let e = p.probabilities(&left[..100]).unwrap_err().to_string();
+    assert!(e.contains("observation of 100 bytes, expected 512"), "{e}");
+}
