@@ -37,9 +37,9 @@
       vertical_mps: 2.0          # up / down
       min_area_fraction: 0.001953125  # a mask shows smoke from 200 px of 320 x 320 (as in training)
     auto:
-      window_s: 5.0              # unsteadiness signal: sd of the segments' eh over this window
-      drl_above: 0.08            # pid active: hand over to the policy above this
-      pid_below: 0.04            # policy active: hand back to the pid below this
+      window_s: 5.0              # unsteadiness signal: RMS of the segments' eh over this window (no smoke: 0.5)
+      drl_above: 0.22            # pid active: hand over to the policy above this (UH's median under the pid: 0.25)
+      pid_below: 0.12            # policy active: hand back to the pid below this (S's: 0.06-0.10)
       min_dwell_s: 5.0           # least time between two switches
     switch_blend_s: 0.5          # a switch ramps the command from the old controller's over this long
     onnxruntime:

@@ -214,10 +214,11 @@ def test_select_pid_drl_auto_pid_switches_bumplessly_over_dds(graph):
     assert biggest < 0.5, (biggest, lefts)
     rates = feed(e["seg"], lambda: segment(0.8, 0.5), 1.0, e["cmd"])
     assert len(rates) >= 18, f"{len(rates)} commands in 1 s: 20 Hz kept by the repeats between the policy's 10 Hz"
-    # auto from the policy; the eh of the segments is steady (sd 0): back to the PID after the dwell
+    # auto from the policy; the segments hold the plume in the centre (eh 0): back to the PID
+    # after the dwell
     r = client.call({"controller": "auto"})
     assert r["success"] and r["active"] == "auto(drl)", r
-    actions = fly(e, 4.0, 0.8, range(0, 100))
+    actions = fly(e, 4.0, 0.5, range(0, 100))
     assert actions[-1]["controller"] == "pid" and actions[-1]["mode"] == "auto", actions[-1]
     assert actions[-1]["switch_reason"].startswith("auto: plume steady"), actions[-1]
     assert node.wait_for("auto(drl) -> auto(pid): auto: plume steady", 2), node.text()

@@ -168,7 +168,7 @@ impl ControllerNode {
         }
     }
 
-    /// `auto`'s unsteadiness signal now (the sd of eh over `auto.window_s`), once defined.
+    /// `auto`'s unsteadiness signal now (the RMS of eh over `auto.window_s`), once defined.
     pub fn unsteadiness(&self) -> Option<f64> {
         self.unsteadiness.value()
     }
@@ -285,9 +285,7 @@ impl ControllerNode {
     pub fn on_segment(&mut self, s: &SmokeSegment, now_ns: i64) -> Result<Option<Step>, InputError> {
         self.segments += 1;
         self.tracker.on_segment(s).map_err(|e| self.refuse(e))?;
-        if s.valid {
-            self.unsteadiness.add(s.header.stamp.as_nanos(), f64::from(s.eh), self.params.auto.window_s);
-        }
+        self.unsteadiness.add(s.header.stamp.as_nanos(), s.valid.then_some(f64::from(s.eh)), self.params.auto.window_s);
         if self.mode == Mode::Auto {
             if let Some(sw) = auto_choice(&self.params.auto, self.active, self.unsteadiness.value(), self.since_switch_s(now_ns)) {
                 self.switch(sw.to, sw.reason, now_ns);
@@ -404,7 +402,7 @@ impl ControllerNode {
                 kv("controller", self.label()),
                 kv("switch reason", self.reason.clone()),
                 kv("status", step.status.name()),
-                kv("unsteadiness (sd of eh)", self.unsteadiness.value().map_or("—".into(), |v| format!("{v:.3}"))),
+                kv("unsteadiness (RMS of eh)", self.unsteadiness.value().map_or("—".into(), |v| format!("{v:.3}"))),
                 kv("policy", if self.drl.is_some() { self.params.drl.model.clone() } else { format!("none ({})", self.drl_unavailable) }),
                 kv("policy decisions", self.decisions.to_string()),
                 kv("policy inference ms p50", pct(0.5)),
@@ -664,12 +662,12 @@ mod tests {
         // 2.4 m/s over 0.5 s in commands 50 ms apart or less: at most a tenth of it per command
         assert!(biggest <= 0.241, "a step of {biggest} m/s in {steps:?}");
         assert_eq!(n.action(&cmds.last().unwrap().1).switch_reason, "operator selected drl");
-        // auto from the policy, on a steady plume (sd of eh 0): back to the PID after the dwell
+        // auto from the policy, on a plume held in the centre (eh 0): back to the PID after the dwell
         assert!(n.select("auto", t).success);
         assert_eq!(n.label(), "auto(drl)");
-        fly(&mut n, 7900 * MS, 0.2, &mut t, &mut cmds);
+        fly(&mut n, 7900 * MS, 0.5, &mut t, &mut cmds);
         assert_eq!(n.label(), "auto(drl)", "within the 5 s dwell");
-        fly(&mut n, 8200 * MS, 0.2, &mut t, &mut cmds);
+        fly(&mut n, 8200 * MS, 0.5, &mut t, &mut cmds);
         assert_eq!(n.label(), "auto(pid)");
         assert!(n.reason().starts_with("auto: plume steady"), "{}", n.reason());
         let a = n.action(&cmds.last().unwrap().1);

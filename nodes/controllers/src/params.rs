@@ -61,7 +61,8 @@ impl DrlParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct AutoParams {
-    /// Window of the unsteadiness signal (the standard deviation of the segments' eh), s.
+    /// Window of the unsteadiness signal (the RMS of the segments' eh, lost smoke counting as
+    /// 0.5), s.
     pub window_s: f64,
     /// With the PID active, switch to the policy when the signal rises above this.
     pub drl_above: f64,
@@ -73,8 +74,11 @@ pub struct AutoParams {
 }
 
 impl Default for AutoParams {
+    /// The thresholds from the signal's spread under the PID with ideal masks, seeds 101–103
+    /// (outside the evaluation's): median 0.06–0.10 in S, 0.11–0.17 in UL, 0.23–0.26 in UH and
+    /// U3D (docs/results.md).
     fn default() -> Self {
-        AutoParams { window_s: 5.0, drl_above: 0.08, pid_below: 0.04, min_dwell_s: 5.0 }
+        AutoParams { window_s: 5.0, drl_above: 0.22, pid_below: 0.12, min_dwell_s: 5.0 }
     }
 }
 
@@ -214,7 +218,7 @@ impl NodeParams for ControllerParams {
             speed("drl.lateral_max_mps", "clamp on the lateral speeds, m/s"),
             speed("drl.vertical_mps", "vertical speed of up/down, m/s"),
             ParamSpec::new("drl.min_area_fraction", "a mask counts as smoke from this fraction of the policy's input").double_range(0.0, 1.0).read_only(),
-            ParamSpec::new("auto.window_s", "window of the unsteadiness signal (sd of eh), s").double_range(0.5, 120.0),
+            ParamSpec::new("auto.window_s", "window of the unsteadiness signal (RMS of eh, lost smoke 0.5), s").double_range(0.5, 120.0),
             ParamSpec::new("auto.drl_above", "PID active: switch to the policy above this signal").double_range(0.0, 1.0),
             ParamSpec::new("auto.pid_below", "policy active: switch to the PID below this signal").double_range(0.0, 1.0),
             ParamSpec::new("auto.min_dwell_s", "least time between two switches, s").double_range(0.0, 600.0),

@@ -1,13 +1,19 @@
 //! Choosing between the PID and the policy: the operator's choice (`pid`, `drl`, `auto`), the
 //! `auto` rule, and the ramp that makes every switch bumpless.
 //!
-//! `auto` watches how unsteady the plume is from what perception sees: the standard deviation of
-//! the valid segments' eh over the last `auto.window_s`. A steady plume is tracked well by the PID
-//! (the paper's S and UL: PID and DRL within a point of each other); a plume that swings faster than
-//! the PID's lateral command follows makes eh spread (UH, U3D, where the paper's DRL is 16 points
-//! better). The PID hands over to the policy when the signal rises above `auto.drl_above`, and takes
-//! back when it falls below `auto.pid_below`; the gap between them (hysteresis) and a least time
-//! between switches (`auto.min_dwell_s`) keep it from chattering.
+//! `auto` watches how hard the plume is to keep in view from what perception sees: the RMS of the
+//! segments' eh over the last `auto.window_s`, a segment without smoke counting as the largest
+//! error ([`LOST_ERROR`]). A steady plume is tracked well by the PID (the paper's S and UL: PID and
+//! DRL within a point of each other): eh stays small. A plume that swings faster than the PID's
+//! lateral command follows leaves eh large and the smoke often out of view (UH, U3D, where the
+//! paper's DRL is 16 points better). The PID hands over to the policy when the signal rises above
+//! `auto.drl_above`, and takes back when it falls below `auto.pid_below`; the gap between them
+//! (hysteresis) and a least time between switches (`auto.min_dwell_s`) keep it from chattering.
+//!
+//! Measured before choosing this signal (docs/results.md): the standard deviation of the valid
+//! segments' eh under the PID does not tell S from UH (median 0.05 in S, 0.03 in UH over seeds
+//! 101–103), because in UH the smoke is out of view most of the time and the segments that remain
+//! are the few the PID still centres.
 use std::collections::VecDeque;
 
 use crate::params::AutoParams;
@@ -54,7 +60,11 @@ impl Mode {
     }
 }
 
-/// The standard deviation of eh over a sliding window of valid segments.
+/// The error a segment without smoke counts as: the plume at the image's edge, |eh| = 0.5.
+pub const LOST_ERROR: f64 = 0.5;
+
+/// The RMS of eh over a sliding window of segments, a segment without smoke counting as
+/// [`LOST_ERROR`].
 #[derive(Debug, Clone, Default)]
 pub struct Unsteadiness {
     samples: VecDeque<(i64, f64)>,
@@ -65,9 +75,9 @@ pub struct Unsteadiness {
 const MIN_SAMPLES: usize = 10;
 
 impl Unsteadiness {
-    /// A valid segment's eh at `t_ns`; samples older than `window_s` go.
-    pub fn add(&mut self, t_ns: i64, eh: f64, window_s: f64) {
-        self.samples.push_back((t_ns, eh));
+    /// A segment's eh at `t_ns` (`None`: no smoke in it); samples older than `window_s` go.
+    pub fn add(&mut self, t_ns: i64, eh: Option<f64>, window_s: f64) {
+        self.samples.push_back((t_ns, eh.unwrap_or(LOST_ERROR)));
         let oldest = t_ns - (window_s * 1e9) as i64;
         while self.samples.front().is_some_and(|(t, _)| *t < oldest) {
             self.samples.pop_front();
@@ -80,9 +90,7 @@ impl Unsteadiness {
         if n < MIN_SAMPLES {
             return None;
         }
-        let mean = self.samples.iter().map(|s| s.1).sum::<f64>() / n as f64;
-        let var = self.samples.iter().map(|s| (s.1 - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-        Some(var.sqrt())
+        Some((self.samples.iter().map(|s| s.1 * s.1).sum::<f64>() / n as f64).sqrt())
     }
 
     pub fn clear(&mut self) {
@@ -104,8 +112,8 @@ pub fn auto_choice(p: &AutoParams, active: Kind, signal: Option<f64>, since_swit
         return None;
     }
     match active {
-        Kind::Pid if s > p.drl_above => Some(Switch { to: Kind::Drl, reason: format!("auto: plume unsteady (sd of eh {s:.3} > drl_above {})", p.drl_above) }),
-        Kind::Drl if s < p.pid_below => Some(Switch { to: Kind::Pid, reason: format!("auto: plume steady (sd of eh {s:.3} < pid_below {})", p.pid_below) }),
+        Kind::Pid if s > p.drl_above => Some(Switch { to: Kind::Drl, reason: format!("auto: plume unsteady (RMS of eh {s:.3} > drl_above {})", p.drl_above) }),
+        Kind::Drl if s < p.pid_below => Some(Switch { to: Kind::Pid, reason: format!("auto: plume steady (RMS of eh {s:.3} < pid_below {})", p.pid_below) }),
         _ => None,
     }
 }
@@ -147,20 +155,24 @@ mod tests {
     const S: i64 = 1_000_000_000;
 
     #[test]
-    fn the_signal_is_the_spread_of_eh_over_the_window() {
+    fn the_signal_is_the_rms_of_eh_over_the_window_with_lost_smoke_the_largest_error() {
         let mut u = Unsteadiness::default();
         for i in 0..9 {
-            u.add(i * S / 30, 0.1, 5.0);
+            u.add(i * S / 30, Some(0.0), 5.0);
         }
         assert_eq!(u.value(), None, "too few samples");
-        u.add(S, 0.1, 5.0);
-        assert!(u.value().unwrap() < 1e-12);
+        u.add(S, Some(0.0), 5.0);
+        assert_eq!(u.value(), Some(0.0));
         // alternating ±0.2 for 10 s: the first second's samples leave the 5 s window
         for i in 0..300 {
-            u.add(S + (i + 1) * S / 30, if i % 2 == 0 { 0.2 } else { -0.2 }, 5.0);
+            u.add(S + (i + 1) * S / 30, Some(if i % 2 == 0 { 0.2 } else { -0.2 }), 5.0);
         }
-        let v = u.value().unwrap();
-        assert!((v - 0.2).abs() < 0.002, "{v}");
+        assert!((u.value().unwrap() - 0.2).abs() < 1e-9);
+        // then smoke lost in every other segment: sqrt((0.2² + 0.5²) / 2)
+        for i in 0..300 {
+            u.add(11 * S + (i + 1) * S / 30, if i % 2 == 0 { Some(0.2) } else { None }, 5.0);
+        }
+        assert!((u.value().unwrap() - (0.145f64).sqrt()).abs() < 0.005, "{:?}", u.value());
     }
 
     #[test]
