@@ -14,7 +14,7 @@
 #   --camera-folder DIR  image_folder_camera publishes DIR's .png frames (30 Hz, looping) as camera/image_raw
 #   --camera external    another camera driver publishes camera/image_raw (rgb8/bgr8, e.g. a ROS 2
 #                        v4l2_camera or usb_cam node on a machine with ROS 2)
-#   --controller pid     the in-plume controller
+#   --controller pid     the in-plume controller: pid, drl (the PPO policy) or auto
 #   --autostart          start the mission at launch (else: python -m plumetrack_ros.mission start)
 #   --duration S         end the run S seconds after tracking began (default 0: no limit)
 #   --bag                record masks, segments, commands, states and pose to OUT/bag
@@ -47,7 +47,7 @@ done
 [[ -n $fcu_url ]] || { echo "launch_drone: --fcu-url is required" >&2; usage; }
 [[ -n $camera ]] || { echo "launch_drone: a camera is required: --camera-folder DIR or --camera external" >&2; usage; }
 [[ $camera == external || -d $camera ]] || { echo "launch_drone: no folder $camera" >&2; exit 2; }
-[[ $controller == pid ]] || { echo "launch_drone: controller $controller not available (pid only: the DRL controller is not in this build)" >&2; exit 2; }
+[[ $controller =~ ^(pid|drl|auto)$ ]] || { echo "launch_drone: --controller wants pid, drl or auto, got '$controller'" >&2; exit 2; }
 [[ $duration =~ ^[0-9]+([.][0-9]+)?$ ]] || { echo "launch_drone: --duration wants seconds, got $duration" >&2; exit 2; }
 out=${out:-runs/drone-$(date +%Y%m%d-%H%M%S)}
 

@@ -4,7 +4,7 @@
 # pilot hands it over in GUIDED; it tracks the plume until the duration, the source, or smoke lost
 # for 2 s. Then everything is stopped cleanly and the run's metrics printed.
 #
-#   scripts/launch_sim.sh --scenario S --controller pid --duration 60 [--out runs/S-pid] [--seed 1] [--bag]
+#   scripts/launch_sim.sh --scenario S --controller pid|drl|auto --duration 60 [--out runs/S-pid] [--seed 1] [--bag]
 #                         [--scenario-file my_wind.yaml]   (any wind in the params/scenarios format, instead of --scenario)
 #                         [--random-start]   (the start drawn from --seed as plume_eval draws it: start.* in params/sim.yaml)
 #                         [--model my_seg.onnx]   (a segmentation model in place of the shipped one)
@@ -60,7 +60,7 @@ else
   [[ -f params/scenarios/$scenario.yaml ]] || { echo "launch_sim: no scenario $scenario (params/scenarios: $(cd params/scenarios && ls | sed 's/.yaml//' | tr '\n' ' '); or --scenario-file PATH)" >&2; exit 2; }
   scenario_file=params/scenarios/$scenario.yaml
 fi
-[[ $controller == pid ]] || { echo "launch_sim: controller $controller not available (pid only: the DRL controller is not in this build)" >&2; exit 2; }
+[[ $controller =~ ^(pid|drl|auto)$ ]] || { echo "launch_sim: --controller wants pid, drl or auto, got '$controller'" >&2; exit 2; }
 [[ $duration =~ ^[0-9]+([.][0-9]+)?$ ]] || { echo "launch_sim: --duration wants seconds, got $duration" >&2; exit 2; }
 [[ $seed =~ ^[0-9]+$ ]] || { echo "launch_sim: --seed wants a non-negative integer, got $seed" >&2; exit 2; }
 [[ -z $dashboard || $dashboard =~ ^[0-9]+$ ]] || { echo "launch_sim: --dashboard wants a TCP port, got $dashboard" >&2; exit 2; }

@@ -5,7 +5,9 @@ plume_controller, mission_supervisor) flies 60 s runs handed over in GUIDED.
   60 s: the drone stays inside the plume (t_R >= 80 %) and the run ends by its duration;
 - scenario UH (the unsteady wind), from the default start 40 m downwind: the run completes
   without a failsafe (it reaches the source); with --dashboard, the page at the URL the launch
-  prints answers during the run, and its websocket shows the mission tracking.
+  prints answers during the run, and its websocket shows the mission tracking;
+- scenario UH with the shipped PPO policy (--controller drl), 30 s: the policy flies it (its
+  decisions in controller/action), the supervisor's state names it, and no failsafe.
 Each run's report.json, timeseries.csv, topdown.png and logs are checked to exist."""
 import json
 import re
@@ -19,10 +21,10 @@ from conftest import ROOT
 from plumetrack_ros.testing import free_tcp_port
 
 
-def launch(tmp_path, scenario: str, *extra: str, duration: int = 60, on_line=None):
+def launch(tmp_path, scenario: str, *extra: str, duration: int = 60, on_line=None, controller: str = "pid"):
     """Runs launch_sim.sh; ``on_line(line)`` sees each line of its output as it comes."""
     out = tmp_path / f"run_{scenario}"
-    p = subprocess.Popen([str(ROOT / "scripts" / "launch_sim.sh"), "--scenario", scenario, "--controller", "pid", "--duration", str(duration),
+    p = subprocess.Popen([str(ROOT / "scripts" / "launch_sim.sh"), "--scenario", scenario, "--controller", controller, "--duration", str(duration),
                           "--out", str(out), *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines = []
     reader = threading.Thread(target=lambda: [(lines.append(ln), on_line and on_line(ln)) for ln in p.stdout], daemon=True)
@@ -92,3 +94,15 @@ def test_a_60_s_tracking_run(isolated_net, tmp_path, scenario):
         log = (out / "launch.log").read_text()
         assert "DONE (duration of 60.0 s reached)" in log, log
         assert report["metrics"]["t_r_pct"] >= 80.0, report["metrics"]
+
+
+def test_a_drl_run_flies_the_shipped_policy(isolated_net, tmp_path):
+    r, out, report = launch(tmp_path, "UH", controller="drl", duration=30)
+    assert r.returncode == 0, f"{r.stdout}\n{r.stderr}"
+    assert "FAILSAFE" not in r.stdout
+    assert report is not None and report["controller"] == "drl", r.stdout
+    assert report["samples"] >= 50, report["samples"]
+    ctl = (out / "logs" / "plume_controller.log").read_text()
+    assert "policy models/ppo_policy.onnx: 3 masks of 64x64, decisions at 10 Hz (arg-max)" in ctl, ctl
+    assert "drl: tracking" in ctl, ctl
+    assert "policy failed" not in ctl and "panicked" not in ctl, ctl

@@ -89,3 +89,33 @@ def test_the_harness_agrees_with_the_process_graph(isolated_net, tmp_path):
     assert r.returncode == 0, f"{r.stdout}\n{r.stderr}"
     (row,) = json.loads((tmp_path / "agreement.json").read_text())
     assert row["agree"] and row["scenario"] == "S", row
+
+
+def test_mask_fidelity_compares_the_models_masks_with_the_ground_truth(tmp_path):
+    r = plume_eval("--scenario", "UH", "--seeds", "1", "--duration", "6", "--mask-fidelity", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    f = json.loads((tmp_path / "mask_fidelity.json").read_text())
+    assert f["mask_side"] == 320
+    p = f["pooled"]
+    assert p["frames"] >= 170 and p["truth_seen"] >= 0.9 * p["frames"], p
+    assert 0.5 < p["iou_pooled"] <= 1.0 and 0.0 <= p["miss_rate"] < 0.2, p
+    assert abs(p["boundary_px_mean"]) < 10 and p["boundary_px_sd"] >= 0, p
+    assert "mask fidelity over" in r.stdout
+    r = plume_eval("--mask-fidelity", "--perception", "ideal")
+    assert r.returncode == 2 and "needs --perception model" in r.stderr, r.stderr
+
+
+def test_one_seed_of_uh_with_each_controller(tmp_path):
+    r = plume_eval("--scenario", "UH", "--seeds", "1", "--duration", "20", "--controller", "pid", "--controller", "drl",
+                   "--controller", "auto", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    for row in ("| UH | PID | 1 |", "| UH | DRL | 1 |", "| UH | AUTO | 1 |", "| UH | DRL (paper) | 5 |"):
+        assert row in r.stdout, r.stdout
+    runs = json.loads((tmp_path / "results.json").read_text())["runs"]
+    assert [x["controller"] for x in runs] == ["pid", "drl", "auto"]
+    for x in runs:
+        assert x["perception"] == "model" and x["observer"]["summary"]["t_r_pct"] is not None, x["controller"]
+        assert x["unsteadiness"], f"{x['controller']}: auto's signal is recorded for every controller"
+    assert runs[0]["switches"] == [] and runs[1]["switches"] == []
+    for t, frm, to, why in runs[2]["switches"]:
+        assert frm.startswith("auto(") and to.startswith("auto(") and why.startswith("auto: "), (t, frm, to, why)

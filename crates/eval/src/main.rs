@@ -3,7 +3,7 @@
 //!   plume_eval [--scenario S|UL|UH|U3D ...] [--scenario-file PATH ...] [--seeds N | --seed-list 1,2,3]
 //!              [--controller pid ...] [--perception model|ideal] [--model PATH] [--duration S]
 //!              [--latency-ms MS] [--handover-s S] [--fixed-start] [--jobs N] [--params DIR] [--sim-param NAME:=VALUE ...]
-//!              [--mask-fidelity] [--out DIR]
+//!              [--policy PATH] [--mask-fidelity] [--out DIR]
 //!   plume_eval --check-scenario PATH     (checks a scenario file; prints its name, or one line naming the file and key)
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -26,7 +26,7 @@ const DEFAULT_LATENCY_MS: f64 = 50.0;
 
 const USAGE: &str = "usage: plume_eval [--scenario NAME ...] [--scenario-file PATH ...] [--seeds N | --seed-list A,B,...] \
 [--controller pid ...] [--perception model|ideal] [--model PATH] [--duration S] [--latency-ms MS] [--handover-s S] [--fixed-start] \
-[--jobs N] [--params DIR] [--sim-param NAME:=VALUE ...] [--mask-fidelity] [--out DIR] | --check-scenario PATH";
+[--jobs N] [--params DIR] [--sim-param NAME:=VALUE ...] [--policy PATH] [--mask-fidelity] [--out DIR] | --check-scenario PATH";
 
 struct Args {
     scenarios: Vec<String>,
@@ -45,6 +45,8 @@ struct Args {
     out: Option<PathBuf>,
     check: Option<PathBuf>,
     mask_fidelity: bool,
+    /// The PPO policy for drl and auto (plume_controller's drl.model).
+    policy: Option<String>,
 }
 
 fn number<T: std::str::FromStr>(flag: &str, v: &str) -> anyhow::Result<T> {
@@ -69,6 +71,7 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
         out: None,
         check: None,
         mask_fidelity: false,
+        policy: None,
     };
     let mut it = argv.iter();
     while let Some(flag) = it.next() {
@@ -101,6 +104,7 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
             "--out" => a.out = Some(PathBuf::from(value()?)),
             "--check-scenario" => a.check = Some(PathBuf::from(value()?)),
             "--mask-fidelity" => a.mask_fidelity = true,
+            "--policy" => a.policy = Some(value()?),
             "-h" | "--help" => {
                 println!("{USAGE}");
                 std::process::exit(0);
@@ -194,7 +198,11 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
             if a.handover_s > 0.0 && sim.autopilot.flavour != plume_sim::autopilot::Flavour::Ardupilot {
                 bail!("--handover-s: the pilot's hand-over is simulated for the ardupilot flavour only");
             }
-            let controller = files.controller_params(&[("controller".to_owned(), ParamValue::String(ctrl.clone()))])?;
+            let mut ctrl_overrides = vec![("controller".to_owned(), ParamValue::String(ctrl.clone()))];
+            if let Some(p) = &a.policy {
+                ctrl_overrides.push(("drl.model".to_owned(), ParamValue::String(p.clone())));
+            }
+            let controller = files.controller_params(&ctrl_overrides)?;
             let supervisor = files.supervisor_params(&[("duration_s".to_owned(), ParamValue::Double(a.duration_s))])?;
             let setup = RunSetup { sim, controller, supervisor, latency_s: a.latency_ms * 1e-3, handover_s: a.handover_s, mask_fidelity: a.mask_fidelity };
             for &seed in &a.seeds {
@@ -260,6 +268,7 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
             "model": match &choice { PerceptionChoice::Model { path, .. } => Some(path.clone()), PerceptionChoice::Ideal { .. } => None },
             "duration_s": a.duration_s,
             "latency_ms": a.latency_ms,
+            "policy": a.controllers.iter().any(|c| c != "pid").then(|| jobs.first().map(|j| j.setup.controller.drl.model.clone())).flatten(),
             "handover_s": a.handover_s,
             "fixed_start": a.fixed_start,
             "start": jobs.first().map(|j| &j.setup.sim.start),
