@@ -45,7 +45,7 @@ from pathlib import Path
 import numpy as np
 
 from . import names
-from .serving import check_bind, interrupt_on_signals, is_loopback
+from .serving import check_bind, interrupt_on_signals, is_loopback, run_until_signalled
 from .images import ImageError, mask_like, parse_image, to_rgb
 from .status import STALE_S, Monitor, finite, json_ready
 
@@ -522,7 +522,9 @@ async def serve(side: RosSide, access: Access, host: str, port: int, ready=None,
         except RuntimeError:  # the loop has closed: shutting down
             pass
 
-    opts = {"process_request": process_request, "max_size": 2 ** 16, "ping_interval": 5}
+    # close_timeout: at shutdown, a page that does not answer the closing handshake is dropped
+    # after 2 s rather than websockets' 10
+    opts = {"process_request": process_request, "max_size": 2 ** 16, "ping_interval": 5, "close_timeout": 2}
     async with (unix_serve(handler, unix, **opts) if unix else ws_serve(handler, host, port, **opts)):
         side.deliver = deliver
         if ready is not None:
@@ -569,8 +571,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"plumetrack dashboard: {side.ros.BACKEND}, namespace {a.ns or '/'}; open {url}", flush=True)
 
     try:
-        asyncio.run(serve(side, access, a.host, a.port, ready, a.unix))
-    except KeyboardInterrupt:
+        run_until_signalled(serve(side, access, a.host, a.port, ready, a.unix))
+    except KeyboardInterrupt:  # before the loop took the signals over
         pass
     except OSError as e:
         print(f"plumetrack dashboard: cannot serve on {a.unix or f'{a.host}:{a.port}'}: {e}", file=sys.stderr)

@@ -16,6 +16,8 @@ import ipaddress
 import os
 import signal
 import sys
+import threading
+from collections.abc import Coroutine
 
 
 def is_loopback(host: str) -> bool:
@@ -44,12 +46,49 @@ def check_bind(prog: str, host: str, allow_remote: bool, risk: str) -> int | Non
 def interrupt_on_signals() -> None:
     """SIGINT and SIGTERM raise KeyboardInterrupt in the main thread, whatever this process
     inherited: a non-interactive shell starts its background jobs with SIGINT ignored, and
-    Python then leaves it ignored (launch scripts stop their processes with SIGINT)."""
+    Python then leaves it ignored (launch scripts stop their processes with SIGINT). For start-up
+    only: once a loop runs, use :func:`run_until_signalled` or :func:`stop_on_signals`, since a
+    KeyboardInterrupt raised while a finaliser runs is printed and dropped ("Exception ignored
+    in ..."), and the process then ignores the signal (seen: a dashboard killed 10 s after SIGINT)."""
     def stop(signum, frame):
         raise KeyboardInterrupt(signal.Signals(signum).name)
 
     signal.signal(signal.SIGINT, stop)
     signal.signal(signal.SIGTERM, stop)
+
+
+def stop_on_signals() -> threading.Event:
+    """SIGINT and SIGTERM set the returned event, for a loop that checks it: a flag cannot be
+    lost where an exception can."""
+    stopped = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda signum, frame: stopped.set())
+    return stopped
+
+
+def run_until_signalled(main: Coroutine) -> bool:
+    """Runs ``main`` in a new event loop until it returns, or until SIGINT or SIGTERM cancels
+    it; True if a signal did. The signals are the loop's own (``add_signal_handler``): they
+    reach it through its wake-up pipe and act between callbacks, wherever the main thread was
+    when one came, so none is lost and nothing half-done is interrupted."""
+    async def until_signalled() -> bool:
+        loop, task = asyncio.get_running_loop(), asyncio.current_task()
+        got: list[int] = []
+
+        def cancel(sig: int) -> None:
+            got.append(sig)
+            task.cancel()
+
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, cancel, sig)
+        try:
+            await main
+        except asyncio.CancelledError:
+            if not got:
+                raise
+        return bool(got)
+
+    return asyncio.run(until_signalled())
 
 
 async def _pump(reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
@@ -117,8 +156,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"serving: --listen {a.listen}: a loopback HOST:PORT", file=sys.stderr)
         return 2
     try:
-        asyncio.run(forward(host, int(port), a.unix, a.while_pid,
-                            lambda: print(f"serving: 127.0.0.1:{port} -> {a.unix}", flush=True)))
+        run_until_signalled(forward(host, int(port), a.unix, a.while_pid,
+                                    lambda: print(f"serving: 127.0.0.1:{port} -> {a.unix}", flush=True)))
     except OSError as e:
         print(f"serving: cannot listen on {a.listen}: {e}", file=sys.stderr)
         return 2

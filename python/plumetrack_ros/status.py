@@ -243,15 +243,15 @@ def main(ns: str, wait_s: float, as_json: bool, watch_s: float = 0.0, until: lis
     """One look (listen ``wait_s``, print), or with ``watch_s`` a run followed for up to that
     long, or until the mission is in one of ``until``, with its summary written to ``out``."""
     from . import ros
-    from .serving import interrupt_on_signals
+    from .serving import stop_on_signals
 
-    interrupt_on_signals()  # a watch in a script's background stops on SIGINT/SIGTERM with its summary
+    stopped = stop_on_signals()  # a watch in a script's background stops on SIGINT/SIGTERM with its summary
     ros.rclpy.init()
     node = ros.rclpy.create_node("plumetrack_status")
     mon = Monitor(node, ns, extra=("SIM_METRICS",) if watch_s else (), history=None if watch_s else 50)
     if not watch_s:
         end = time.monotonic() + wait_s
-        while time.monotonic() < end:
+        while time.monotonic() < end and not stopped.is_set():
             ros.rclpy.spin_once(node, timeout_sec=0.05)
         s = mon.summary()
         node.destroy_node()
@@ -259,20 +259,17 @@ def main(ns: str, wait_s: float, as_json: bool, watch_s: float = 0.0, until: lis
         return 0 if s["link"] or s["mission"] else 1
     rec, end, next_sample, reached = RunRecord(mon), time.monotonic() + watch_s, 0.0, False
     seen_transitions = 0
-    try:
-        while time.monotonic() < end and not reached:
-            ros.rclpy.spin_once(node, timeout_sec=0.05)
-            now = time.monotonic()
-            if now >= next_sample:
-                rec.sample(now)
-                next_sample = now + 1.0
-            for t in list(mon.transitions)[seen_transitions:]:
-                print(f"{time.strftime('%H:%M:%S', time.localtime(t['t']))} {t['phase']}: {t['reason']}", flush=True)
-            seen_transitions = len(mon.transitions)
-            sup = mon.msg("SUPERVISOR_STATE")
-            reached = bool(until) and sup is not None and sup["phase_name"] in until
-    except KeyboardInterrupt:
-        pass
+    while time.monotonic() < end and not reached and not stopped.is_set():
+        ros.rclpy.spin_once(node, timeout_sec=0.05)
+        now = time.monotonic()
+        if now >= next_sample:
+            rec.sample(now)
+            next_sample = now + 1.0
+        for t in list(mon.transitions)[seen_transitions:]:
+            print(f"{time.strftime('%H:%M:%S', time.localtime(t['t']))} {t['phase']}: {t['reason']}", flush=True)
+        seen_transitions = len(mon.transitions)
+        sup = mon.msg("SUPERVISOR_STATE")
+        reached = bool(until) and sup is not None and sup["phase_name"] in until
     rec.sample()
     result = json_ready(rec.result())
     node.destroy_node()

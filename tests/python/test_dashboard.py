@@ -3,12 +3,14 @@ its access rules and commands as functions, then as processes in the private net
 refused websockets (no token, wrong token, another site's Origin, a rebinding Host) never reach
 the supervisor while an allowed one does; and a real browser (Debian's chromium driven by
 Playwright) watches a simulated run, sees the camera go stale, and aborts the mission."""
+import asyncio
 import base64
 import json
 import math
 import os
 import re
 import shutil
+import signal
 import socket
 import struct
 import subprocess
@@ -291,6 +293,30 @@ def test_a_dashboard_on_a_unix_socket_is_reached_through_the_relay(isolated_net,
         assert json.loads(ws.recv(timeout=10))["op"] == "history"
     assert handshake_status(port, "/ws?token=tk", {"Origin": "http://evil.example"}) == 403, "the same rules behind the relay"
     assert dash.stop() in (0, -2) and relay.stop() in (0, -2)
+
+
+class _SignalsItselfWhenFinalised:
+    """Sends this process SIGINT from its finaliser, so that Python runs the handler there."""
+
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGINT)
+        sum(range(1000))  # bytecode after the kill: the pending handler runs inside the finaliser
+
+
+def test_a_signal_that_comes_while_a_finaliser_runs_still_stops_the_server():
+    """A KeyboardInterrupt raised in a finaliser is printed and dropped; the loop's own signal
+    handling cannot lose it (the dashboard once ignored SIGINT this way and was killed)."""
+    from plumetrack_ros.serving import run_until_signalled
+
+    async def serving() -> None:
+        _SignalsItselfWhenFinalised()  # dropped at once
+        await asyncio.sleep(20)
+
+    t0 = time.monotonic()
+    assert run_until_signalled(serving()) is True
+    assert time.monotonic() - t0 < 5
+    assert run_until_signalled(asyncio.sleep(0)) is False, "returns False when main ends by itself"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler, "the loop gives SIGINT back when it ends"
 
 
 class Supervisor:
