@@ -12,13 +12,14 @@
 //!   at least [`MIN_BOUNDARY_PX`] long (a mask that nearly fills the frame has almost no edge, and
 //!   the ratio means nothing there); the centroid offset (px, x right, y down); the model's pixels
 //!   outside its largest 4-connected region (speckle).
+use plume_sim::metrics::MeanStd;
 use serde::Serialize;
 
 /// Shortest smoke edge (px of the truth's outline inside the frame) a frame's boundary offset is
 /// taken from: a fifth of the mask's side.
 pub const MIN_BOUNDARY_PX: u64 = 64;
 
-/// Running sums over frames; [`Fidelity::summary`] gives the figures.
+/// Counts and per-frame values; [`Fidelity::summary`] gives the figures.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Fidelity {
     frames: u64,
@@ -29,46 +30,12 @@ pub struct Fidelity {
     inter: u64,
     union: u64,
     iou_sum: f64,
-    boundary: Moments,
-    dx: Moments,
-    dy: Moments,
+    /// Per-frame values, for their means and standard deviations.
+    boundary: Vec<f64>,
+    dx: Vec<f64>,
+    dy: Vec<f64>,
     speckle_px: u64,
     model_px: u64,
-}
-
-/// Sums for a mean and a standard deviation.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-struct Moments {
-    n: f64,
-    s: f64,
-    ss: f64,
-}
-
-impl Moments {
-    fn add(&mut self, v: f64) {
-        self.n += 1.0;
-        self.s += v;
-        self.ss += v * v;
-    }
-    fn merge(&mut self, o: &Moments) {
-        self.n += o.n;
-        self.s += o.s;
-        self.ss += o.ss;
-    }
-    fn mean(&self) -> f64 {
-        if self.n > 0.0 {
-            self.s / self.n
-        } else {
-            f64::NAN
-        }
-    }
-    fn sd(&self) -> f64 {
-        if self.n > 1.0 {
-            ((self.ss - self.s * self.s / self.n) / (self.n - 1.0)).max(0.0).sqrt()
-        } else {
-            f64::NAN
-        }
-    }
 }
 
 /// The figures, for results.json and the environment's noise parameters.
@@ -131,12 +98,12 @@ impl Fidelity {
         self.iou_sum += inter as f64 / union as f64;
         let boundary = boundary_px(truth, side);
         if boundary >= MIN_BOUNDARY_PX {
-            self.boundary.add((nm as f64 - nt as f64) / boundary as f64);
+            self.boundary.push((nm as f64 - nt as f64) / boundary as f64);
         }
         let (mx, my) = centroid(model, side);
         let (tx, ty) = centroid(truth, side);
-        self.dx.add(mx - tx);
-        self.dy.add(my - ty);
+        self.dx.push(mx - tx);
+        self.dy.push(my - ty);
         let largest = plume_tracking::segment::largest_region(model, side, side, 0).area_px as u64;
         self.speckle_px += nm - largest;
         self.model_px += nm;
@@ -151,14 +118,16 @@ impl Fidelity {
         self.inter += o.inter;
         self.union += o.union;
         self.iou_sum += o.iou_sum;
-        self.boundary.merge(&o.boundary);
-        self.dx.merge(&o.dx);
-        self.dy.merge(&o.dy);
+        self.boundary.extend(&o.boundary);
+        self.dx.extend(&o.dx);
+        self.dy.extend(&o.dy);
         self.speckle_px += o.speckle_px;
         self.model_px += o.model_px;
     }
 
     pub fn summary(&self) -> FidelitySummary {
+        let mean_sd = |v: &[f64]| MeanStd::of(v.iter().map(|&x| Some(x))).map_or([f64::NAN; 2], |m| [m.mean, m.std]);
+        let [boundary_px_mean, boundary_px_sd] = mean_sd(&self.boundary);
         FidelitySummary {
             frames: self.frames,
             truth_seen: self.truth_seen,
@@ -166,11 +135,11 @@ impl Fidelity {
             false_alarm_rate: ratio(self.false_alarms as f64, (self.frames - self.truth_seen) as f64),
             iou_pooled: ratio(self.inter as f64, self.union as f64),
             iou_mean: ratio(self.iou_sum, self.both as f64),
-            boundary_px_mean: self.boundary.mean(),
-            boundary_px_sd: self.boundary.sd(),
-            boundary_frames: self.boundary.n as u64,
-            centroid_dx_px: [self.dx.mean(), self.dx.sd()],
-            centroid_dy_px: [self.dy.mean(), self.dy.sd()],
+            boundary_px_mean,
+            boundary_px_sd,
+            boundary_frames: self.boundary.len() as u64,
+            centroid_dx_px: mean_sd(&self.dx),
+            centroid_dy_px: mean_sd(&self.dy),
             speckle_fraction: ratio(self.speckle_px as f64, self.model_px as f64),
         }
     }
