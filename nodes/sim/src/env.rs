@@ -80,17 +80,18 @@ pub struct EnvParams {
 
 impl Default for EnvParams {
     fn default() -> Self {
+        let s = ActionSpeeds::default();
         EnvParams {
             obs_size: 64,
             render_side: 320,
             frame_stack: 1,
             noise: MaskNoise::default(),
             dt_s: 0.1,
-            forward_mps: 1.0,
-            lateral_mps: 1.5,
-            hard_factor: 2.0,
-            lateral_max_mps: 2.5,
-            vertical_mps: 2.0,
+            forward_mps: s.forward_mps,
+            lateral_mps: s.lateral_mps,
+            hard_factor: s.hard_factor,
+            lateral_max_mps: s.lateral_max_mps,
+            vertical_mps: s.vertical_mps,
             lost_forward_mps: 0.5,
             lost_timeout_s: 2.0,
             max_episode_s: 120.0,
