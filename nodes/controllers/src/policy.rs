@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use ort::session::Session;
 use ort::value::{Tensor, TensorElementType, ValueType};
-use smoke_perception::onnx::{environment, library_path, ModelError};
+use smoke_perception::onnx::{environment, library_path, session, ModelError, Threads};
 
 /// Number of actions (DESIGN §3).
 pub const N_ACTIONS: usize = plume_tracking::drl::Action::ALL.len();
@@ -59,10 +59,8 @@ impl OnnxPolicy {
         let env = environment(&library_path(library)?)?;
         let invalid = |reason: String| PolicyError::Invalid { path: path.to_owned(), reason };
         let not_policy = |reason: String| PolicyError::NotPolicy { path: path.to_owned(), reason };
-        let builder = Session::builder(&env).map_err(|e| invalid(e.to_string()))?;
-        let builder = builder.with_intra_threads(1).map_err(|e| invalid(e.to_string()))?;
-        let mut builder = builder.with_inter_threads(1).map_err(|e| invalid(e.to_string()))?;
-        let session = builder.commit_from_file(path).map_err(|e| invalid(e.to_string()))?;
+        // spinning as ONNX Runtime's default (session.intra_op.allow_spinning = 1)
+        let session = session(&env, path, Threads { intra: 1, spinning: true }).map_err(invalid)?;
         let [input] = session.inputs() else {
             return Err(not_policy(format!("{} inputs, expected one (obs)", session.inputs().len())));
         };

@@ -75,6 +75,16 @@ pub struct Threads {
     pub spinning: bool,
 }
 
+/// A session on the model at `path` with `threads` and one inter-op thread (a node runs one
+/// graph at a time). The error is ONNX Runtime's message, for the caller to name the file in.
+pub fn session(env: &Environment, path: &Path, threads: Threads) -> Result<Session, String> {
+    let builder = Session::builder(env).map_err(|e| e.to_string())?;
+    let builder = builder.with_intra_threads(threads.intra.max(1)).map_err(|e| e.to_string())?;
+    let builder = builder.with_inter_threads(1).map_err(|e| e.to_string())?;
+    let mut builder = builder.with_intra_op_spinning(threads.spinning).map_err(|e| e.to_string())?;
+    builder.commit_from_file(path).map_err(|e| e.to_string())
+}
+
 /// What a model does.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Task {
@@ -120,11 +130,7 @@ impl YoloModel {
         }
         let invalid = |reason: String| ModelError::ModelInvalid { path: path.to_owned(), reason };
         let not_yolo = |reason: String| ModelError::NotYolo { path: path.to_owned(), reason };
-        let builder = Session::builder(env).map_err(|e| invalid(e.to_string()))?;
-        let builder = builder.with_intra_threads(threads.intra.max(1)).map_err(|e| invalid(e.to_string()))?;
-        let builder = builder.with_inter_threads(1).map_err(|e| invalid(e.to_string()))?;
-        let mut builder = builder.with_intra_op_spinning(threads.spinning).map_err(|e| invalid(e.to_string()))?;
-        let session = builder.commit_from_file(path).map_err(|e| invalid(e.to_string()))?;
+        let session = session(env, path, threads).map_err(invalid)?;
         let [input] = session.inputs() else {
             return Err(not_yolo(format!("{} inputs, expected one image", session.inputs().len())));
         };
