@@ -6,6 +6,7 @@
     rate_hz: 20.0                # /mavros/setpoint_velocity/cmd_vel while commanding
     duration_s: 0.0              # end the run this long after tracking began; 0 = no limit
     guided_modes: ["GUIDED", "OFFBOARD"]  # commands only in these /mavros/state modes
+    hold_stream_while_waiting: true  # zero-velocity setpoints while waiting for the handover (PX4's OFFBOARD needs a stream)
     perception_timeout_s: 0.5    # HOLD when smoke/segment (by stamp) or controller/cmd_vel is older
     link_timeout_s: 1.0          # HOLD when disconnected or without local pose this long
     hold_timeout_s: 10.0         # FAILSAFE when a HOLD lasts longer

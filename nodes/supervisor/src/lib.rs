@@ -3,7 +3,8 @@
 //! rotated to ENU by the vehicle's yaw, on `/mavros/setpoint_velocity/cmd_vel` as each command
 //! arrives (repeated at 20 Hz when none comes) — only
 //! while the vehicle is in a guided mode with the link up; it holds (zero velocity) when
-//! perception or the link go quiet, and ends the run when smoke is lost for 2 s.
+//! perception or the link go quiet, and ends the run when smoke is lost for 2 s. While it waits
+//! for the handover it streams zero-velocity setpoints, without which PX4 refuses OFFBOARD.
 //!
 //! | | name | type | QoS |
 //! |---|---|---|---|
@@ -19,7 +20,7 @@
 //! | service | `supervisor/start`, `supervisor/abort` | std_srvs/Trigger | |
 //!
 //! Parameters ([`params::SupervisorParams`], `params/mission_supervisor.yaml`): `autostart`,
-//! `rate_hz`, `duration_s`, `guided_modes`, `perception_timeout_s`, `link_timeout_s`,
+//! `rate_hz`, `duration_s`, `guided_modes`, `hold_stream_while_waiting`, `perception_timeout_s`, `link_timeout_s`,
 //! `hold_timeout_s`, `smoke_lost_timeout_s`, `min_height_m`, `min_height_margin_m`, `climb_mps`,
 //! `geofence_radius_m`, `tracking_gimbal_pitch_deg`, `max_horizontal_mps`, `max_vertical_mps`,
 //! `state_period_s`, `diagnostics_period_s`.

@@ -54,8 +54,9 @@ impl State {
         }
     }
 
-    /// States in which the supervisor sends velocity setpoints (only while the vehicle is in
-    /// GUIDED and the link is up).
+    /// States in which the supervisor sends the vehicle velocity commands (only while it is in
+    /// GUIDED and the link is up). WAIT_FOR_GUIDED streams zero-velocity holds instead, for the
+    /// handover (`hold_stream_while_waiting`).
     pub fn commands(self) -> bool {
         matches!(self, State::Tracking | State::SmokeLost | State::Hold | State::Failsafe)
     }

@@ -13,6 +13,7 @@ use plume_interfaces::plume_msgs::{ControllerAction, MissionState, SmokeSegment}
 use plume_interfaces::std_srvs::TriggerResponse;
 use plume_runtime::diagnostics::{kv, RateMonitor};
 
+use crate::machine::State;
 use crate::params::SupervisorParams;
 use crate::supervisor::{Supervisor, Transition};
 
@@ -82,9 +83,11 @@ impl SupervisorNode {
         e
     }
 
-    /// One step at `now_ns`; the setpoint only if `send_setpoint`.
-    fn step(&mut self, now_ns: i64, send_setpoint: bool) -> Publish {
+    /// One step at `now_ns`; the setpoint only if `send_setpoint` says so for the state the step
+    /// left the supervisor in.
+    fn step(&mut self, now_ns: i64, send_setpoint: impl FnOnce(State) -> bool) -> Publish {
         let out = self.sup.tick(now_ns);
+        let send_setpoint = send_setpoint(self.sup.state());
         let mut p = Publish { transition: out.transition, mount: out.mount, ..Publish::default() };
         if p.transition.is_some() {
             self.transitions += 1;
@@ -118,10 +121,11 @@ impl SupervisorNode {
         self.sup.on_segment(s);
     }
 
-    /// `controller/cmd_vel`: forwarded now, if the supervisor may command.
+    /// `controller/cmd_vel`: forwarded now, if the supervisor may command (WAIT_FOR_GUIDED's
+    /// hold stream is the timer's).
     pub fn on_command(&mut self, c: &TwistStamped, now_ns: i64) -> Result<Publish, String> {
         self.sup.on_command(c, now_ns).map_err(|e| self.refuse(e))?;
-        Ok(self.step(now_ns, true))
+        Ok(self.step(now_ns, State::commands))
     }
 
     /// `controller/action`: the active controller and why; a change is published with the next
@@ -143,7 +147,7 @@ impl SupervisorNode {
     /// The timer at `rate_hz`: a step, with a setpoint if none went out for a period.
     pub fn on_timer(&mut self, now_ns: i64) -> Publish {
         let quiet = self.last_setpoint_ns.is_none_or(|t| (now_ns - t) as f64 >= REPEAT_AFTER * self.period_ns as f64);
-        self.step(now_ns, quiet)
+        self.step(now_ns, |_| quiet)
     }
 
     /// The node's `/diagnostics` statuses at `now_ns`.
@@ -174,7 +178,6 @@ mod tests {
     use plume_interfaces::std_msgs::Header;
 
     use super::*;
-    use crate::machine::State;
 
     const MS: i64 = 1_000_000;
 
@@ -293,12 +296,14 @@ mod tests {
     }
 
     #[test]
-    fn not_guided_nothing_is_sent_and_state_goes_out_on_change_and_each_period() {
+    fn not_guided_only_the_hold_stream_goes_out_and_state_on_change_and_each_period() {
         let mut n = SupervisorNode::new(params(), 0, "s");
         let mut ev = vec![(0, Ev::Start)];
         ev.extend(flight(0, 2500, "LOITER", true));
         let out = run(&mut n, ev);
-        assert!(setpoint_times(&out).is_empty());
+        let last_second = setpoint_times(&out).iter().filter(|&&t| t >= 1500 * MS).count();
+        assert!((19..=21).contains(&last_second), "{last_second} hold setpoints in a second");
+        assert!(out.iter().filter_map(|(_, p)| p.setpoint).all(|sp| sp == Twist::default()), "zero velocity only");
         let states: Vec<i64> = out.iter().filter(|(_, p)| p.state.is_some()).map(|(t, _)| *t / MS).collect();
         // The first tick's transition (IDLE → WAIT_FOR_GUIDED) publishes at once, then 1 Hz.
         assert_eq!(states, vec![0, 1000, 2000], "{states:?}");

@@ -13,6 +13,11 @@ pub struct SupervisorParams {
     pub duration_s: f64,
     /// `/mavros/state` modes in which the supervisor may command (ArduPilot GUIDED, PX4 OFFBOARD).
     pub guided_modes: Vec<String>,
+    /// While started and waiting for the handover (WAIT_FOR_GUIDED) with the link up, stream
+    /// zero-velocity setpoints at `rate_hz`: PX4 enters OFFBOARD only while a setpoint stream
+    /// runs (> 2 Hz, as every MAVROS offboard example does), and ArduCopter ignores velocity
+    /// targets outside its guided modes, so one rule serves both.
+    pub hold_stream_while_waiting: bool,
     /// HOLD when no segment (by stamp) or no controller command is newer than this, s (DESIGN: 0.5).
     pub perception_timeout_s: f64,
     /// HOLD when `/mavros/state` says disconnected or no local pose came for this long, s.
@@ -46,6 +51,7 @@ impl Default for SupervisorParams {
             rate_hz: 20.0,
             duration_s: 0.0,
             guided_modes: vec!["GUIDED".into(), "OFFBOARD".into()],
+            hold_stream_while_waiting: true,
             perception_timeout_s: 0.5,
             link_timeout_s: 1.0,
             hold_timeout_s: 10.0,
@@ -71,6 +77,7 @@ impl NodeParams for SupervisorParams {
             ParamSpec::new("rate_hz", "setpoint rate").double_range(1.0, 200.0),
             time("duration_s", "end the run this long after tracking began (0: no limit)"),
             ParamSpec::new("guided_modes", "/mavros/state modes in which the supervisor commands").read_only(),
+            ParamSpec::new("hold_stream_while_waiting", "stream zero-velocity setpoints while waiting for the handover (PX4 needs them to enter OFFBOARD)"),
             time("perception_timeout_s", "hold when segments or controller commands are older"),
             time("link_timeout_s", "hold when disconnected or without local pose this long"),
             time("hold_timeout_s", "failsafe when a hold lasts longer"),

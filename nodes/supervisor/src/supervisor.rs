@@ -229,17 +229,27 @@ impl Supervisor {
         e
     }
 
+    /// What WAIT_FOR_GUIDED sends, for its reasons.
+    fn waiting_stream(&self) -> &'static str {
+        if self.p.hold_stream_while_waiting {
+            "; zero-velocity setpoints stream for the handover"
+        } else {
+            ""
+        }
+    }
+
     fn explain(&self, e: Event, now_ns: i64) -> String {
         let age = |a: Option<f64>| a.map_or("never".to_owned(), |a| format!("{a:.2} s ago"));
         let pose = self.pose;
         match e {
             Event::Abort => "aborted by the operator (supervisor/abort)".into(),
-            Event::Start => format!("started by {}", self.start_requested.unwrap_or("the operator")),
+            Event::Start => format!("started by {}{}", self.start_requested.unwrap_or("the operator"), self.waiting_stream()),
             Event::NotGuided => {
                 format!(
-                    "vehicle in {}, not in a guided mode ({}): the pilot has it, commands stop",
+                    "vehicle in {}, not in a guided mode ({}): the pilot has it, commands stop{}",
                     self.vehicle.as_ref().map_or("?", |v| &v.mode),
-                    self.p.guided_modes.join(", ")
+                    self.p.guided_modes.join(", "),
+                    self.waiting_stream()
                 )
             }
             Event::LinkLost => match (&self.vehicle, pose) {
@@ -300,6 +310,11 @@ impl Supervisor {
 
     /// The ENU setpoint for the current state, if the supervisor may command now.
     fn setpoint(&self, now_ns: i64) -> Option<Twist> {
+        if self.state == State::WaitForGuided {
+            // the hold stream a PX4 needs before it accepts OFFBOARD; nothing flies on it outside
+            // the guided modes, and the first step in one is already TRACKING
+            return (self.p.hold_stream_while_waiting && self.link_ok(now_ns)).then(Twist::default);
+        }
         if !(self.state.commands() && self.link_ok(now_ns) && self.guided()) {
             return None;
         }

@@ -112,10 +112,36 @@ fn idle_never_commands_and_start_waits_for_guided() {
     assert!(r.success, "{r:?}");
     let out = w.run(1000);
     assert_eq!(w.sup.state(), State::WaitForGuided);
-    assert!(out.iter().all(|(_, o)| o.setpoint.is_none()), "no commands in LOITER");
+    assert!(out.iter().all(|(_, o)| o.setpoint == Some(Twist::default())), "in LOITER only the hold stream, every step");
     let t = out.iter().find_map(|(_, o)| o.transition.clone()).unwrap();
     assert_eq!((t.from, t.to, t.event), (State::Idle, State::WaitForGuided, Event::Start));
+    assert!(t.reason.contains("zero-velocity setpoints stream"), "{}", t.reason);
     assert!(!w.sup.start().success, "already started");
+}
+
+#[test]
+fn waiting_for_the_handover_streams_holds_only_with_the_link_up_and_when_asked() {
+    let mut w = World::new(SupervisorParams::default());
+    w.mode = "POSCTL";
+    w.sup.start();
+    w.until(State::WaitForGuided, 200);
+    let out = w.run(1000);
+    assert_eq!(out.iter().filter(|(_, o)| o.setpoint == Some(Twist::default())).count(), out.len(), "20 Hz of zero velocity");
+    w.pose_on = false;
+    w.run(1500);
+    assert!(w.run(1000).iter().all(|(_, o)| o.setpoint.is_none()), "nothing without a fresh pose");
+    let mut quiet = World::new(SupervisorParams { hold_stream_while_waiting: false, ..SupervisorParams::default() });
+    quiet.mode = "POSCTL";
+    quiet.sup.start();
+    quiet.until(State::WaitForGuided, 200);
+    assert!(quiet.run(1000).iter().all(|(_, o)| o.setpoint.is_none()), "hold_stream_while_waiting off: nothing");
+    // the handover: the first step in OFFBOARD tracks, with the controller's command
+    w.pose_on = true;
+    w.run(500);
+    w.mode = "OFFBOARD";
+    w.until(State::Tracking, 1500);
+    let sp = w.run(100).last().unwrap().1.setpoint.unwrap();
+    assert!(sp.linear.x.hypot(sp.linear.y) > 0.5, "{sp:?}");
 }
 
 #[test]
@@ -137,8 +163,8 @@ fn in_guided_it_tracks_with_the_command_rotated_to_enu_and_the_gimbal_forward() 
     assert!(close(sp.linear, Vector3 { x: 0.3, y: -1.0, z: -0.2 }), "{sp:?}");
     assert_eq!(sp.angular, Vector3::default());
     // 20 Hz: one setpoint per step once tracking.
-    let steps = out.iter().skip_while(|(_, o)| o.transition.is_none()).count();
-    assert_eq!(out.iter().filter(|(_, o)| o.setpoint.is_some()).count(), steps);
+    let since: Vec<_> = out.iter().skip_while(|(_, o)| o.transition.is_none()).collect();
+    assert!(since.len() > 10 && since.iter().all(|(_, o)| o.setpoint.is_some()), "{} steps", since.len());
     let m = w.sup.state_msg(w.t);
     assert_eq!((m.phase, m.phase_name.as_str(), m.controller.as_str(), m.smoke_visible), (MissionState::PHASE_TRACKING, "TRACKING", "pid", true));
     assert!((m.altitude_m - 5.0).abs() < 1e-6);
@@ -153,7 +179,7 @@ fn pilot_takeover_stops_the_commands_at_once_and_guided_resumes() {
     let t = out[first].1.transition.as_ref().unwrap();
     assert_eq!((t.to, t.event), (State::WaitForGuided, Event::NotGuided));
     assert!(t.reason.contains("LOITER") && t.reason.contains("pilot"), "{}", t.reason);
-    assert!(out[first..].iter().all(|(_, o)| o.setpoint.is_none()), "no command after the takeover step");
+    assert!(out[first..].iter().all(|(_, o)| o.setpoint == Some(Twist::default())), "from the takeover step on, only the hold stream");
     w.mode = "GUIDED";
     w.until(State::Tracking, 1500);
 }
@@ -302,7 +328,7 @@ fn autostart_and_determinism() {
     let a = trace();
     assert!(a.iter().any(|(_, o)| o.transition.as_ref().is_some_and(|t| t.to == State::Tracking)));
     let started = a.iter().find_map(|(_, o)| o.transition.clone()).unwrap();
-    assert_eq!((started.event, started.reason.as_str()), (Event::Start, "started by autostart"));
+    assert_eq!((started.event, started.reason.as_str()), (Event::Start, "started by autostart; zero-velocity setpoints stream for the handover"));
     assert_eq!(a, trace(), "same inputs, same outputs");
 }
 
