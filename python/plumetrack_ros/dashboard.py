@@ -69,8 +69,8 @@ TRAJECTORY = 3000
 CALL_TIMEOUT_S = 10.0
 FRAME_MAGIC = b"PTF1"
 CONTROLLERS = ("pid", "drl", "auto")
-#: Modes that tell a PX4 autopilot from ArduPilot (their hold modes differ).
-PX4_MODES = ("OFFBOARD", "POSCTL", "ALTCTL", "MANUAL", "STABILIZED", "ACRO", "RATTITUDE")
+#: Modes that tell a PX4 autopilot from ArduPilot (their hold modes differ): PX4's that ArduCopter lacks.
+PX4_ONLY_MODES = frozenset(names.AUTOPILOTS["px4"]["modes"]) - frozenset(names.AUTOPILOTS["ardupilot"]["modes"])
 
 
 class CommandError(ValueError):
@@ -78,10 +78,11 @@ class CommandError(ValueError):
 
 
 def hold_mode_for(mode: str | None) -> str:
-    """The autopilot's position-hold mode, told from the mode it reports: PX4's ``AUTO.LOITER``
-    where the mode is one of PX4's, else ArduPilot's ``LOITER``."""
+    """The autopilot's position-hold mode, told from the mode it reports: PX4's (``AUTO.LOITER``)
+    where the mode is PX4's alone, else ArduPilot's (``LOITER``)."""
     m = (mode or "").upper()
-    return "AUTO.LOITER" if m.startswith("AUTO.") or m in PX4_MODES else "LOITER"
+    px4 = m.startswith("AUTO.") or m in PX4_ONLY_MODES
+    return names.AUTOPILOTS["px4" if px4 else "ardupilot"]["hold"]
 
 
 def command_request(cmd: dict, link_mode: str | None, hold_mode: str | None = None) -> tuple[str, dict]:

@@ -8,6 +8,7 @@ when it is out of date. Names are relative to a drone's namespace unless absolut
     TOPICS["SUPERVISOR_STATE"] == {"name": "supervisor/state", "type": "plume_msgs/msg/MissionState", "qos": "LATCHED"}
     SERVICES["SRV_SUPERVISOR_START"] == {"name": "supervisor/start", "type": "std_srvs/srv/Trigger"}
     QOS["LATCHED"] == {"reliability": "reliable", "durability": "transient_local", "history": "keep_last", "depth": 1, ...}
+    AUTOPILOTS["px4"] == {"hold": "AUTO.LOITER", "handover": "OFFBOARD", "modes": ["MANUAL", ...]}
 """
 from __future__ import annotations
 
@@ -20,6 +21,9 @@ _graph = json.loads(GRAPH_FILE.read_text())
 QOS: dict[str, dict] = _graph["qos"]
 TOPICS: dict[str, dict] = _graph["topics"]
 SERVICES: dict[str, dict] = _graph["services"]
+#: Per autopilot (``ardupilot``, ``px4``): its mode names as MAVROS prints them, the pilot's
+#: position-hold mode and the handover mode the supervisor commands in (``mavlink_wire::modes``).
+AUTOPILOTS: dict[str, dict] = _graph["autopilots"]
 
 
 def resolve(name: str, ns: str = "") -> str:

@@ -137,6 +137,7 @@ def test_commands_map_onto_the_graphs_services():
     assert command_request({"name": "hold"}, "OFFBOARD")[1]["custom_mode"] == "AUTO.LOITER"
     assert command_request({"name": "hold"}, "GUIDED", "BRAKE")[1]["custom_mode"] == "BRAKE"
     assert hold_mode_for(None) == "LOITER" and hold_mode_for("AUTO.MISSION") == "AUTO.LOITER"
+    assert hold_mode_for("POSCTL") == "AUTO.LOITER" and hold_mode_for("ACRO") == "LOITER", "ACRO is both autopilots': ArduPilot's"
     assert command_request({"name": "select", "controller": "drl"}, None) == ("SRV_CONTROLLER_SELECT", {"controller": "drl"})
     with pytest.raises(CommandError, match="pid, drl, auto"):
         command_request({"name": "select", "controller": "mpc"}, None)

@@ -199,6 +199,24 @@ impl VersionPolicy {
     }
 }
 
+/// One autopilot's mode table and the two modes of a handover, by the names MAVROS prints: where
+/// the pilot parks the vehicle (a position hold) and the mode the companion commands it in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct AutopilotModes {
+    /// `ardupilot` or `px4`, as the simulator's `autopilot.flavour` and the launch scripts'
+    /// `--autopilot` name it.
+    pub name: &'static str,
+    pub modes: &'static [(u32, &'static str)],
+    pub hold: &'static str,
+    pub handover: &'static str,
+}
+
+/// ArduCopter hands over from LOITER to GUIDED; PX4 from AUTO.LOITER (its Hold mode) to OFFBOARD.
+pub const AUTOPILOTS: [AutopilotModes; 2] = [
+    AutopilotModes { name: "ardupilot", modes: ARDUCOPTER_MODES, hold: "LOITER", handover: "GUIDED" },
+    AutopilotModes { name: "px4", modes: PX4_MODES, hold: "AUTO.LOITER", handover: "OFFBOARD" },
+];
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -221,6 +239,15 @@ mod tests {
         }
         assert_eq!(MavAutopilot::MAV_AUTOPILOT_ARDUPILOTMEGA as u32, u32::from(MAV_AUTOPILOT_ARDUPILOTMEGA));
         assert_eq!(MavAutopilot::MAV_AUTOPILOT_PX4 as u32, u32::from(MAV_AUTOPILOT_PX4));
+    }
+
+    #[test]
+    fn the_handover_modes_are_in_their_tables() {
+        for a in AUTOPILOTS {
+            for m in [a.hold, a.handover] {
+                assert!(a.modes.iter().any(|(_, n)| *n == m), "{}: {m} is not in its table", a.name);
+            }
+        }
     }
 
     #[test]

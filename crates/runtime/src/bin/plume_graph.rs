@@ -1,9 +1,11 @@
 //! `plume_graph`: prints the graph's topics (name, type, QoS), services (name, type) and QoS
-//! presets as JSON, from `plume_runtime::names` and `plume_runtime::qos` — the one source the
-//! Python ground station reads (`python/plumetrack_ros/graph.json` is this output, checked by
+//! presets as JSON, from `plume_runtime::names` and `plume_runtime::qos`, and the autopilots' mode
+//! names with their handover modes (`mavlink_wire::modes::AUTOPILOTS`) — the one source the
+//! Python ground station and the launch scripts read (`python/plumetrack_ros/graph.json` is this output, checked by
 //! tests/python/test_ground_station.py).
 //!
 //!     plume_graph > python/plumetrack_ros/graph.json
+use mavlink_wire::modes::AUTOPILOTS;
 use plume_runtime::names::{SERVICES, TOPICS};
 use plume_runtime::qos::{Durability, History, QosProfile, Reliability, PRESETS};
 use serde_json::{json, Map, Value};
@@ -31,6 +33,10 @@ fn main() {
     }
     let services: Map<String, Value> = SERVICES.iter().map(|(id, s)| (id.to_string(), json!({"name": s.name, "type": s.type_name}))).collect();
     let qos: Map<String, Value> = PRESETS.iter().map(|(n, q)| (n.to_string(), qos_json(q))).collect();
-    let out = json!({"qos": qos, "topics": topics, "services": services});
+    let autopilots: Map<String, Value> = AUTOPILOTS
+        .iter()
+        .map(|a| (a.name.to_owned(), json!({"hold": a.hold, "handover": a.handover, "modes": a.modes.iter().map(|(_, n)| *n).collect::<Vec<_>>()})))
+        .collect();
+    let out = json!({"qos": qos, "topics": topics, "services": services, "autopilots": autopilots});
     println!("{}", serde_json::to_string_pretty(&out).expect("JSON of plain values"));
 }
