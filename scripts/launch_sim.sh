@@ -1,10 +1,15 @@
 #!/usr/bin/env bash
 # Launch the whole graph against the simulator and fly one tracking run — the paper's simulated
 # run and field procedure: the drone hovers in the plume's dispersing region, facing upwind; the
-# pilot hands it over in GUIDED; it tracks the plume until the duration, the source, or smoke lost
-# for 2 s. Then everything is stopped cleanly and the run's metrics printed.
+# pilot hands it over (GUIDED on ArduPilot, OFFBOARD on PX4); it tracks the plume until the
+# duration, the source, or smoke lost for 2 s. Then everything is stopped cleanly and the run's
+# metrics printed.
 #
 #   scripts/launch_sim.sh --scenario S --controller pid|drl|auto --duration 60 [--out runs/S-pid] [--seed 1] [--bag]
+#                         [--autopilot ardupilot|px4]   (the simulated autopilot; its hold and handover modes
+#                                                        come from its mode table: LOITER -> GUIDED, AUTO.LOITER -> OFFBOARD)
+#                         [--pilot-takeback S]   (S s into tracking the pilot switches back to the hold mode: the
+#                                                 supervisor must stop commanding; the run ends there)
 #                         [--scenario-file my_wind.yaml]   (any wind in the params/scenarios format, instead of --scenario)
 #                         [--random-start]   (the start drawn from --seed as plume_eval draws it: start.* in params/sim.yaml)
 #                         [--model my_seg.onnx]   (a segmentation model in place of the shipped one)
@@ -12,9 +17,10 @@
 #                         [--dashboard PORT]   (the live web dashboard on http://127.0.0.1:PORT; its URL with the token is printed)
 #
 # Starts, each with its params/ file, waiting until each is up: plume_sim (params/sim.yaml +
-# params/scenarios/<scenario>.yaml, airborne in LOITER), mavlink_bridge, smoke_perception (segment
+# params/scenarios/<scenario>.yaml, airborne in the hold mode), mavlink_bridge, smoke_perception (segment
 # mode, the shipped model), plume_controller, mission_supervisor (autostart, duration). Hands over
-# with /mavros/set_mode GUIDED, follows supervisor/state, stops the nodes (SIGINT) and prints the
+# with /mavros/set_mode GUIDED or OFFBOARD (on PX4 once the supervisor's hold stream has run for
+# 1.5 s: PX4 refuses OFFBOARD without one), follows supervisor/state, stops the nodes (SIGINT) and prints the
 # metrics of plume_sim's report. Writes to --out: report.json, timeseries.csv, observer.png,
 # photo.png and observer.json (the simulator's run report), topdown.png (scripts/plot_eval.py: the
 # trajectory over both observers' views, axes in metres), logs/<node>.log, launch.log (every supervisor transition), and with
@@ -31,7 +37,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 
 usage() { sed -n '2,/^set -e/{/^#/p}' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
-scenario=S scenario_file="" controller=pid duration=60 seed=1 out="" bag=0 model="" sim_params=() dashboard=""
+scenario=S scenario_file="" controller=pid duration=60 seed=1 out="" bag=0 model="" sim_params=() dashboard="" autopilot=ardupilot takeback=""
 BAG_TOPICS=(/smoke/mask /smoke/segment /controller/cmd_vel /controller/action /supervisor/state /mavros/state
   /mavros/local_position/pose /mavros/setpoint_velocity/cmd_vel /sim/ground_truth /sim/metrics)
 args=("$@")
@@ -48,6 +54,8 @@ while [[ $# -gt 0 ]]; do
     --model) model=${2:?}; shift 2 ;;
     --sim-param) sim_params+=(-p "${2:?}"); shift 2 ;;
     --dashboard) dashboard=${2:?}; shift 2 ;;
+    --autopilot) autopilot=${2:?}; shift 2 ;;
+    --pilot-takeback) takeback=${2:?}; shift 2 ;;
     -h|--help) usage ;;
     *) echo "launch_sim: unknown argument $1" >&2; usage ;;
   esac
@@ -64,6 +72,12 @@ fi
 [[ $duration =~ ^[0-9]+([.][0-9]+)?$ ]] || { echo "launch_sim: --duration wants seconds, got $duration" >&2; exit 2; }
 [[ $seed =~ ^[0-9]+$ ]] || { echo "launch_sim: --seed wants a non-negative integer, got $seed" >&2; exit 2; }
 [[ -z $dashboard || $dashboard =~ ^[0-9]+$ ]] || { echo "launch_sim: --dashboard wants a TCP port, got $dashboard" >&2; exit 2; }
+[[ -z $takeback || $takeback =~ ^[0-9]+([.][0-9]+)?$ ]] || { echo "launch_sim: --pilot-takeback wants seconds, got $takeback" >&2; exit 2; }
+# the autopilot's hold and handover modes, from its mode table (mavlink_wire::modes, exported in graph.json)
+modes=$(.venv/bin/python -c 'import sys; from plumetrack_ros.names import AUTOPILOTS as A
+a = A.get(sys.argv[1]); a and print(a["hold"], a["handover"])' "$autopilot")
+[[ -n $modes ]] || { echo "launch_sim: --autopilot wants ardupilot or px4, got '$autopilot'" >&2; exit 2; }
+read -r hold_mode handover_mode <<<"$modes"
 out=${out:-runs/$scenario-$controller-$(date +%Y%m%d-%H%M%S)}
 
 if [[ -n $dashboard && ${PLUME_DASHBOARD_RELAYED:-} != 1 ]]; then
@@ -87,9 +101,10 @@ source scripts/launch_common.sh
 launch_setup plume_sim mavlink_bridge smoke_perception plume_controller mission_supervisor
 export ROS_LOCALHOST_ONLY=1
 
-log "scenario $scenario, controller $controller, $duration s; writing to $out"
+log "scenario $scenario, controller $controller, $duration s, autopilot $autopilot; writing to $out"
 start plume_sim "autopilot ready" --params-file params/sim.yaml --params-file "$scenario_file" -p scenario:="$scenario" \
-  -p seed:="$seed" -p autopilot.airborne_mode:=LOITER -p run.controller:="$controller" -p run.report_dir:="$out" \
+  -p seed:="$seed" -p autopilot.flavour:="$autopilot" -p autopilot.airborne_mode:="$hold_mode" \
+  -p run.controller:="$controller" -p run.report_dir:="$out" \
   -p run.stop_at_source_m:=5.0 "${sim_params[@]}"
 start mavlink_bridge "FCU link" --params-file params/mavlink_bridge.yaml
 start smoke_perception "mode Segment" --params-file params/smoke_perception.yaml -p mode:=segment ${model:+-p segment.model:="$model"}
@@ -108,9 +123,28 @@ fi
 
 mission wait WAIT_FOR_GUIDED --timeout 20 | tee -a "$out/launch.log"
 if [[ $bag == 1 ]]; then record "${BAG_TOPICS[@]}"; fi
-log "pilot: GUIDED"
-mission set-mode GUIDED --timeout 15 | tee -a "$out/launch.log"
+# PX4 accepts OFFBOARD only once setpoints have streamed for a second (the supervisor's hold
+# stream began with WAIT_FOR_GUIDED); ArduCopter takes GUIDED at once
+[[ $autopilot != px4 ]] || sleep 1.5
+log "pilot: $handover_mode"
+mission set-mode "$handover_mode" --timeout 15 | tee -a "$out/launch.log"
+mission wait TRACKING --timeout 10 >>"$out/launch.log" 2>&1 || { log "the handover to $handover_mode was not taken: no TRACKING within 10 s"; exit 1; }
 status=0
+if [[ -n $takeback ]]; then
+  sleep "$takeback"
+  log "pilot: $hold_mode (takes the vehicle back)"
+  mission set-mode "$hold_mode" --timeout 10 | tee -a "$out/launch.log"
+  # the supervisor stops commanding at its first step after /mavros/state shows the mode (heartbeats
+  # come at 1 Hz): within 3 s, by the reason that names the mode (the first WAIT_FOR_GUIDED has another)
+  mission wait WAIT_FOR_GUIDED --reason "vehicle in $hold_mode" --timeout 3 >>"$out/launch.log" 2>&1 ||
+    { log "the supervisor did not give the vehicle back"; status=1; }
+  [[ $status == 1 ]] || log "the supervisor gave the vehicle back: WAIT_FOR_GUIDED"
+  stop_all
+  trap - EXIT
+  check_logs plume_sim mavlink_bridge smoke_perception plume_controller mission_supervisor || status=1
+  mission report "$out" | tee -a "$out/launch.log"
+  exit $status
+fi
 # Until DONE or FAILSAFE, or until plume_sim ends the run itself (the source reached).
 (exec $py -m plumetrack_ros.mission wait DONE,FAILSAFE --fail-on FAILSAFE \
   --timeout "$(awk "BEGIN{print $duration + 30}")" >>"$out/launch.log" 2>&1) &

@@ -9,7 +9,9 @@ hand the vehicle over in a flight mode (as the pilot does), print a run's metric
     python -m plumetrack_ros.mission report runs/S-pid        # report.json of plume_sim: ours vs the paper
 
 ``wait`` prints every transition (phase and reason) it sees and exits 0 when the state is one of
-those named, 1 when it is one of ``--fail-on`` or on timeout, 2 when the supervisor is not found.
+those named (and, with ``--reason TEXT``, its reason contains TEXT: a state that an earlier one
+shares its phase with, such as the pilot's takeback, cannot be mistaken for it), 1 when it is one
+of ``--fail-on`` or on timeout, 2 when the supervisor is not found.
 Written against rclpy's API (``plumetrack_ros.ros``: rclpy where ROS 2 is sourced, else Cyclone DDS
 with ROS 2 naming, when the nodes run with RMW_IMPLEMENTATION=rmw_cyclonedds_cpp for their
 services to answer it); run inside scripts/netns.sh here. Also ``plumetrack mission ...``.
@@ -36,7 +38,7 @@ def _node(name: str):
     return ros, ros.rclpy.create_node(name)
 
 
-def wait(states: list[str], fail_on: list[str], timeout_s: float, ns: str) -> int:
+def wait(states: list[str], fail_on: list[str], timeout_s: float, ns: str, reason: str = "") -> int:
     from . import names
 
     ros, node = _node("plumetrack_mission")
@@ -61,7 +63,7 @@ def wait(states: list[str], fail_on: list[str], timeout_s: float, ns: str) -> in
                 print(f"supervisor: {m.phase_name} ({m.reason})", flush=True)
             if m.phase_name in fail_on:
                 return 1
-            if m.phase_name in states:
+            if m.phase_name in states and reason in m.reason:
                 return 0
     print(f"mission: not {'/'.join(states)} within {timeout_s:.0f} s (last: {last[0] if last else 'nothing'})", file=sys.stderr)
     return 1
@@ -121,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     w = sub.add_parser("wait")
     w.add_argument("states", help="comma-separated phase names")
     w.add_argument("--fail-on", default="", help="comma-separated phase names that mean failure")
+    w.add_argument("--reason", default="", help="and the state's reason contains this text")
     w.add_argument("--timeout", type=float, default=30.0)
     sub.add_parser("follow")
     m = sub.add_parser("set-mode")
@@ -139,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
             except KeyboardInterrupt:
                 return 0
         if a.verb == "wait":
-            return wait(a.states.split(","), [s for s in a.fail_on.split(",") if s], a.timeout, ns)
+            return wait(a.states.split(","), [s for s in a.fail_on.split(",") if s], a.timeout, ns, a.reason)
         if a.verb == "set-mode":
             if not wait_connected(a.timeout):
                 print(f"mission: /mavros/state not connected within {a.timeout:.0f} s", file=sys.stderr)

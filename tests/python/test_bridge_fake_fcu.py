@@ -267,6 +267,55 @@ def test_px4_state_offboard_needs_a_stream_arm_takeoff(make_rig):
     rig.mode("AUTO.TAKEOFF")
 
 
+def test_px4_handover_needs_the_supervisors_hold_stream(make_rig, tmp_path):
+    """mission_supervisor started and waiting for the handover, on a PX4: without its hold stream
+    (hold_stream_while_waiting off) the FCU refuses OFFBOARD (TEMPORARILY_REJECTED); with it,
+    OFFBOARD is accepted, and what reached the FCU before the switch was zero velocity only, with
+    no watchdog trip in the bridge."""
+    from plumetrack_ros.dds import LATCHED
+    from plumetrack_ros.msgdefs import to_json
+
+    rig = make_rig("px4")
+    fcu = rig.fcu
+    assert rig.connected().mode == "AUTO.LOITER"
+    phases = rig.dp.subscriber("/supervisor/state", "plume_msgs/msg/MissionState", LATCHED)
+
+    def supervisor(stream: bool) -> Proc:
+        return Proc([binary("mission_supervisor"), "--ros-args", "-p", "autostart:=true", "-p", f"hold_stream_while_waiting:={str(stream).lower()}"],
+                    env={"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}, tmp_path=tmp_path, name=f"mission_supervisor_{stream}")
+
+    def phase_reached(name: str, timeout_s: float) -> bool:
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if any(to_json("plume_msgs/msg/MissionState", m)["phase_name"] == name for m in phases.take(N=64)):
+                return True
+            time.sleep(0.05)
+        return False
+
+    quiet = supervisor(False)
+    assert quiet.wait_for("setpoints at", 30), quiet.text()
+    assert phase_reached("WAIT_FOR_GUIDED", 15), quiet.text()
+    time.sleep(1.5)
+    assert not fcu.setpoints_since(0.0), "no stream asked for, none sent"
+    assert rig.call_set_mode("OFFBOARD") is False, "PX4 refuses OFFBOARD without a setpoint stream"
+    assert fcu.mode == "AUTO.LOITER"
+    assert quiet.stop() in (0, -2), quiet.text()
+
+    streaming = supervisor(True)
+    assert streaming.wait_for("setpoints at", 30), streaming.text()
+    t0 = time.monotonic()
+    time.sleep(1.5)
+    before = fcu.setpoints_since(t0)
+    assert len(before) >= 20, f"{len(before)} setpoints in 1.5 s: the hold stream runs at 20 Hz"
+    assert all(sp.is_zero for sp in before), "the hold stream is zero velocity"
+    assert rig.call_set_mode("OFFBOARD") is True, "OFFBOARD with the hold stream running"
+    rig.mode("OFFBOARD")
+    assert phase_reached("TRACKING", 5), streaming.text()
+    log = rig.proc.text()
+    assert "watchdog:" not in log and "no setpoint for" not in log, "the hold stream is not a fault: " + log[-2000:]
+    assert streaming.stop() in (0, -2), streaming.text()
+
+
 def test_px4_speaks_mavlink2_when_the_bridge_does(make_rig):
     rig = make_rig("px4", "mavlink_version:=2")
     fcu = rig.fcu

@@ -106,3 +106,38 @@ def test_a_drl_run_flies_the_shipped_policy(isolated_net, tmp_path):
     assert "policy models/ppo_policy.onnx: 3 masks of 64x64, decisions at 10 Hz (arg-max)" in ctl, ctl
     assert "drl: tracking" in ctl, ctl
     assert "policy failed" not in ctl and "panicked" not in ctl, ctl
+
+
+def test_px4_is_handed_over_in_offboard_and_the_pilot_takes_it_back(isolated_net, tmp_path):
+    """--autopilot px4, scenario S from the default start: OFFBOARD is accepted (the supervisor's
+    hold stream ran before the switch), the run tracks, and 20 s in the pilot's switch to
+    AUTO.LOITER stops the commands: after the supervisor's WAIT_FOR_GUIDED for it, only zero
+    velocity reaches /mavros/setpoint_velocity/cmd_vel (read back from the run's bag)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    r, out, report = launch(tmp_path, "S", "--autopilot", "px4", "--pilot-takeback", "20", "--bag")
+    assert r.returncode == 0, f"{r.stdout}\n{r.stderr}"
+    log = (out / "launch.log").read_text()
+    for line in ("autopilot px4", "pilot: OFFBOARD", "pilot: AUTO.LOITER (takes the vehicle back)", "the supervisor gave the vehicle back"):
+        assert line in log, log
+    assert "FAILSAFE" not in log, log
+    assert report is not None and report["metrics"]["t_r_pct"] >= 80.0, report and report["metrics"]
+    states, setpoints = [], []
+    for f in sorted((out / "bag").glob("*.mcap")):
+        with open(f, "rb") as stream:
+            reader = make_reader(stream, decoder_factories=[DecoderFactory()])
+            for _, channel, message, msg in reader.iter_decoded_messages(topics=["/supervisor/state", "/mavros/setpoint_velocity/cmd_vel"]):
+                if channel.topic == "/supervisor/state":
+                    states.append((message.log_time, msg.phase_name, msg.reason))
+                else:
+                    v = msg.twist.linear
+                    setpoints.append((message.log_time, (v.x, v.y, v.z)))
+    states.sort()
+    setpoints.sort()
+    tracking = next(t for t, phase, _ in states if phase == "TRACKING")
+    back = next(t for t, phase, reason in states if phase == "WAIT_FOR_GUIDED" and "vehicle in AUTO.LOITER" in reason)
+    moving = [v for t, v in setpoints if tracking < t < back and any(abs(c) > 0.1 for c in v)]
+    assert len(moving) > 100, f"{len(moving)} tracking commands between the handover and the takeback"
+    after = [v for t, v in setpoints if t > back + 100_000_000]  # the state and a last command may cross in flight
+    assert after and all(v == (0.0, 0.0, 0.0) for v in after), f"after the takeback: {after[:10]}"
