@@ -3,7 +3,11 @@
 # the simulator — mavlink_bridge to the flight controller, a camera source, smoke_perception,
 # plume_controller, mission_supervisor — each with its params/ file, each waited for. The pilot
 # flies to the plume, hovering, facing upwind, and hands over by switching to GUIDED (PX4:
-# OFFBOARD); switching out of it takes the vehicle back at once. Runs until Ctrl-C or SIGTERM
+# OFFBOARD); switching out of it takes the vehicle back at once. On PX4 the mission must be
+# started first (--autostart, or python -m plumetrack_ros.mission start): the supervisor then
+# streams zero-velocity setpoints, without which PX4 refuses OFFBOARD; switch after a second of
+# it, with the RC's offboard switch or `python -m plumetrack_ros.mission set-mode OFFBOARD`
+# (plumetrack mission set-mode OFFBOARD). Runs until Ctrl-C or SIGTERM
 # (a shell that starts it in the background ignores its SIGINT: stop it with SIGTERM there),
 # printing every supervisor transition, then stops the nodes cleanly.
 #
@@ -70,7 +74,7 @@ start smoke_perception "mode Segment" --params-file params/smoke_perception.yaml
 start plume_controller "commands at" --params-file params/plume_controller.yaml -p controller:="$controller"
 start mission_supervisor "setpoints at" --params-file params/mission_supervisor.yaml -p autostart:="$autostart" -p duration_s:="$duration"
 if [[ $bag == 1 ]]; then record "${BAG_TOPICS[@]}"; fi
-log "up; the pilot hands over with GUIDED (PX4: OFFBOARD); Ctrl-C stops"
+log "up; the pilot hands over with GUIDED (PX4: OFFBOARD, once the mission is started); Ctrl-C stops"
 (exec $py -m plumetrack_ros.mission follow >>"$out/launch.log" 2>&1) &
 pids[follower]=$!
 tail -n +1 -f "$out/launch.log" --pid "${pids[follower]}" &
