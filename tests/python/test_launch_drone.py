@@ -35,17 +35,22 @@ def test_launch_drone_against_a_fake_fcu_and_a_frame_folder(isolated_net, tmp_pa
         assert "image_folder_camera up" in log.read_text()
         t = time.monotonic()
         time.sleep(1.5)
-        assert fcu.setpoints_since(t) == [], "no setpoints before the pilot hands over"
+        waiting = fcu.setpoints_since(t)
+        assert waiting and all(sp.is_zero for sp in waiting), "before the handover only the hold stream, zero velocity"
         fcu.set_mode_local("GUIDED")
         t = time.monotonic()
-        assert fcu.wait(lambda: len(fcu.setpoints_since(t)) >= 10, 8), log.read_text()
-        sp = fcu.setpoints_since(t)[-1]
+
+        def commands():  # the hold stream before the handover is zero velocity: these are the controller's
+            return [sp for sp in fcu.setpoints_since(t) if not sp.is_zero]
+
+        assert fcu.wait(lambda: len(commands()) >= 10, 8), log.read_text()
+        sp = commands()[-1]
         assert sp.type_mask == VEL_ONLY_MASK, sp
         fcu.set_mode_local("LOITER")
         t = time.monotonic()
         time.sleep(2.0)
-        late = [s for s in fcu.setpoints_since(t) if s.t > t + 1.5]
-        assert late == [], f"{len(late)} setpoints 1.5 s after the pilot took over"
+        late = [s for s in fcu.setpoints_since(t) if s.t > t + 1.5 and not s.is_zero]
+        assert late == [], f"{len(late)} commands 1.5 s after the pilot took over"
         assert "WAIT_FOR_GUIDED (vehicle in LOITER" in log.read_text(), log.read_text()
     finally:
         # SIGTERM: a test run from a background shell (as CI's is) inherits SIGINT ignored, and a

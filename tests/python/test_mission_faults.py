@@ -153,7 +153,9 @@ def test_switched_out_of_guided_stops_the_commands(graph):
     assert "LOITER" in reason and "pilot" in reason, reason
     g.setpoints.take(N=256)
     after = g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 2.0)
-    assert after == [], f"{len(after)} setpoints after the pilot took over"
+    assert len(after) >= 30, f"{len(after)} setpoints in 2 s: the hold stream for the next handover runs at 20 Hz"
+    moving = [m for _, m in after if m["twist"]["linear"] != {"x": 0.0, "y": 0.0, "z": 0.0}]
+    assert moving == [], f"{len(moving)} commands after the pilot took over: {moving[:3]}"
     g.set_mode("GUIDED")
     g.wait_phase(["TRACKING", "SMOKE_LOST"], 5)
     assert len(g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 1.0)) >= 15
