@@ -130,38 +130,37 @@ log "pilot: $handover_mode"
 mission set-mode "$handover_mode" --timeout 15 | tee -a "$out/launch.log"
 mission wait TRACKING --timeout 10 >>"$out/launch.log" 2>&1 || { log "the handover to $handover_mode was not taken: no TRACKING within 10 s"; exit 1; }
 status=0
+sim_ended=0
 if [[ -n $takeback ]]; then
   sleep "$takeback"
   log "pilot: $hold_mode (takes the vehicle back)"
   mission set-mode "$hold_mode" --timeout 10 | tee -a "$out/launch.log"
   # the supervisor stops commanding at its first step after /mavros/state shows the mode (heartbeats
   # come at 1 Hz): within 3 s, by the reason that names the mode (the first WAIT_FOR_GUIDED has another)
-  mission wait WAIT_FOR_GUIDED --reason "vehicle in $hold_mode" --timeout 3 >>"$out/launch.log" 2>&1 ||
-    { log "the supervisor did not give the vehicle back"; status=1; }
-  [[ $status == 1 ]] || log "the supervisor gave the vehicle back: WAIT_FOR_GUIDED"
-  stop_all
-  trap - EXIT
-  check_logs plume_sim mavlink_bridge smoke_perception plume_controller mission_supervisor || status=1
-  mission report "$out" | tee -a "$out/launch.log"
-  exit $status
-fi
-# Until DONE or FAILSAFE, or until plume_sim ends the run itself (the source reached).
-(exec $py -m plumetrack_ros.mission wait DONE,FAILSAFE --fail-on FAILSAFE \
-  --timeout "$(awk "BEGIN{print $duration + 30}")" >>"$out/launch.log" 2>&1) &
-waiter=$!
-tail -n 0 -f "$out/launch.log" --pid "$waiter" &
-tailer=$!
-sim_ended=0
-while kill -0 "$waiter" 2>/dev/null; do
-  if ! kill -0 "${pids[plume_sim]}" 2>/dev/null; then
-    sim_ended=1
-    kill "$waiter" 2>/dev/null || true
-    break
+  if mission wait WAIT_FOR_GUIDED --reason "vehicle in $hold_mode" --timeout 3 >>"$out/launch.log" 2>&1; then
+    log "the supervisor gave the vehicle back: WAIT_FOR_GUIDED"
+  else
+    log "the supervisor did not give the vehicle back"
+    status=1
   fi
-  sleep 0.2
-done
-if ! wait "$waiter" && [[ $sim_ended == 0 ]]; then status=1; fi
-wait "$tailer" 2>/dev/null || true
+else
+  # Until DONE or FAILSAFE, or until plume_sim ends the run itself (the source reached).
+  (exec $py -m plumetrack_ros.mission wait DONE,FAILSAFE --fail-on FAILSAFE \
+    --timeout "$(awk "BEGIN{print $duration + 30}")" >>"$out/launch.log" 2>&1) &
+  waiter=$!
+  tail -n 0 -f "$out/launch.log" --pid "$waiter" &
+  tailer=$!
+  while kill -0 "$waiter" 2>/dev/null; do
+    if ! kill -0 "${pids[plume_sim]}" 2>/dev/null; then
+      sim_ended=1
+      kill "$waiter" 2>/dev/null || true
+      break
+    fi
+    sleep 0.2
+  done
+  if ! wait "$waiter" && [[ $sim_ended == 0 ]]; then status=1; fi
+  wait "$tailer" 2>/dev/null || true
+fi
 [[ $sim_ended == 0 ]] || log "plume_sim ended the run: the source reached"
 for n in "${!pids[@]}"; do
   [[ $n == plume_sim && $sim_ended == 1 ]] && continue
