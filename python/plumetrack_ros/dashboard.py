@@ -80,8 +80,7 @@ class CommandError(ValueError):
 def hold_mode_for(mode: str | None) -> str:
     """The autopilot's position-hold mode, told from the mode it reports: PX4's (``AUTO.LOITER``)
     where the mode is PX4's alone, else ArduPilot's (``LOITER``)."""
-    m = (mode or "").upper()
-    px4 = m.startswith("AUTO.") or m in PX4_ONLY_MODES
+    px4 = (mode or "").upper() in PX4_ONLY_MODES
     return names.AUTOPILOTS["px4" if px4 else "ardupilot"]["hold"]
 
 
