@@ -272,13 +272,13 @@ def test_px4_handover_needs_the_supervisors_hold_stream(make_rig, tmp_path):
     (hold_stream_while_waiting off) the FCU refuses OFFBOARD (TEMPORARILY_REJECTED); with it,
     OFFBOARD is accepted, and what reached the FCU before the switch was zero velocity only, with
     no watchdog trip in the bridge."""
-    from plumetrack_ros.dds import LATCHED
     from plumetrack_ros.msgdefs import to_json
 
     rig = make_rig("px4")
     fcu = rig.fcu
     assert rig.connected().mode == "AUTO.LOITER"
-    phases = rig.dp.subscriber("/supervisor/state", "plume_msgs/msg/MissionState", LATCHED)
+    # every state kept: on the fake FCU's ground TRACKING lasts one step before the minimum-height FAILSAFE
+    phases = rig.dp.subscriber("/supervisor/state", "plume_msgs/msg/MissionState", STATE_ALL)
 
     def supervisor(stream: bool) -> Proc:
         return Proc([binary("mission_supervisor"), "--ros-args", "-p", "autostart:=true", "-p", f"hold_stream_while_waiting:={str(stream).lower()}"],
