@@ -9,7 +9,7 @@
 #                         [--autopilot ardupilot|px4]   (the simulated autopilot; its hold and handover modes
 #                                                        come from its mode table: LOITER -> GUIDED, AUTO.LOITER -> OFFBOARD)
 #                         [--pilot-takeback S]   (S s into tracking the pilot switches back to the hold mode: the
-#                                                 supervisor must stop commanding; the run ends there)
+#                                                 supervisor must stop commanding; the run ends 2 s later)
 #                         [--scenario-file my_wind.yaml]   (any wind in the params/scenarios format, instead of --scenario)
 #                         [--random-start]   (the start drawn from --seed as plume_eval draws it: start.* in params/sim.yaml)
 #                         [--model my_seg.onnx]   (a segmentation model in place of the shipped one)
@@ -139,6 +139,8 @@ if [[ -n $takeback ]]; then
   # come at 1 Hz): within 3 s, by the reason that names the mode (the first WAIT_FOR_GUIDED has another)
   if mission wait WAIT_FOR_GUIDED --reason "vehicle in $hold_mode" --timeout 3 >>"$out/launch.log" 2>&1; then
     log "the supervisor gave the vehicle back: WAIT_FOR_GUIDED"
+    # the run ends 2 s later, so that its logs and bag show what reaches the vehicle in the hold
+    sleep 2
   else
     log "the supervisor did not give the vehicle back"
     status=1
