@@ -21,6 +21,7 @@ mod registry;
 pub mod builtin_interfaces;
 pub mod diagnostic_msgs;
 pub mod geometry_msgs;
+pub mod image;
 pub mod mavros_msgs;
 pub mod nav_msgs;
 pub mod plume_msgs;

@@ -2,7 +2,7 @@
 //! `auto=False`, `scaleup=True`, centred): resize keeping the aspect ratio with bilinear
 //! interpolation, pad with grey 114 to the model's size, then RGB, NCHW, divided by 255 — and the
 //! geometry to map boxes and masks back (`ultralytics.utils.ops.scale_boxes`, `scale_image`).
-use crate::image::RgbImage;
+use plume_interfaces::image::RgbImage;
 
 /// Ultralytics' padding colour.
 pub const PAD_VALUE: u8 = 114;

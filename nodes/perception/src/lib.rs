@@ -4,7 +4,8 @@
 //! The library holds the pieces with no DDS in them, each tested on its own (all but `onnx`
 //! without ONNX Runtime):
 //!
-//! - `image`: `sensor_msgs/Image` checks (encoding, size, step, data length) and a packed RGB view.
+//! - frames come in through `plume_interfaces::image` (`sensor_msgs/Image` checks: encoding,
+//!   size, step, data length; a packed RGB view), which smoke_flow reads them with too.
 //! - `letterbox`: ultralytics' `LetterBox` — resize keeping the aspect ratio, pad with grey 114,
 //!   RGB NCHW float in [0, 1] — and the mapping back to the original image.
 //! - `decode`: the export formats — detection `[1, 4+nc, N]`, segmentation `[1, 4+nc+32, N]` with
@@ -24,7 +25,6 @@
 //! executor.
 
 pub mod decode;
-pub mod image;
 pub mod letterbox;
 pub mod node;
 pub mod onnx;

@@ -7,7 +7,7 @@ use plume_interfaces::sensor_msgs::Image;
 use plume_interfaces::vision_msgs::{BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D};
 
 use crate::decode::{decode, mask, DecodeParams, Detection, Mask};
-use crate::image::{to_rgb, ImageError};
+use plume_interfaces::image::{to_rgb, ImageError};
 use crate::letterbox::Letterbox;
 use crate::onnx::{ModelError, RawOutputs, Task, YoloModel};
 use crate::segment::{choose, mask_image, segment_msg, Chosen};

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use serde_json::Value;
 use smoke_perception::decode::{decode, mask, DecodeParams, Mask};
-use smoke_perception::image::RgbImage;
+use plume_interfaces::image::RgbImage;
 use smoke_perception::letterbox::Letterbox;
 use smoke_perception::onnx::{environment, library_path, ModelError, Task, Threads, YoloModel, ORT_DYLIB_PATH};
 

@@ -1,5 +1,5 @@
-//! Camera images as the node receives them (`sensor_msgs/Image`), checked before use.
-use plume_interfaces::sensor_msgs::Image;
+//! Camera images as nodes receive them (`sensor_msgs/Image`), checked before use: perception and smoke_flow read frames through [`to_rgb`].
+use crate::sensor_msgs::Image;
 
 /// Pixel layouts the node accepts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
