@@ -20,19 +20,22 @@ pub struct SmokeSegment {
     pub image_height: u32,
 }
 
-/// plume_msgs/msg/SmokeFlow: smoke flow inside the detection box.
+/// plume_msgs/msg/SmokeFlow: the smoke's flow inside the detection box over one frame pair.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct SmokeFlow {
     pub header: Header,
-    pub valid: bool,
     pub u_px_s: f32,
     pub v_px_s: f32,
-    pub magnitude_px_s: f32,
+    pub speed_px_s: f32,
     pub direction_image_rad: f32,
+    pub speed_mps: f32,
     pub direction_enu_rad: f32,
-    pub stability: f32,
+    pub coherence: f32,
     pub sample_count: u32,
-    pub survey_time_s: f32,
+    pub background_count: u32,
+    pub background_u_px_s: f32,
+    pub background_v_px_s: f32,
+    pub dt_s: f32,
 }
 
 /// plume_msgs/msg/ControllerAction: one in-plume controller decision.
