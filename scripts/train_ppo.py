@@ -3,6 +3,7 @@
 
     .venv-train/bin/python scripts/train_ppo.py train --run runs/ppo/v1 --steps 1000000
     .venv-train/bin/python scripts/train_ppo.py train --run runs/ppo/v1 --steps 1500000   # goes on
+    .venv-train/bin/python scripts/train_ppo.py train --run runs/ppo/v2 --init-from models/ppo_policy.onnx   # fine-tune
     .venv-train/bin/python scripts/train_ppo.py export --run runs/ppo/v1 --out models/ppo_policy.onnx
     .venv-train/bin/python scripts/train_ppo.py rate                                       # env steps/s
 
@@ -30,6 +31,11 @@ later call with the same `--run` goes on from the newest checkpoint to `--steps`
 fixed (`--seed`: environment i is seeded seed + i, torch and numpy seed). Reward curves:
 `<run>/logs/progress.csv` (SB3's logger) and `<run>/monitor/*.monitor.csv` (every episode's return,
 length, scenario and how it ended). torch runs one thread in each environment worker.
+
+`--init-from` starts a new run from an exported policy instead of from random weights: the ONNX
+file's actor (the CNN and the action head) is copied into the new model; its critic head is new,
+so for the first `--critic-warmup` steps only the critic learns (the actor is frozen) and the
+policy is not pushed around by advantages from an untrained value estimate.
 
 `export` writes the actor (features + action head, the /255 scaling inside the graph) to ONNX:
 input `obs` uint8 [N, 3, 64, 64], outputs `logits` and `probs` float32 [N, 7]; checks it against
@@ -145,6 +151,30 @@ def newest_checkpoint(run: Path) -> tuple[Path, int] | None:
     return best
 
 
+def load_actor_from_onnx(policy, path: Path) -> None:
+    """Copies an exported actor's weights (`actor_module`'s names: features.*, head.*) into an SB3
+    policy's features extractor and action head; anything missing or of another shape is an error."""
+    import onnx
+    import torch
+    from onnx import numpy_helper
+
+    weights = {i.name: numpy_helper.to_array(i) for i in onnx.load(str(path)).graph.initializer}
+    for prefix, module in (("features.", policy.features_extractor), ("head.", policy.action_net)):
+        state = module.state_dict()
+        for name, value in state.items():
+            w = weights.get(prefix + name)
+            if w is None or tuple(w.shape) != tuple(value.shape):
+                raise ValueError(f"{path}: no initializer {prefix + name} of shape {tuple(value.shape)} (is it an export of this network?)")
+            state[name] = torch.from_numpy(w.copy())
+        module.load_state_dict(state)
+
+
+def set_actor_trainable(policy, trainable: bool) -> None:
+    for module in (policy.features_extractor, policy.action_net):
+        for p in module.parameters():
+            p.requires_grad_(trainable)
+
+
 def cmd_train(a) -> int:
     import torch
     from stable_baselines3 import PPO
@@ -157,11 +187,15 @@ def cmd_train(a) -> int:
     run = a.run
     (run / "monitor").mkdir(parents=True, exist_ok=True)
     (run / "checkpoints").mkdir(parents=True, exist_ok=True)
-    config = {"env": ENV, "ppo": PPO_ARGS, "n_envs": a.envs, "seed": a.seed, "torch": torch.__version__}
+    init = None
+    if a.init_from:
+        init = {"onnx": str(a.init_from), "critic_warmup_steps": a.critic_warmup}
+    config = {"env": ENV, "ppo": PPO_ARGS, "n_envs": a.envs, "seed": a.seed, "init": init, "torch": torch.__version__}
+    keys = ("env", "ppo", "n_envs", "seed", "init")
     cfg_path = run / "config.json"
     if cfg_path.exists():
         old = json.loads(cfg_path.read_text())
-        if {k: old.get(k) for k in ("env", "ppo", "n_envs", "seed")} != {k: config[k] for k in ("env", "ppo", "n_envs", "seed")}:
+        if {k: old.get(k) for k in keys} != {k: config[k] for k in keys}:
             print(f"train_ppo: {cfg_path} was made with another configuration; use a new --run", file=sys.stderr)
             return 2
     else:
@@ -178,6 +212,9 @@ def cmd_train(a) -> int:
     else:
         kwargs = dict(features_extractor_class=paper_cnn(), features_extractor_kwargs=dict(features_dim=512), net_arch=dict(pi=[], vf=[]))
         model = PPO("CnnPolicy", vec, policy_kwargs=kwargs, seed=a.seed, device="cpu", verbose=0, **PPO_ARGS)
+        if a.init_from:
+            load_actor_from_onnx(model.policy, a.init_from)
+            print(f"train_ppo: actor from {a.init_from}; the critic alone learns for {a.critic_warmup} steps")
     model.set_logger(configure(str(run / "logs"), ["csv", "stdout"]))
     remaining = a.steps - model.num_timesteps
     if remaining <= 0:
@@ -185,7 +222,13 @@ def cmd_train(a) -> int:
         return 0
     t0 = time.monotonic()
     ckpt = CheckpointCallback(save_freq=max(1, a.checkpoint_every // a.envs), save_path=str(run / "checkpoints"), name_prefix="ppo")
-    model.learn(total_timesteps=remaining, callback=ckpt, reset_num_timesteps=False, progress_bar=False)
+    warmup = min(remaining, a.critic_warmup - model.num_timesteps) if a.init_from else 0
+    if warmup > 0:
+        set_actor_trainable(model.policy, False)
+        model.learn(total_timesteps=warmup, callback=ckpt, reset_num_timesteps=False, progress_bar=False)
+        set_actor_trainable(model.policy, True)
+    if remaining - max(warmup, 0) > 0:
+        model.learn(total_timesteps=remaining - max(warmup, 0), callback=ckpt, reset_num_timesteps=False, progress_bar=False)
     wall = time.monotonic() - t0
     model.save(run / "checkpoints" / f"ppo_{model.num_timesteps}_steps")
     with open(run / "wall.jsonl", "a") as f:
@@ -303,6 +346,8 @@ def main() -> int:
     t.add_argument("--envs", type=int, default=N_ENVS, help="environment worker processes")
     t.add_argument("--threads", type=int, default=2, help="torch threads of the learner")
     t.add_argument("--checkpoint-every", type=int, default=50_000, help="steps between checkpoints")
+    t.add_argument("--init-from", type=Path, help="a new run starts from this exported policy (ONNX) instead of random weights")
+    t.add_argument("--critic-warmup", type=int, default=50_000, help="with --init-from: steps in which only the critic learns")
     e = sub.add_parser("export", help="export a run's actor to ONNX, check parity, write the golden outputs")
     e.add_argument("--run", type=Path, required=True)
     e.add_argument("--checkpoint", help="a checkpoint .zip (default: the run's newest)")
