@@ -24,6 +24,7 @@
 //! | `ground_scale` | 1.0 | 0.7..1.5 | multiplies the size of the ground pattern |
 //! | `noise_sigma` | 1.0 | 0..4 | Gaussian sensor noise, standard deviation in 8-bit levels |
 //! | `blur_radius_px` | 0 | 0 (50 %), 1 (35 %), 2 (15 %) | binomial blur radius, px (lens softness, motion) |
+//! | `smoke_texture` | 0 | 0 (not drawn) | the smoke's own structure: its column density × (1 + a·n), n a noise fixed in the smoke and carried with it (`render` docs); 0 = smooth puffs, the look the shipped models were trained on |
 
 use crate::rng::Rng;
 use serde::{Deserialize, Serialize};
@@ -67,6 +68,7 @@ pub struct Look {
     pub ground_scale: f64,
     pub noise_sigma: f64,
     pub blur_radius_px: u32,
+    pub smoke_texture: f64,
 }
 
 /// Default mass extinction coefficient of the smoke, m²/kg: white (zinc-chloride / oil-fog)
@@ -94,6 +96,7 @@ impl Default for Look {
             ground_scale: 1.0,
             noise_sigma: 1.0,
             blur_radius_px: 0,
+            smoke_texture: 0.0,
         }
     }
 }
@@ -134,6 +137,7 @@ impl Look {
         check("ground_scale", "in [0.05, 20]", (0.05..=20.0).contains(&self.ground_scale), &[self.ground_scale])?;
         check("noise_sigma", "in [0, 64]", (0.0..=64.0).contains(&self.noise_sigma), &[self.noise_sigma])?;
         check("blur_radius_px", "0, 1 or 2", self.blur_radius_px <= MAX_BLUR_RADIUS_PX, &[self.blur_radius_px as f64])?;
+        check("smoke_texture", "in [0, 1]", (0.0..=1.0).contains(&self.smoke_texture), &[self.smoke_texture])?;
         Ok(())
     }
 
@@ -202,6 +206,8 @@ impl Look {
             ground_scale,
             noise_sigma,
             blur_radius_px,
+            // not drawn: the datasets stay what the shipped perception model was trained on
+            smoke_texture: 0.0,
         }
     }
 

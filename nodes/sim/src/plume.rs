@@ -143,6 +143,8 @@ pub struct Plume {
     source: [f64; 3],
     puffs: Vec<Puff>,
     meander: [f64; 3],
+    /// How far the coherent advection (wind + meander) has carried the smoke, m.
+    drift_m: [f64; 3],
     rng: Rng,
     /// Fraction of a puff owed to the next step (keeps the release rate exact for any dt).
     release_debt: f64,
@@ -160,6 +162,7 @@ impl Plume {
             source: [p.source_m[0], p.source_m[1], p.source_m[2]],
             puffs: Vec::with_capacity((p.release_rate_hz * p.lifetime_s) as usize + 16),
             meander,
+            drift_m: [0.0; 3],
             rng,
             release_debt: 0.0,
             released: 0,
@@ -180,6 +183,12 @@ impl Plume {
     pub fn counts(&self) -> (u64, u64) {
         (self.released, self.expired)
     }
+    /// How far the plume's coherent advection (the wind plus the meander, what every puff shares)
+    /// has carried the smoke since the plume was made, m: the renderer's smoke texture moves with it.
+    pub fn drift_m(&self) -> [f64; 3] {
+        self.drift_m
+    }
+
     /// Current meander velocity, m/s.
     pub fn meander(&self) -> [f64; 3] {
         self.meander
@@ -197,6 +206,9 @@ impl Plume {
             self.meander[i] = ou_step(self.meander[i], self.p.meander.sigma_mps[i], self.p.meander.tau_s, dt_s, &mut self.rng);
         }
         let adv = [wind_mps[0] + self.meander[0], wind_mps[1] + self.meander[1], wind_mps[2] + self.meander[2]];
+        for (d, a) in self.drift_m.iter_mut().zip(adv) {
+            *d += a * dt_s;
+        }
         let (rel, tau) = (&self.p.relative.sigma_mps, self.p.relative.tau_s);
         for puff in &mut self.puffs {
             for i in 0..3 {

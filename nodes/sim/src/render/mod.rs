@@ -88,6 +88,12 @@
 //!   binomial blur and Gaussian noise from a counter-based hash of (seed, pixel), so a seed gives the
 //!   same bytes on every run.
 //!
+//! - Smoke texture (`Look::smoke_texture`, off by default): Gaussian puffs alone make smooth smoke,
+//!   in which optical flow has nothing to hold on to; real smoke shows eddies that the wind carries.
+//!   With it on, the column density of the RGB frame's smoke is modulated by a fractal noise fixed
+//!   in the smoke and carried by the plume's drift (`texture_smoke`); the shading's normals and
+//!   self-shadowing turn it into visible structure. Masks and column images stay unmodulated.
+//!
 //! Limits: no smoke shadow on the ground or on itself from the true sun direction (S is a proxy
 //! from the view depth), no multiple scattering beyond the isotropic blend, no haze in front of the
 //! smoke (the plume is within a few hundred metres, where haze is a few per cent), no terrain, no
@@ -167,6 +173,14 @@ const MIN_CAMERA_HEIGHT_M: f64 = 0.01;
 
 /// "Infinite" ray length for sky rays, m.
 const SKY_RAY_M: f64 = 1e9;
+/// The smoke texture (`Look::smoke_texture`) is fixed in the horizontal plane at this height, m —
+/// about where the plume's body is in its dispersing region; seen from tens of metres up, a metre
+/// either way moves a feature by a few per cent of its image offset.
+const SMOKE_TEXTURE_HEIGHT_M: f64 = 2.0;
+/// Its largest feature, m, and the octaves below it (each half the size, half the weight): eddies
+/// of 0.5–2 m, what the smoke from a grenade shows seen from 30–60 m.
+const SMOKE_TEXTURE_CELL_M: f64 = 2.0;
+const SMOKE_TEXTURE_OCTAVES: u32 = 3;
 
 /// erf table: range (erf(±4) = ±(1 − 1.5e-8)) and resolution (linear interpolation error
 /// (1/256)²/8 · max|erf''| < 2e-6).
@@ -346,6 +360,9 @@ impl Renderer {
             &SplatCfg { eps_kgpm2: eps, samples_per_sigma: RGB_SAMPLES_PER_SIGMA, grazing_floor: RGB_GRAZING_FLOOR },
         );
         self.rgb_pyr.cascade(&mut self.tmp);
+        if look.smoke_texture > 0.0 {
+            self.texture_smoke(&fr, look.smoke_texture.min(1.0), plume.drift_m());
+        }
         self.shade_smoke(&fr, &sh);
         self.composite(&fr, &sh, out);
         let blur = look.blur_radius_px.min(MAX_BLUR_RADIUS_PX);
@@ -355,6 +372,43 @@ impl Renderer {
         let sigma = if look.noise_sigma.is_finite() { look.noise_sigma.clamp(0.0, 64.0) } else { 0.0 };
         if sigma > 0.0 {
             add_noise(out, sigma as f32, seed_for_noise);
+        }
+    }
+
+    /// The smoke's own structure: each RGB smoke sample's column density × (1 + a·n), n in [−1, 1]
+    /// a fractal value noise at the point where the sample's ray meets the plane
+    /// `SMOKE_TEXTURE_HEIGHT_M` up, less the plume's drift, so the structure is carried with the
+    /// smoke (frozen turbulence) and moves as the smoke does in the image. Rays that do not come
+    /// down to that plane are left smooth.
+    fn texture_smoke(&mut self, fr: &Frame, amplitude: f64, drift: [f64; 3]) {
+        let lv = &mut self.rgb_pyr.levels[RGB_SMOKE_LEVEL];
+        if !lv.used {
+            return;
+        }
+        for j in 0..lv.sy {
+            let y = lv.ys[j];
+            for i in 0..lv.sx {
+                let idx = j * lv.sx + i;
+                let c = lv.col[idx];
+                if c <= 0.0 {
+                    continue;
+                }
+                let w = fr.dir(lv.xs[i], y);
+                let s = (fr.o[2] - SMOKE_TEXTURE_HEIGHT_M) / -w[2];
+                if !(w[2] < 0.0 && s > 0.0) {
+                    continue;
+                }
+                let (px, py) = (fr.o[0] + s * w[0] - drift[0], fr.o[1] + s * w[1] - drift[1]);
+                let (mut n, mut wsum, mut weight, mut cell) = (0.0, 0.0, 1.0, SMOKE_TEXTURE_CELL_M);
+                for o in 0..SMOKE_TEXTURE_OCTAVES {
+                    n += weight * value_noise(px / cell, py / cell, 1 << 30, 0x534d_4f4b + o as u64);
+                    wsum += weight;
+                    weight *= 0.5;
+                    cell *= 0.5;
+                }
+                let n = 2.0 * n / wsum - 1.0;
+                lv.col[idx] = (c as f64 * (1.0 + amplitude * n).max(0.0)) as f32;
+            }
         }
     }
 
