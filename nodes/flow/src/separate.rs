@@ -75,11 +75,11 @@ fn dist(a: [f32; 2], b: [f32; 2]) -> f32 {
     (a[0] - b[0]).hypot(a[1] - b[1])
 }
 
-/// 2-medians (Lloyd's iterations with medians for centres), started from `seed` and the vector
-/// farthest from it. Each vector's group (0 or 1) and the two centres.
-fn two_medians(v: &[[f32; 2]], seed: [f32; 2]) -> (Vec<u8>, [[f32; 2]; 2]) {
-    let far = v.iter().copied().max_by(|a, b| dist(*a, seed).total_cmp(&dist(*b, seed))).unwrap_or(seed);
-    let mut c = [seed, far];
+/// 2-medians (Lloyd's iterations with medians for centres) from two starting centres. Each
+/// vector's group (0 or 1), the two centres, and the cost (the sum of each vector's distance to
+/// its centre).
+fn lloyd(v: &[[f32; 2]], start: [[f32; 2]; 2]) -> (Vec<u8>, [[f32; 2]; 2], f32) {
+    let mut c = start;
     let mut group = vec![0u8; v.len()];
     for _ in 0..20 {
         let next: Vec<u8> = v.iter().map(|p| u8::from(dist(*p, c[1]) < dist(*p, c[0]))).collect();
@@ -95,7 +95,25 @@ fn two_medians(v: &[[f32; 2]], seed: [f32; 2]) -> (Vec<u8>, [[f32; 2]; 2]) {
             break;
         }
     }
-    (group, c)
+    let cost = v.iter().zip(&group).map(|(p, g)| dist(*p, c[*g as usize])).sum();
+    (group, c, cost)
+}
+
+/// 2-medians started from `seed` and, for the other centre, from each of two vectors of
+/// `starts`: the farthest from `seed` and the one at the 90th percentile of distance (the
+/// farthest can be a lone outlier, which a centre can then keep to itself); the split with the
+/// lower cost wins.
+fn two_medians(v: &[[f32; 2]], seed: [f32; 2], starts: &[[f32; 2]]) -> (Vec<u8>, [[f32; 2]; 2]) {
+    let mut by_distance: Vec<[f32; 2]> = starts.to_vec();
+    by_distance.sort_by(|a, b| dist(*a, seed).total_cmp(&dist(*b, seed)));
+    let n = by_distance.len();
+    let candidates = [n.checked_sub(1), (n > 0).then(|| ((n - 1) as f32 * 0.9).round() as usize)];
+    candidates
+        .into_iter()
+        .flatten()
+        .map(|i| lloyd(v, [seed, by_distance[i]]))
+        .min_by(|a, b| a.2.total_cmp(&b.2))
+        .map_or_else(|| (vec![0; v.len()], [seed, seed]), |(g, c, _)| (g, c))
 }
 
 /// The densest point of `v`: from the median, the median of the vectors within `radius` of the
@@ -127,7 +145,8 @@ pub fn split(vectors: &[Vector], p: &SplitParams) -> Result<Split, SplitError> {
     }
     let has_ring = ring.len() >= p.min_background_vectors;
     let seed = median2(if has_ring { &ring } else { &all });
-    let (group, c) = two_medians(&all, seed);
+    let inside: Vec<[f32; 2]> = vectors.iter().filter(|v| v.inside).map(|v| v.d).collect();
+    let (group, c) = two_medians(&all, seed, &inside);
     let one_motion = dist(c[0], c[1]) < p.min_separation_px;
     let (smoke_group, background) = if one_motion {
         if has_ring {
@@ -227,6 +246,17 @@ mod tests {
         // one motion and no ring: that motion is the smoke's
         let s = split(&vectors(20, [1.0, 1.0], true), &SplitParams::default()).unwrap();
         assert!(dist(s.smoke, [1.0, 1.0]) < 0.1, "{s:?}");
+    }
+
+    #[test]
+    fn an_outlier_does_not_take_the_smokes_place() {
+        // a mismatched window far from both motions: the smoke must still be the other group
+        let mut v = vectors(40, [0.3, -0.2], false);
+        v.extend(vectors(20, [0.3, -0.2], true));
+        v.extend(vectors(60, [2.3, -3.2], true));
+        v.push(Vector { d: [-25.0, 30.0], inside: true });
+        let s = split(&v, &SplitParams::default()).unwrap();
+        assert!(dist(s.smoke, [2.0, -3.0]) < 0.1 && s.smoke_vectors >= 60, "{s:?}");
     }
 
     #[test]
