@@ -68,5 +68,8 @@ fn main() {
         }
     }
     let (p50, p90, p99) = (pct(&mut ms, 0.5), pct(&mut ms, 0.9), pct(&mut ms, 0.99));
-    println!("smoke_flow 640x480, box 256x192 + ring, {PAIRS} pairs: p50 {p50:.1} ms, p90 {p90:.1} ms, p99 {p99:.1} ms per pair; {:.0} pairs/s on one core at p50", 1e3 / p50);
+    println!(
+        "smoke_flow 640x480, box 256x192 + ring, {PAIRS} pairs: p50 {p50:.1} ms, p90 {p90:.1} ms, p99 {p99:.1} ms per pair; {:.0} pairs/s on one core at p50",
+        1e3 / p50
+    );
 }

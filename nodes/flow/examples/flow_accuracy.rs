@@ -56,7 +56,10 @@ fn main() -> anyhow::Result<()> {
     let mut renderer = Renderer::new(k);
     let (mut rgb, mut mask) = (Vec::new(), Vec::new());
     println!("flow_accuracy: {seeds} seeds x {seconds} s per scenario, 640x480 at 10 Hz, camera 30-60 m up looking down, drifting <= 0.5 m/s, smoke_texture {texture}");
-    println!("{:<5} {:>6} {:>7} {:>10} {:>8} {:>12} {:>11} {:>12} {:>9}", "", "pairs", "skipped", "median_deg", "p90_deg", "survey_med", "survey_max", "speed_ratio", "ms/pair");
+    println!(
+        "{:<5} {:>6} {:>7} {:>10} {:>8} {:>12} {:>11} {:>12} {:>9}",
+        "", "pairs", "skipped", "median_deg", "p90_deg", "survey_med", "survey_max", "speed_ratio", "ms/pair"
+    );
     for name in SCENARIOS {
         let (mut errors, mut survey_errors, mut ratios, mut ms) = (vec![], vec![], vec![], vec![]);
         let mut skipped = 0usize;

@@ -177,7 +177,10 @@ impl SmokeFlowNode {
             kv("bad images", self.bad_images.to_string()),
             kv("estimates", self.estimates.to_string()),
             kv("camera_info", if self.camera.is_some() { "yes" } else { "not yet" }),
-            kv("height and heading", if self.fresh(self.height, now_ns).is_some() && self.fresh(self.heading_deg, now_ns).is_some() { "fresh" } else { "missing or stale" }),
+            kv(
+                "height and heading",
+                if self.fresh(self.height, now_ns).is_some() && self.fresh(self.heading_deg, now_ns).is_some() { "fresh" } else { "missing or stale" },
+            ),
             kv("last skip", self.last_skip.clone()),
         ];
         values.extend(self.skips.iter().map(|(k, n)| kv(&format!("skipped: {k}"), n.to_string())));
@@ -242,8 +245,7 @@ mod tests {
         // fx 400: 40 px/s · 40/400 = 4 m/s toward the east
         let sc = scene();
         let mut n = SmokeFlowNode::new(FlowParams::default(), "smoke_flow");
-        let mut info = CameraInfo::default();
-        info.k = [400.0, 0.0, 160.0, 0.0, 400.0, 120.0, 0.0, 0.0, 1.0];
+        let info = CameraInfo { k: [400.0, 0.0, 160.0, 0.0, 400.0, 120.0, 0.0, 0.0, 1.0], ..Default::default() };
         n.on_camera_info(&info);
         let mut out = vec![];
         for k in 0..4u32 {

@@ -7,10 +7,10 @@ use plume_interfaces::sensor_msgs::Image;
 use plume_interfaces::vision_msgs::{BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D};
 
 use crate::decode::{decode, mask, DecodeParams, Detection, Mask};
-use plume_interfaces::image::{to_rgb, ImageError};
 use crate::letterbox::Letterbox;
 use crate::onnx::{ModelError, RawOutputs, Task, YoloModel};
 use crate::segment::{choose, mask_image, segment_msg, Chosen};
+use plume_interfaces::image::{to_rgb, ImageError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum FrameError {

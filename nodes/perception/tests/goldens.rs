@@ -6,9 +6,9 @@
 //! a model that is not a YOLOv8 export is refused, models of other input sizes work.
 use std::path::PathBuf;
 
+use plume_interfaces::image::RgbImage;
 use serde_json::Value;
 use smoke_perception::decode::{decode, mask, DecodeParams, Mask};
-use plume_interfaces::image::RgbImage;
 use smoke_perception::letterbox::Letterbox;
 use smoke_perception::onnx::{environment, library_path, ModelError, Task, Threads, YoloModel, ORT_DYLIB_PATH};
 
