@@ -6,8 +6,8 @@ use crate::pyramid::Pyramid;
 /// Settings of the tracker.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LkParams {
-    /// Half the window's side, px: 7 is a 15 x 15 window (OpenCV's default 21 x 21 costs twice
-    /// as much for the same accuracy on smoke textures).
+    /// Half the window's side, px: 7 is a 15 x 15 window (OpenCV's default is 21 x 21; the cost
+    /// of a point grows with the window's area).
     pub window_radius: usize,
     pub max_iterations: usize,
     /// A level's iteration stops once a step is shorter than this, px.
