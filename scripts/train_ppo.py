@@ -222,13 +222,13 @@ def cmd_train(a) -> int:
         return 0
     t0 = time.monotonic()
     ckpt = CheckpointCallback(save_freq=max(1, a.checkpoint_every // a.envs), save_path=str(run / "checkpoints"), name_prefix="ppo")
-    warmup = min(remaining, a.critic_warmup - model.num_timesteps) if a.init_from else 0
+    warmup = max(0, min(remaining, a.critic_warmup - model.num_timesteps)) if a.init_from else 0
     if warmup > 0:
         set_actor_trainable(model.policy, False)
         model.learn(total_timesteps=warmup, callback=ckpt, reset_num_timesteps=False, progress_bar=False)
         set_actor_trainable(model.policy, True)
-    if remaining - max(warmup, 0) > 0:
-        model.learn(total_timesteps=remaining - max(warmup, 0), callback=ckpt, reset_num_timesteps=False, progress_bar=False)
+    if remaining > warmup:
+        model.learn(total_timesteps=remaining - warmup, callback=ckpt, reset_num_timesteps=False, progress_bar=False)
     wall = time.monotonic() - t0
     model.save(run / "checkpoints" / f"ppo_{model.num_timesteps}_steps")
     with open(run / "wall.jsonl", "a") as f:
