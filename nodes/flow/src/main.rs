@@ -20,7 +20,7 @@ struct App {
 fn run(mut node: RosNode<FlowParams>) -> anyhow::Result<()> {
     let p = node.params();
     let mut ex = Executor::<App, FlowParams>::new(&mut node)?;
-    ex.subscribe(&mut node, &names::CAMERA_IMAGE, Delivery::Newest, |a: &mut App, img: Image, _: &mut Ctx| {
+    ex.subscribe(&mut node, &names::CAMERA_IMAGE, Delivery::Each, |a: &mut App, img: Image, _: &mut Ctx| {
         a.logic.on_image(img);
         Ok::<_, String>(())
     })?;
