@@ -20,3 +20,36 @@
     max_vertical_mps: 4.0
     state_period_s: 1.0          # supervisor/state on every change and at this period
     diagnostics_period_s: 1.0
+    # the full mission (mission: full): search, flow survey, upwind alignment, descent, then tracking
+    mission: "tracking"          # tracking: start in the plume; full: the paper's two phases
+    perception:
+      node: "smoke_perception"   # its mode is set through <node>/set_parameters
+      resend_s: 0.5              # an unanswered request is sent again after this
+    search:
+      gimbal_pitch_deg: -90.0    # straight down in the descending phase
+      speed_mps: 2.0             # along an outward spiral at constant height
+      spacing_m: 25.0            # between turns (under the 30 m-high footprint, 34 m)
+      max_time_s: 240.0          # DONE when no box was seen this long
+      min_box_score: 0.4         # the authors' detection confidence
+      box_timeout_s: 0.5         # a box older than this (by stamp) is not seen
+    survey:                      # the authors' earlier code: >= 10 samples over >= 10 s, give up after 30 s
+      min_samples: 10
+      min_time_s: 10.0
+      max_time_s: 30.0           # then descend with the heading kept
+      min_stability: 0.8         # mean resultant length of the flow directions
+    align:                       # the authors' earlier code
+      yaw_rate_radps: 0.2
+      fine_yaw_rate_radps: 0.04  # within fine_within_rad of upwind
+      fine_within_rad: 0.5
+      tolerance_rad: 0.05
+    descend:                     # DESIGN §4, the authors' simulation values
+      guided_above_m: 15.0       # above: forward (ev - box_ev) * gain, left -eh * gain; below: straight down
+      tracking_height_m: 6.5     # gimbal forward, perception segmenting, TRACKING
+      descent_mps: 3.0
+      box_ev: 0.10               # box centre held at cy = 0.40
+      gain: 5.0
+      box_lost_s: 1.0            # REACQUIRE when no box this long (above guided_above_m)
+    reacquire:
+      climb_mps: 1.5
+      max_climb_m: 15.0          # HOLD when this much climbing did not bring the box back
+      max_retries: 3             # HOLD at a loss after this many returns to the descent

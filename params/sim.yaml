@@ -81,6 +81,9 @@
       crosswind_offset_m: 1.0     # +- offset from that centre line
       height_m: [2.0, 6.0]
       heading_error_deg: 15.0     # +- from upwind
+      mode: "in_plume"            # drawn starts: in_plume (above), or above: the full mission's start high above the plume
+      above_height_m: [30.0, 60.0]  # above: height range
+      above_offset_m: 40.0        # above: up to this far from the centre line's point, any direction; any heading, gimbal down
     mavlink:
       bind: "127.0.0.1:14555"
       remote: ""                  # e.g. "127.0.0.1:14550" to talk first
@@ -109,6 +112,8 @@
       look_seed: 0                # 0 = default look; else randomised from this seed
       mask_threshold_kgpm2: 0.001
       frame_id: "camera_optical_frame"
+      smoke_texture: -1.0         # the smoke's texture 0-1 (optical flow needs some); negative = the look's (default look: 0)
+      smoke_texture_max_pitch_deg: 0.0  # texture only while the gimbal pitch is at or below this (0 = always)
     observer:
       cell_m: 0.5
       downwind_min_m: -10.0

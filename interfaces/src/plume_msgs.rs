@@ -94,6 +94,7 @@ impl MissionState {
     pub const PHASE_DONE: u8 = 8;
     pub const PHASE_HOLD: u8 = 9;
     pub const PHASE_FAILSAFE: u8 = 10;
+    pub const PHASE_REACQUIRE: u8 = 11;
 }
 
 /// plume_msgs/msg/TrackingMetrics: the paper's Table 1 metrics for a run so far.

@@ -9,6 +9,7 @@ use plume_controller::params::ControllerParams;
 use plume_runtime::params::{load_params_file, ParamSet, ParamValue};
 use plume_runtime::NodeParams;
 use plume_sim::params::SimParams;
+use smoke_flow::params::FlowParams;
 use smoke_perception::params::PerceptionParams;
 
 /// Node names whose sections the files are read for (as the launch scripts run them).
@@ -16,6 +17,7 @@ const SIM_NODE: &str = "/plume_sim";
 const PERCEPTION_NODE: &str = "/smoke_perception";
 const CONTROLLER_NODE: &str = "/plume_controller";
 const SUPERVISOR_NODE: &str = "/mission_supervisor";
+const FLOW_NODE: &str = "/smoke_flow";
 
 /// A problem with a parameter or scenario file: one line naming the file and, where there is one,
 /// the key.
@@ -109,6 +111,10 @@ impl ParamFiles {
 
     pub fn supervisor_params(&self, overrides: &[(String, ParamValue)]) -> Result<SupervisorParams, ConfigError> {
         resolve(vec![file_layer(&self.file("mission_supervisor.yaml"), SUPERVISOR_NODE)?, ("plume_eval".to_owned(), overrides.to_vec())])
+    }
+
+    pub fn flow_params(&self, overrides: &[(String, ParamValue)]) -> Result<FlowParams, ConfigError> {
+        resolve(vec![file_layer(&self.file("smoke_flow.yaml"), FLOW_NODE)?, ("plume_eval".to_owned(), overrides.to_vec())])
     }
 }
 

@@ -33,6 +33,8 @@ pub enum PerceptionChoice {
         path: String,
         library: String,
         decode: DecodeParams,
+        /// Detect mode's thresholds (the full mission's descent).
+        detect: DecodeParams,
         min_area_px: usize,
     },
     Ideal {
@@ -82,8 +84,8 @@ pub fn run_all(jobs: &[Job], perception: &PerceptionChoice, workers: usize, prog
                     let i = next.fetch_add(1, Ordering::SeqCst);
                     let Some(job) = jobs.get(i) else { return };
                     let p = match (perception, model.as_mut()) {
-                        (PerceptionChoice::Model { decode, min_area_px, .. }, Some(m)) => {
-                            Perception::Model { model: m, decode: *decode, min_area_px: *min_area_px }
+                        (PerceptionChoice::Model { decode, detect, min_area_px, .. }, Some(m)) => {
+                            Perception::Model { model: m, decode: *decode, detect: *detect, min_area_px: *min_area_px }
                         }
                         (&PerceptionChoice::Ideal { min_area_px }, _) => Perception::Ideal { min_area_px },
                         // the model was loaded above or the worker returned

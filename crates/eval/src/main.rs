@@ -3,7 +3,7 @@
 //!   plume_eval [--scenario S|UL|UH|U3D ...] [--scenario-file PATH ...] [--seeds N | --seed-list 1,2,3]
 //!              [--controller pid ...] [--perception model|ideal] [--model PATH] [--duration S]
 //!              [--latency-ms MS] [--handover-s S] [--fixed-start] [--jobs N] [--params DIR] [--sim-param NAME:=VALUE ...]
-//!              [--policy PATH] [--mask-fidelity] [--out DIR]
+//!              [--policy PATH] [--mask-fidelity] [--mission tracking|full] [--out DIR]
 //!   plume_eval --check-scenario PATH     (checks a scenario file; prints its name, or one line naming the file and key)
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -26,7 +26,14 @@ const DEFAULT_LATENCY_MS: f64 = 50.0;
 
 const USAGE: &str = "usage: plume_eval [--scenario NAME ...] [--scenario-file PATH ...] [--seeds N | --seed-list A,B,...] \
 [--controller pid ...] [--perception model|ideal] [--model PATH] [--duration S] [--latency-ms MS] [--handover-s S] [--fixed-start] \
-[--jobs N] [--params DIR] [--sim-param NAME:=VALUE ...] [--policy PATH] [--mask-fidelity] [--out DIR] | --check-scenario PATH";
+[--jobs N] [--params DIR] [--sim-param NAME:=VALUE ...] [--policy PATH] [--mask-fidelity] [--mission tracking|full] [--out DIR] | --check-scenario PATH";
+
+/// The full mission's smoke texture (`render.smoke_texture`): optical flow needs texture in the
+/// smoke (docs/results.md, "Smoke flow": 0.5 meets the flow's targets, smooth smoke does not).
+const FULL_MISSION_SMOKE_TEXTURE: f64 = 0.5;
+/// ... drawn while the camera looks down (the descent), not in the plume: the shipped segmentation
+/// model was trained on smooth smoke and finds no segment in textured smoke.
+const FULL_MISSION_TEXTURE_MAX_PITCH_DEG: f64 = -45.0;
 
 struct Args {
     scenarios: Vec<String>,
@@ -47,6 +54,8 @@ struct Args {
     mask_fidelity: bool,
     /// The PPO policy for drl and auto (plume_controller's drl.model).
     policy: Option<String>,
+    /// `full`: starts high above the plume and the supervisor's whole mission.
+    mission: String,
 }
 
 fn number<T: std::str::FromStr>(flag: &str, v: &str) -> anyhow::Result<T> {
@@ -72,6 +81,7 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
         check: None,
         mask_fidelity: false,
         policy: None,
+        mission: "tracking".into(),
     };
     let mut it = argv.iter();
     while let Some(flag) = it.next() {
@@ -105,6 +115,7 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
             "--check-scenario" => a.check = Some(PathBuf::from(value()?)),
             "--mask-fidelity" => a.mask_fidelity = true,
             "--policy" => a.policy = Some(value()?),
+            "--mission" => a.mission = value()?,
             "-h" | "--help" => {
                 println!("{USAGE}");
                 std::process::exit(0);
@@ -126,6 +137,12 @@ fn parse(argv: &[String]) -> anyhow::Result<Args> {
     }
     if a.mask_fidelity && a.perception != "model" {
         bail!("--mask-fidelity compares the model's masks with the ground truth: it needs --perception model");
+    }
+    if !["tracking", "full"].contains(&a.mission.as_str()) {
+        bail!("--mission wants tracking or full, got '{}'", a.mission);
+    }
+    if a.mission == "full" && a.fixed_start {
+        bail!("--mission full draws its starts above the plume: --fixed-start does not apply");
     }
     if a.controllers.is_empty() {
         a.controllers.push("pid".into());
@@ -178,6 +195,10 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
             path: a.model.clone().unwrap_or_else(|| seg.model.clone()),
             library: perception_params.onnxruntime.library.clone(),
             decode: DecodeParams { confidence: seg.confidence as f32, iou: seg.iou as f32, max_detections: seg.max_detections.max(1) as usize },
+            detect: {
+                let d = &perception_params.detect;
+                DecodeParams { confidence: d.confidence as f32, iou: d.iou as f32, max_detections: d.max_detections.max(1) as usize }
+            },
             min_area_px,
         }
     } else {
@@ -192,6 +213,11 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
                 ("run.stop_at_source_m".to_owned(), ParamValue::Double(5.0)),
                 ("start.random".to_owned(), ParamValue::Bool(!a.fixed_start)),
             ];
+            if a.mission == "full" {
+                overrides.push(("start.mode".to_owned(), ParamValue::String("above".into())));
+                overrides.push(("render.smoke_texture".to_owned(), ParamValue::Double(FULL_MISSION_SMOKE_TEXTURE)));
+                overrides.push(("render.smoke_texture_max_pitch_deg".to_owned(), ParamValue::Double(FULL_MISSION_TEXTURE_MAX_PITCH_DEG)));
+            }
             overrides.extend(a.sim_params.iter().cloned());
             let sim = files.sim_params(sc, &overrides)?;
             let sim = plume_sim::params::SimParams { scenario: sc.name.clone(), ..sim };
@@ -203,8 +229,13 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
                 ctrl_overrides.push(("drl.model".to_owned(), ParamValue::String(p.clone())));
             }
             let controller = files.controller_params(&ctrl_overrides)?;
-            let supervisor = files.supervisor_params(&[("duration_s".to_owned(), ParamValue::Double(a.duration_s))])?;
-            let setup = RunSetup { sim, controller, supervisor, latency_s: a.latency_ms * 1e-3, handover_s: a.handover_s, mask_fidelity: a.mask_fidelity };
+            let supervisor = files.supervisor_params(&[
+                ("duration_s".to_owned(), ParamValue::Double(a.duration_s)),
+                ("mission".to_owned(), ParamValue::String(a.mission.clone())),
+            ])?;
+            let flow = files.flow_params(&[])?;
+            let setup =
+                RunSetup { sim, controller, supervisor, flow, latency_s: a.latency_ms * 1e-3, handover_s: a.handover_s, mask_fidelity: a.mask_fidelity };
             for &seed in &a.seeds {
                 jobs.push(Job { setup: setup.clone(), seed });
             }
@@ -245,7 +276,13 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
     let n_compare = runs.first().map_or(0, |r| r.comparison.len());
     let compare_cells: Vec<_> = (0..n_compare).map(|i| cells(&runs, Some(i))).collect();
     let od = runs.first().and_then(|r| r.observer.optical_depth).unwrap_or(f64::NAN);
-    let start = if a.fixed_start { "the fixed start of params/sim.yaml".to_owned() } else { "starts drawn per seed (start.* in params/sim.yaml)".to_owned() };
+    let start = if a.mission == "full" {
+        "full mission: starts drawn above the plume per seed (start.mode above), scored from TRACKING".to_owned()
+    } else if a.fixed_start {
+        "the fixed start of params/sim.yaml".to_owned()
+    } else {
+        "starts drawn per seed (start.* in params/sim.yaml)".to_owned()
+    };
     let title = format!(
         "Table 1: {} seeds ({}), perception {}, observer column density at optical depth {od:.1}, {start}, {} s, latency {} ms",
         a.seeds.len(),
@@ -257,6 +294,9 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
     let mut md = table1(&default_cells, &title);
     md.push_str("\nThe same runs scored by each observer definition:\n\n");
     md.push_str(&observer_comparison(&default_cells, &compare_cells));
+    if a.mission == "full" {
+        md.push_str(&plume_eval::table::full_mission(&runs));
+    }
     println!("{md}");
 
     let results = serde_json::json!({
@@ -271,6 +311,7 @@ fn real_main(argv: &[String]) -> anyhow::Result<()> {
             "policy": a.controllers.iter().any(|c| c != "pid").then(|| jobs.first().map(|j| j.setup.controller.drl.model.clone())).flatten(),
             "handover_s": a.handover_s,
             "fixed_start": a.fixed_start,
+            "mission": a.mission,
             "start": jobs.first().map(|j| &j.setup.sim.start),
             "observer": jobs.first().map(|j| &j.setup.sim.observer),
         },

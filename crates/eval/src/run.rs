@@ -7,16 +7,24 @@
 //! phase, as two processes are) repeat when nothing came; the supervisor's ENU setpoint turned into
 //! the MAVLink message the bridge sends and handed to the autopilot. No DDS, no sockets: what the graph moves between processes is moved here by value.
 //!
+//! The full mission (`mission: full` in the supervisor's parameters) adds the descending phase:
+//! perception in the mode the supervisor asks for (detect: boxes from the same model, or the
+//! ground-truth mask's bounding box; segment as above), the flow node's own library
+//! (`smoke_flow::node`) on the rendered frames with the boxes, the height and the heading (or,
+//! with ideal perception, the true wind's direction as the flow), the supervisor's gimbal
+//! commands as the bridge sends them, and the observer scoring only from TRACKING on.
+//!
 //! What the graph has and this loop leaves out: DDS transport jitter (its mean is in the latency),
 //! frames perception drops when it falls behind (the node keeps up at ~29 of 30 Hz), the bridge's
-//! own clamps (the supervisor already limits to the same 2.5 / 4 m/s), and the gimbal command on
-//! entering tracking (the gimbal already faces forward at the start).
+//! own clamps (the supervisor already limits to the same 2.5 / 4 m/s), and, in a tracking run, the
+//! gimbal command on entering tracking (the gimbal already faces forward at the start).
 use std::collections::VecDeque;
 use std::time::Instant;
 
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, COMMAND_LONG_DATA};
 use mavlink::MavHeader;
 use mavlink_bridge::frames::velocity_setpoint_local_ned;
+use mavlink_bridge::mount::mount_message;
 use mavlink_wire::modes::arducopter;
 use mission_supervisor::machine::State;
 use mission_supervisor::node::{Publish, SupervisorNode};
@@ -27,18 +35,21 @@ use plume_controller::policy::{OnnxPolicy, Policy};
 use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::geometry_msgs::{Point, Pose, PoseStamped, Quaternion, Twist, TwistStamped, Vector3};
 use plume_interfaces::mavros_msgs::State as FcuState;
-use plume_interfaces::plume_msgs::SmokeSegment;
+use plume_interfaces::plume_msgs::{SmokeFlow, SmokeSegment};
 use plume_interfaces::sensor_msgs::Image;
 use plume_interfaces::std_msgs::Header;
+use plume_interfaces::vision_msgs::{BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D};
 use plume_sim::metrics::Summary;
 use plume_sim::params::SimParams;
 use plume_sim::render::Renderer;
 use plume_sim::sim::{FrameSchedule, SimCore};
 use plume_sim::world::DrawnStart;
 use serde::Serialize;
+use smoke_flow::node::SmokeFlowNode;
+use smoke_flow::params::FlowParams;
 use smoke_perception::decode::{DecodeParams, Mask};
 use smoke_perception::onnx::YoloModel;
-use smoke_perception::pipeline::segment_frame;
+use smoke_perception::pipeline::{detect_frame, segment_frame};
 use smoke_perception::segment::{segment_msg, Chosen, POLICY_MASK_SIDE};
 
 use crate::fidelity::Fidelity;
@@ -53,10 +64,14 @@ const IDEAL_MASK_SCALE: u32 = 2;
 /// should end in DONE at the duration; this only bounds a run that never starts tracking).
 const OVERRUN_S: f64 = 30.0;
 
+/// A full mission's allowance for the descent besides the search's and the survey's own limits, s
+/// (the duration counts from TRACKING).
+const DESCENT_ALLOWANCE_S: f64 = 120.0;
+
 /// How camera frames become segments.
 pub enum Perception<'a> {
     /// The rendered RGB frame through a YOLOv8 segmentation model, as `smoke_perception` does.
-    Model { model: &'a mut YoloModel, decode: DecodeParams, min_area_px: usize },
+    Model { model: &'a mut YoloModel, decode: DecodeParams, detect: DecodeParams, min_area_px: usize },
     /// The simulator's ground-truth dense-smoke mask (`render.mask_threshold_kgpm2`), taken whole
     /// as one segment when it reaches `min_area_px` (of the camera's resolution). Rendered at half
     /// the camera's resolution (`IDEAL_MASK_SCALE`): a quarter of the cost, and the centroid of a
@@ -79,6 +94,8 @@ pub struct RunSetup {
     pub sim: SimParams,
     pub controller: ControllerParams,
     pub supervisor: SupervisorParams,
+    /// The flow node's (full mission, model perception).
+    pub flow: FlowParams,
     /// Camera frame stamp → segment delivered to the controller and supervisor, s.
     pub latency_s: f64,
     /// The pilot's hand-over, s: 0 starts in GUIDED; later, the vehicle holds in LOITER until
@@ -155,6 +172,24 @@ impl std::ops::AddAssign for Timing {
     }
 }
 
+/// A full mission's descending phase.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MissionFigures {
+    /// The supervisor entered TRACKING from the descent.
+    pub reached_tracking: bool,
+    /// Simulated time of that, s.
+    pub time_to_tracking_s: Option<f64>,
+    /// The observer's first sample in TRACKING found the drone inside the plume.
+    pub inside_at_tracking: Option<bool>,
+    /// Time spent in each descending state, s: search, survey, align, descend, reacquire.
+    pub phase_s: [f64; 5],
+    /// The upwind heading the survey found, and the true one (against the mean wind), ENU rad.
+    pub upwind_rad: Option<f64>,
+    pub true_upwind_rad: f64,
+    /// Flow samples the supervisor took.
+    pub flow_samples: u64,
+}
+
 /// One run's outcome.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct RunResult {
@@ -183,6 +218,8 @@ pub struct RunResult {
     pub unsteadiness: Vec<[f64; 2]>,
     /// The controller's switches: `[t_s, from, to, reason]`.
     pub switches: Vec<(f64, String, String, String)>,
+    /// The full mission's descending phase (`None` in a tracking run).
+    pub mission: Option<MissionFigures>,
     #[serde(skip)]
     pub timing: Timing,
     /// The observer image at the end of the run (for the figures: `observer::write_snapshot`).
@@ -264,7 +301,40 @@ struct Graph {
     latencies: Vec<f64>,
     transitions: Vec<(f64, String, String, String)>,
     sequence: u8,
+    /// Perception's mode: `segment` in a tracking run, as the supervisor sets it in a full one.
+    mode: &'static str,
 }
+
+/// The bounding box of a ground-truth mask's smoke as `smoke/detections` would give it (score 1,
+/// pixels of the camera's image, `scale` its size over the mask's), if it has `min_area` pixels.
+fn truth_detection(mask: &Mask, scale: f64, min_area: usize, header: &Header) -> Detection2DArray {
+    let mut b = [usize::MAX, usize::MAX, 0, 0];
+    let mut n = 0;
+    for (i, _) in mask.data.iter().enumerate().filter(|(_, &v)| v) {
+        let (x, y) = (i % mask.width, i / mask.width);
+        b = [b[0].min(x), b[1].min(y), b[2].max(x + 1), b[3].max(y + 1)];
+        n += 1;
+    }
+    let detections = if n >= min_area.max(1) {
+        let (x0, y0, x1, y1) = (b[0] as f64 * scale, b[1] as f64 * scale, b[2] as f64 * scale, b[3] as f64 * scale);
+        vec![Detection2D {
+            header: header.clone(),
+            results: vec![ObjectHypothesisWithPose { hypothesis: ObjectHypothesis { class_id: "0".into(), score: 1.0 }, ..Default::default() }],
+            bbox: BoundingBox2D {
+                center: Pose2D { position: Point2D { x: 0.5 * (x0 + x1), y: 0.5 * (y0 + y1) }, theta: 0.0 },
+                size_x: x1 - x0,
+                size_y: y1 - y0,
+            },
+            id: String::new(),
+        }]
+    } else {
+        Vec::new()
+    };
+    Detection2DArray { header: header.clone(), detections }
+}
+
+/// Period of the ideal flow samples (the flow node pairs frames 0.1 s apart), s.
+const IDEAL_FLOW_PERIOD_S: f64 = 0.1;
 
 impl Graph {
     /// The vehicle's state as the bridge gives it (`/mavros/state`, `local_position/pose`).
@@ -292,10 +362,20 @@ impl Graph {
         }
     }
 
-    /// What the supervisor published: transitions recorded, the setpoint to the autopilot.
+    /// What the supervisor published: transitions recorded, the gimbal command and the setpoint
+    /// to the autopilot, perception's mode set (and answered at once, as the node's service does).
     fn setpoint(&mut self, o: Publish, now: i64, core: &mut SimCore, t_s: f64) {
         if let Some(tr) = &o.transition {
             self.transitions.push((t_s, tr.from.name().to_owned(), tr.to.name().to_owned(), tr.reason.clone()));
+        }
+        if let Some(m) = &o.mount {
+            if let Ok(msg) = mount_message(m, false, 1, 1) {
+                core.handle_mavlink(&BRIDGE_HEADER, &msg);
+            }
+        }
+        if let Some(mode) = o.perception_mode {
+            self.mode = mode;
+            self.sup.on_mode_reply(mode, Ok(()));
         }
         if let Some(tw) = o.setpoint {
             let sp = velocity_setpoint_local_ned([tw.linear.x, tw.linear.y, tw.linear.z], tw.angular.z);
@@ -339,6 +419,26 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
     let mut fidelity = (setup.mask_fidelity && matches!(perception, Perception::Model { .. })).then(Fidelity::default);
     let mut sup_params = setup.supervisor.clone();
     sup_params.autostart = true;
+    let full = sup_params.mission_full() == Some(true);
+    if full {
+        // the observer scores the in-plume phase only, from TRACKING on
+        core.set_scoring(false);
+    }
+    let mut flow = full.then(|| SmokeFlowNode::new(setup.flow.clone(), "smoke_flow"));
+    let mut next_ideal_flow_s = 0.0;
+    let mut descent = MissionFigures {
+        reached_tracking: false,
+        time_to_tracking_s: None,
+        inside_at_tracking: None,
+        phase_s: [0.0; 5],
+        upwind_rad: None,
+        true_upwind_rad: {
+            let w = core.world().wind().mean_velocity();
+            (-w[1]).atan2(-w[0])
+        },
+        flow_samples: 0,
+    };
+    let mut detections: VecDeque<(i64, Detection2DArray)> = VecDeque::new();
     // the policy, for drl and auto (each run its own session, as each worker has its own model)
     let policy: Result<Box<dyn Policy + Send>, String> = if setup.controller.controller == "pid" {
         Err("pid run".into())
@@ -358,7 +458,9 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
         latencies: Vec::new(),
         transitions: Vec::new(),
         sequence: 0,
+        mode: "segment",
     };
+    g.sup.on_camera_info(&core.camera_info(Time::from_nanos(0)));
     let ctrl_period = ns(1.0 / setup.controller.rate_hz);
     let decision_period = ns(1.0 / setup.controller.drl.rate_hz);
     let mut next_decision = phase_ns(seed, 3, decision_period);
@@ -372,7 +474,8 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
     let mut next_signal_s = 1.0;
     let mut switches = Vec::new();
     let mut label = g.ctrl.label();
-    let limit_s = setup.handover_s.max(0.0) + if sup_params.duration_s > 0.0 { sup_params.duration_s + OVERRUN_S } else { OVERRUN_S };
+    let descent_s = if full { sup_params.search.max_time_s + sup_params.survey.max_time_s + DESCENT_ALLOWANCE_S } else { 0.0 };
+    let limit_s = setup.handover_s.max(0.0) + descent_s + if sup_params.duration_s > 0.0 { sup_params.duration_s + OVERRUN_S } else { OVERRUN_S };
     let end = loop {
         if !handed_over && core.time_s() + 1e-9 >= setup.handover_s {
             handed_over = true;
@@ -395,11 +498,63 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
             Perception::Model { .. } => out.frame,
             Perception::Ideal { .. } => ideal_frames.due(t_s),
         };
-        if frame_due {
+        let descending = g.sup.supervisor().state().descending();
+        if frame_due && g.mode == "detect" {
+            frames += 1;
+            let stamp = Time::from_nanos(now);
+            let header = Header::new(stamp, &sim.render.frame_id);
+            let surveying = g.sup.supervisor().state() == State::FlowSurvey;
+            let t1 = Instant::now();
+            let dets = match &mut perception {
+                Perception::Model { model, detect, .. } => {
+                    let img = core.image(stamp);
+                    let (d, t) = detect_frame(model, &img, *detect)?;
+                    timing.inference_s += t.infer_ms * 1e-3;
+                    if let (true, Some(f)) = (surveying, flow.as_mut()) {
+                        let v = core.world().vehicle().state();
+                        f.on_camera_info(&core.camera_info(stamp));
+                        f.on_height(v.pos[2], now);
+                        f.on_heading((90.0 - v.yaw.to_degrees()).rem_euclid(360.0), now);
+                        f.on_detections(&d);
+                        f.on_image(img);
+                        if let Some(m) = f.process(now) {
+                            g.sup.on_flow(&m);
+                            descent.flow_samples += 1;
+                        }
+                    }
+                    d
+                }
+                Perception::Ideal { min_area_px } => {
+                    let pose = core.world().camera_pose();
+                    renderer.render_mask(core.world().plume(), &pose, &mask_k, sim.render.mask_threshold_kgpm2, &mut mask_buf);
+                    let mask = Mask { width: mask_k.width as usize, height: mask_k.height as usize, data: mask_buf.iter().map(|&v| v > 0).collect() };
+                    truth_detection(&mask, f64::from(IDEAL_MASK_SCALE), min_area_px.div_ceil((IDEAL_MASK_SCALE * IDEAL_MASK_SCALE) as usize), &header)
+                }
+            };
+            timing.perception_s += t1.elapsed().as_secs_f64();
+            detections.push_back((now + latency_ns, dets));
+        }
+        if matches!(perception, Perception::Ideal { .. }) && g.sup.supervisor().state() == State::FlowSurvey && t_s + 1e-9 >= next_ideal_flow_s {
+            // the truth as smoke_flow would measure it: the smoke travels with the wind
+            next_ideal_flow_s = t_s + IDEAL_FLOW_PERIOD_S;
+            let w = core.world().wind_now();
+            let m = SmokeFlow {
+                header: Header::new(Time::from_nanos(now), &sim.render.frame_id),
+                direction_enu_rad: w[1].atan2(w[0]) as f32,
+                ..SmokeFlow::default()
+            };
+            g.sup.on_flow(&m);
+            descent.flow_samples += 1;
+        }
+        while detections.front().is_some_and(|(due, _)| *due <= now) {
+            let Some((_, d)) = detections.pop_front() else { break };
+            g.sup.on_detections(&d);
+        }
+        if frame_due && g.mode == "segment" {
             frames += 1;
             let stamp = Time::from_nanos(now);
             let (seg, mask) = match &mut perception {
-                Perception::Model { model, decode, min_area_px } => {
+                Perception::Model { model, decode, min_area_px, .. } => {
                     let t1 = Instant::now();
                     let (seg, mask, t) = segment_frame(model, &core.image(stamp), *decode, *min_area_px, POLICY_MASK_SIDE)?;
                     timing.perception_s += t1.elapsed().as_secs_f64();
@@ -493,6 +648,22 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
             switches.push((t_s, std::mem::replace(&mut label, now_label.clone()), now_label, g.ctrl.reason().to_owned()));
         }
         let sup = g.sup.supervisor();
+        if full {
+            let i = [State::Search, State::FlowSurvey, State::AlignUpwind, State::Descend, State::Reacquire].iter().position(|s| *s == sup.state());
+            if let (Some(i), true) = (i, descending) {
+                descent.phase_s[i] += core.dt_s();
+            }
+            if !descent.reached_tracking && sup.state() == State::Tracking {
+                descent.reached_tracking = true;
+                descent.time_to_tracking_s = Some(t_s);
+                let u = sup.state_msg(now).upwind_heading_rad;
+                descent.upwind_rad = u.is_finite().then_some(f64::from(u));
+                core.set_scoring(true);
+            }
+            if descent.reached_tracking && descent.inside_at_tracking.is_none() {
+                descent.inside_at_tracking = core.metrics().samples().first().map(|s| s.inside);
+            }
+        }
         match sup.state() {
             State::Done => break End::Done(sup.reason().to_owned()),
             State::Failsafe => break End::Failsafe(sup.reason().to_owned()),
@@ -527,6 +698,7 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
         transitions: g.transitions,
         unsteadiness,
         switches,
+        mission: full.then_some(descent),
         timing,
         final_image: Some(final_image),
         final_photo: metrics.photo().and_then(|p| p.last.clone()),

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use plume_sim::metrics::{aggregate, paper_row, Aggregate, MeanStd, Summary};
 use serde::Serialize;
 
-use crate::run::{ObserverSummary, RunResult};
+use crate::run::{MissionFigures, ObserverSummary, RunResult};
 
 /// One (scenario, controller) cell for one observer.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -178,4 +178,45 @@ pub fn runs_csv(runs: &[RunResult]) -> String {
         s.push('\n');
     }
     s
+}
+
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 { v[n / 2] } else { 0.5 * (v[n / 2 - 1] + v[n / 2]) })
+}
+
+/// The full missions' descending phase per scenario: how many reached TRACKING, how many of those
+/// inside the plume, the median time to TRACKING, the survey's heading error against the true
+/// upwind, and the mean time in each state.
+pub fn full_mission(runs: &[RunResult]) -> String {
+    let mut out = String::from(
+        "\nFull missions (start above the plume; Table 1 above scores the tracking from TRACKING on):\n\n\
+         | scenario | controller | runs | reached TRACKING | inside at TRACKING | median time to TRACKING s | median upwind error ° (surveyed runs) | search / survey / align / descend / reacquire s (mean) |\n\
+         |---|---|---|---|---|---|---|---|\n",
+    );
+    for (sc, ctrl) in groups(runs) {
+        let group: Vec<&MissionFigures> = runs.iter().filter(|r| r.scenario == sc && r.controller == ctrl).filter_map(|r| r.mission.as_ref()).collect();
+        let n = group.len();
+        let reached = group.iter().filter(|m| m.reached_tracking).count();
+        let inside = group.iter().filter(|m| m.inside_at_tracking == Some(true)).count();
+        let t = median(group.iter().filter_map(|m| m.time_to_tracking_s).collect());
+        let err: Vec<f64> = group.iter().filter_map(|m| m.upwind_rad.map(|u| plume_sim::vehicle::wrap_pi(u - m.true_upwind_rad).abs().to_degrees())).collect();
+        let surveyed = err.len();
+        let e = median(err);
+        let phases: Vec<String> = (0..5).map(|i| format!("{:.1}", group.iter().map(|m| m.phase_s[i]).sum::<f64>() / n.max(1) as f64)).collect();
+        let pct = |k: usize| format!("{k}/{n} ({:.0} %)", 100.0 * k as f64 / n.max(1) as f64);
+        out.push_str(&format!(
+            "| {sc} | {ctrl} | {n} | {} | {} | {} | {} ({surveyed}) | {} |\n",
+            pct(reached),
+            pct(inside),
+            t.map_or("—".into(), |t| format!("{t:.1}")),
+            e.map_or("—".into(), |e| format!("{e:.1}")),
+            phases.join(" / ")
+        ));
+    }
+    out
 }

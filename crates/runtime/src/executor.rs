@@ -7,6 +7,7 @@
 //! |---|---|
 //! | a DDS reader with data ([`Executor::subscribe`]) | the handler once per message (or once with the newest, [`Delivery::Newest`]) |
 //! | a service request ([`Executor::serve`], [`Executor::serve_deferred`]) | the handler once per request |
+//! | a reply to a request the app sent ([`Executor::client`]) | the handler once per reply |
 //! | a readable file descriptor: a MAVLink socket, a serial port ([`Executor::io`]) | the handler, which reads until it would block |
 //! | a timer deadline on the node clock or on wall time ([`Executor::timer`]) | the timer's handler |
 //! | any of the above | [`Executor::after_inputs`], once per wake-up, after the inputs |
@@ -42,7 +43,7 @@ use plume_interfaces::{
     diagnostic_msgs::{DiagnosticArray, DiagnosticStatus},
     RosMessage, RosService,
 };
-use ros2_client::{Publisher, RmwRequestId, Server, Subscription};
+use ros2_client::{Client, Publisher, RmwRequestId, Server, Subscription};
 use rustdds::mio1::{self, unix::SourceFd, Events, Interest, Poll, Token, Waker};
 
 use crate::{clock::Clock, diagnostics, logging::Throttle, names, node::ParamWatch, params::NodeParams, RosNode};
@@ -248,6 +249,35 @@ impl<A, S: RosService> Input<A> for ServerInput<A, S> {
     }
 }
 
+/// Takes a reply with the id of the request it answers.
+type ReplyHandler<A, S> = Box<dyn FnMut(&mut A, RmwRequestId, <S as RosService>::Response, &mut Ctx)>;
+
+struct ClientInput<A, S: RosService> {
+    core: InputCore,
+    client: Rc<Client<S::Request, S::Response>>,
+    handler: ReplyHandler<A, S>,
+}
+
+impl<A, S: RosService> Input<A> for ClientInput<A, S> {
+    fn core(&self) -> &InputCore {
+        &self.core
+    }
+
+    fn ready(&mut self, app: &mut A, ctx: &mut Ctx) {
+        loop {
+            match self.client.receive_response() {
+                Ok(Some((id, resp))) => {
+                    self.core.stats.received += 1;
+                    ctx.refresh();
+                    (self.handler)(app, id, resp, ctx);
+                }
+                Ok(None) => break,
+                Err(e) => self.core.undecodable(e),
+            }
+        }
+    }
+}
+
 type FdsFn<A> = Box<dyn Fn(&A) -> Vec<RawFd>>;
 type IoHandler<A> = Box<dyn FnMut(&mut A, &mut Ctx) -> bool>;
 
@@ -445,6 +475,28 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
     {
         let mut handler = handler;
         self.add_server::<S>(node, service, Box::new(move |a, id, req, _, c| handler(a, id, req, c)))
+    }
+
+    /// A client of the service `name` (of type `S`; another node's, such as its
+    /// `set_parameters`): the app sends requests through the returned client (`send_request`
+    /// gives each its id) and `handler` takes each reply with the id of the request it answers.
+    /// A reply may never come (the server is not there, or the request went out before the two
+    /// matched): the app decides when to send again.
+    pub fn client<S, F>(&mut self, node: &mut RosNode<P>, name: &str, handler: F) -> anyhow::Result<Rc<Client<S::Request, S::Response>>>
+    where
+        S: RosService,
+        F: FnMut(&mut A, RmwRequestId, S::Response, &mut Ctx) + 'static,
+    {
+        let mut client = node.client::<S>(name)?;
+        let token = self.token(Target::Input(self.inputs.len()));
+        self.poll.registry().register(&mut client, token, Interest::READABLE).with_context(|| format!("cannot wait on replies of {name}"))?;
+        let client = Rc::new(client);
+        self.inputs.push(Box::new(ClientInput::<A, S> {
+            core: InputCore::new(format!("{name} (replies)")),
+            client: client.clone(),
+            handler: Box::new(handler),
+        }));
+        Ok(client)
     }
 
     /// Calls `handler` whenever one of the file descriptors `fds(app)` is readable (a socket, a

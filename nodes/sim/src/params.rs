@@ -45,11 +45,27 @@ pub struct RenderParams {
     /// Column density that counts as dense smoke in ground-truth masks, kg/m².
     pub mask_threshold_kgpm2: f64,
     pub frame_id: String,
+    /// The smoke's own texture (`Look::smoke_texture`, 0–1) in place of the look's; negative:
+    /// the look's (0 for the default look, the one the shipped models were trained on). Optical
+    /// flow needs it: smooth puffs give nothing to track.
+    pub smoke_texture: f64,
+    /// The texture is drawn only while the gimbal's pitch is at or below this, degrees (0: at
+    /// every pitch). The full mission uses −45: textured from above for the flow, smooth in the
+    /// plume, where the shipped segmentation model (trained on smooth smoke) finds no segment in
+    /// textured smoke (docs/results.md, "Full mission").
+    pub smoke_texture_max_pitch_deg: f64,
 }
 
 impl Default for RenderParams {
     fn default() -> Self {
-        RenderParams { enabled: true, look_seed: 0, mask_threshold_kgpm2: crate::render::DEFAULT_MASK_THRESHOLD_KGPM2, frame_id: "camera_optical_frame".into() }
+        RenderParams {
+            enabled: true,
+            look_seed: 0,
+            mask_threshold_kgpm2: crate::render::DEFAULT_MASK_THRESHOLD_KGPM2,
+            frame_id: "camera_optical_frame".into(),
+            smoke_texture: -1.0,
+            smoke_texture_max_pitch_deg: 0.0,
+        }
     }
 }
 
@@ -248,6 +264,11 @@ impl SimParams {
             ParamSpec::new("start.yaw_rad", "start heading, ENU rad").read_only(),
             ParamSpec::new("start.gimbal_pitch_deg", "start gimbal pitch, deg (0 forward, -90 down)").double_range(-90.0, 0.0).read_only(),
             ParamSpec::new("start.airborne", "start hovering, armed, in GUIDED (else disarmed on the ground)").read_only(),
+            ParamSpec::new("start.mode", "drawn starts: in_plume (tracking runs) or above (the full mission: high above the plume, gimbal down)").read_only(),
+            ParamSpec::new("render.smoke_texture", "the smoke's texture 0-1 in place of the look's (negative: the look's)").double_range(-1.0, 1.0).read_only(),
+            ParamSpec::new("render.smoke_texture_max_pitch_deg", "the texture only while the gimbal pitch is at or below this (0: always)")
+                .double_range(-90.0, 0.0)
+                .read_only(),
             ParamSpec::new("autopilot.airborne_mode", "mode of an airborne start: empty = GUIDED (PX4: AUTO.LOITER), or a hold mode such as LOITER")
                 .read_only(),
             ParamSpec::new("mavlink.bind", "UDP address of the autopilot endpoint (loopback)").read_only(),

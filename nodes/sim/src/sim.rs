@@ -74,6 +74,8 @@ pub struct SimCore {
     intrinsics: Intrinsics,
     metrics: MetricsRun,
     last_sample: Option<Sample>,
+    /// The observer samples only while this holds ([`SimCore::set_scoring`]).
+    scoring: bool,
     dt_s: f64,
     steps: u64,
     frames: u64,
@@ -126,7 +128,10 @@ impl SimCore {
         // airborne: armed and holding in GUIDED (PX4: AUTO.LOITER) or autopilot.airborne_mode; on the ground: disarmed
         autopilot.reset(0.0, world.vehicle_mut());
         let intrinsics = *world.intrinsics();
-        let look = if p.render.look_seed == 0 { Look::default() } else { Look::random(&mut Rng::derive(p.render.look_seed as u64, LOOK_STREAM)) };
+        let mut look = if p.render.look_seed == 0 { Look::default() } else { Look::random(&mut Rng::derive(p.render.look_seed as u64, LOOK_STREAM)) };
+        if p.render.smoke_texture >= 0.0 {
+            look.smoke_texture = p.render.smoke_texture.min(1.0);
+        }
         let metrics = MetricsRun::with_params(&p.scenario, &p.run.controller, p.observer.clone())?;
         Ok(SimCore {
             p: p.clone(),
@@ -137,6 +142,7 @@ impl SimCore {
             intrinsics,
             metrics,
             last_sample: None,
+            scoring: true,
             dt_s: 1.0 / p.physics_rate_hz,
             steps: 0,
             frames: 0,
@@ -205,6 +211,13 @@ impl SimCore {
         self.autopilot.armed() && flown && !self.world.vehicle().state().on_ground
     }
 
+    /// Whether the observer scores the run (on by default, while the vehicle is flown): a full
+    /// mission's harness turns it on when the supervisor enters TRACKING, so the figures are
+    /// the in-plume phase's, as a tracking run's are.
+    pub fn set_scoring(&mut self, on: bool) {
+        self.scoring = on;
+    }
+
     /// One physics step.
     pub fn step(&mut self, stamp: Time) -> StepOutputs {
         let mut out = StepOutputs::default();
@@ -215,11 +228,17 @@ impl SimCore {
         let t = self.world.time_s();
         if self.p.render.enabled && self.camera.due(t) {
             let pose = self.world.camera_pose();
-            self.renderer.render_rgb(self.world.plume(), &pose, &self.look, self.frames, &mut self.rgb);
+            let pitch = self.world.vehicle().state().gimbal_pitch_deg;
+            if self.look.smoke_texture > 0.0 && pitch > self.p.render.smoke_texture_max_pitch_deg {
+                let smooth = Look { smoke_texture: 0.0, ..self.look.clone() };
+                self.renderer.render_rgb(self.world.plume(), &pose, &smooth, self.frames, &mut self.rgb);
+            } else {
+                self.renderer.render_rgb(self.world.plume(), &pose, &self.look, self.frames, &mut self.rgb);
+            }
             self.frames += 1;
             out.frame = true;
         }
-        if self.tracking() && self.metrics.is_due(t) {
+        if self.scoring && self.tracking() && self.metrics.is_due(t) {
             let pos = self.world.vehicle().state().pos;
             self.last_sample = Some(self.metrics.sample(t, pos, self.world.plume(), self.world.wind().mean_velocity()));
         }

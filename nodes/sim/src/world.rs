@@ -36,6 +36,13 @@ pub struct StartParams {
     pub height_m: Vec<f64>,
     /// Largest drawn heading error from upwind, degrees.
     pub heading_error_deg: f64,
+    /// `in_plume`: the draw above (DESIGN §3's tracking starts). `above`: the full mission's
+    /// start high above the plume — `above_height_m` up, a point on the plume's centre line
+    /// `downwind_m` from the source moved up to `above_offset_m` in any direction, any heading,
+    /// the gimbal straight down.
+    pub mode: String,
+    pub above_height_m: Vec<f64>,
+    pub above_offset_m: f64,
 }
 
 /// DESIGN §3's evaluation starts: 30–70 m downwind, 2–6 m up, within ±15° of upwind; ±1 m about
@@ -52,6 +59,9 @@ impl Default for StartParams {
             crosswind_offset_m: 1.0,
             height_m: vec![2.0, 6.0],
             heading_error_deg: 15.0,
+            mode: "in_plume".into(),
+            above_height_m: vec![30.0, 60.0],
+            above_offset_m: 40.0,
         }
     }
 }
@@ -91,6 +101,13 @@ impl StartParams {
         }
         Self::check_range("downwind_m", &self.downwind_m, 0.0)?;
         Self::check_range("height_m", &self.height_m, 0.0)?;
+        Self::check_range("above_height_m", &self.above_height_m, 0.0)?;
+        if !matches!(self.mode.as_str(), "in_plume" | "above") {
+            return Err(WorldError::Invalid(format!("start.mode must be in_plume or above, got '{}'", self.mode)));
+        }
+        if !(self.above_offset_m.is_finite() && self.above_offset_m >= 0.0) {
+            return Err(WorldError::Invalid(format!("start.above_offset_m must be finite and >= 0, got {}", self.above_offset_m)));
+        }
         for (name, v) in [("crosswind_offset_m", self.crosswind_offset_m), ("heading_error_deg", self.heading_error_deg)] {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(WorldError::Invalid(format!("start.{name} must be finite and >= 0, got {v}")));
@@ -159,6 +176,9 @@ pub fn crosswind_centre(plume: &Plume, src: [f64; 3], dir: [f64; 2], down: f64) 
 
 /// The start `s` draws for `seed` on the spun-up `plume` under `mean_wind_mps` (`StartParams` docs).
 pub fn draw_start(s: &StartParams, plume: &Plume, mean_wind_mps: [f64; 3], seed: u64) -> DrawnStart {
+    if s.mode == "above" {
+        return draw_start_above(s, plume, mean_wind_mps, seed);
+    }
     let mut rng = Rng::derive(seed, START_STREAM);
     let down = rng.range(s.downwind_m[0], s.downwind_m[1]);
     let off = rng.range(-s.crosswind_offset_m, s.crosswind_offset_m);
@@ -174,6 +194,30 @@ pub fn draw_start(s: &StartParams, plume: &Plume, mean_wind_mps: [f64; 3], seed:
         downwind_m: down,
         crosswind_offset_m: off,
         heading_error_deg: err_deg,
+    }
+}
+
+/// The full mission's start (`start.mode: above`): the offset uniform over the disc of
+/// `above_offset_m`, the heading uniform; `heading_error_deg` is the heading's difference from
+/// upwind, `crosswind_offset_m` the offset across the wind from the centre line.
+fn draw_start_above(s: &StartParams, plume: &Plume, mean_wind_mps: [f64; 3], seed: u64) -> DrawnStart {
+    let mut rng = Rng::derive(seed, START_STREAM);
+    let down = rng.range(s.downwind_m[0], s.downwind_m[1]);
+    let height = rng.range(s.above_height_m[0], s.above_height_m[1]);
+    let r = s.above_offset_m * rng.uniform().sqrt();
+    let bearing = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
+    let yaw = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
+    let frame = AxisFrame::from_wind(plume.source(), mean_wind_mps);
+    let centre = crosswind_centre(plume, plume.source(), frame.downwind, down);
+    let (d_down, d_cross) = (r * bearing.cos(), r * bearing.sin());
+    let xy = frame.to_enu([down + d_down, centre + d_cross]);
+    let upwind = (-frame.downwind[1]).atan2(-frame.downwind[0]);
+    DrawnStart {
+        position_m: [xy[0], xy[1], height],
+        yaw_rad: yaw,
+        downwind_m: down + d_down,
+        crosswind_offset_m: d_cross,
+        heading_error_deg: crate::vehicle::wrap_pi(yaw - upwind).to_degrees(),
     }
 }
 
@@ -198,7 +242,7 @@ impl World {
         };
         let z = if s.airborne { pos[2].max(0.0) } else { 0.0 };
         let mut vehicle = Vehicle::new(&c.vehicle, [pos[0], pos[1], z], yaw);
-        vehicle.set_gimbal_pitch(s.gimbal_pitch_deg);
+        vehicle.set_gimbal_pitch(if s.random && s.mode == "above" { -90.0 } else { s.gimbal_pitch_deg });
         vehicle.teleport([pos[0], pos[1], z], yaw);
         let intrinsics = c.camera.intrinsics();
         let mut world = World { t_s: 0.0, wind, plume, vehicle, camera: c.camera.clone(), intrinsics, drawn };

@@ -27,10 +27,12 @@
 //!
 //! | module | what |
 //! |---|---|
+//! | [`descent`] | the descending phase: the plume box, the search spiral, the flow survey, the yaw to upwind, the descent law |
 //! | [`machine`] | states, events in priority order, the transition table |
 //! | [`supervisor`] | inputs, the events that hold, the step, the setpoint, `supervisor/state` |
 //! | [`node`] | the node's handlers: a command forwarded on arrival, the timer's steps and repeats |
 //! | [`params`] | the node's parameters |
+pub mod descent;
 pub mod machine;
 pub mod node;
 pub mod params;

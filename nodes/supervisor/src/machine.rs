@@ -5,13 +5,24 @@
 //! minimum height) are events like any other.
 use plume_interfaces::plume_msgs::MissionState;
 
-/// The supervisor's states (the descending-phase states arrive with the descent).
+/// The supervisor's states.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum State {
     /// Not started: never commands.
     Idle,
     /// Started; waits for the vehicle to be put in GUIDED (OFFBOARD) by the pilot.
     WaitForGuided,
+    /// Descending phase (`mission: full`): gimbal down, perception detecting, an outward spiral
+    /// at constant height until a plume box is seen.
+    Search,
+    /// Hover; collect `smoke/flow` until the smoke's mean direction is stable.
+    FlowSurvey,
+    /// Yaw to face against the flow (upwind, toward the source), rate-limited.
+    AlignUpwind,
+    /// Descend with the box held in the upper part of the frame, then straight down.
+    Descend,
+    /// The box was lost in the descent: climb until it is seen again.
+    Reacquire,
     /// In the plume: forwards the controller's command, rotated to ENU.
     Tracking,
     /// The segment is not valid: forwards the controller's smoke-lost command.
@@ -26,13 +37,31 @@ pub enum State {
 }
 
 impl State {
-    pub const ALL: [State; 7] = [State::Idle, State::WaitForGuided, State::Tracking, State::SmokeLost, State::Hold, State::Done, State::Failsafe];
+    pub const ALL: [State; 12] = [
+        State::Idle,
+        State::WaitForGuided,
+        State::Search,
+        State::FlowSurvey,
+        State::AlignUpwind,
+        State::Descend,
+        State::Reacquire,
+        State::Tracking,
+        State::SmokeLost,
+        State::Hold,
+        State::Done,
+        State::Failsafe,
+    ];
 
     /// `MissionState.phase_name`.
     pub fn name(self) -> &'static str {
         match self {
             State::Idle => "IDLE",
             State::WaitForGuided => "WAIT_FOR_GUIDED",
+            State::Search => "SEARCH",
+            State::FlowSurvey => "FLOW_SURVEY",
+            State::AlignUpwind => "ALIGN_UPWIND",
+            State::Descend => "DESCEND",
+            State::Reacquire => "REACQUIRE",
             State::Tracking => "TRACKING",
             State::SmokeLost => "SMOKE_LOST",
             State::Hold => "HOLD",
@@ -46,6 +75,11 @@ impl State {
         match self {
             State::Idle => MissionState::PHASE_IDLE,
             State::WaitForGuided => MissionState::PHASE_WAIT_FOR_GUIDED,
+            State::Search => MissionState::PHASE_SEARCH,
+            State::FlowSurvey => MissionState::PHASE_FLOW_SURVEY,
+            State::AlignUpwind => MissionState::PHASE_ALIGN_UPWIND,
+            State::Descend => MissionState::PHASE_DESCEND,
+            State::Reacquire => MissionState::PHASE_REACQUIRE,
             State::Tracking => MissionState::PHASE_TRACKING,
             State::SmokeLost => MissionState::PHASE_SMOKE_LOST,
             State::Hold => MissionState::PHASE_HOLD,
@@ -58,7 +92,12 @@ impl State {
     /// GUIDED and the link is up). WAIT_FOR_GUIDED streams zero-velocity holds instead, for the
     /// handover (`hold_stream_while_waiting`).
     pub fn commands(self) -> bool {
-        matches!(self, State::Tracking | State::SmokeLost | State::Hold | State::Failsafe)
+        FLYING.contains(&self) || self == State::Failsafe
+    }
+
+    /// The descending phase's states (`mission: full`): perception detects, the gimbal looks down.
+    pub fn descending(self) -> bool {
+        DESCENT.contains(&self)
     }
 }
 
@@ -86,10 +125,29 @@ pub enum Event {
     PerceptionStale,
     /// Smoke lost for longer than `smoke_lost_timeout_s` (the authors' end condition).
     LostTooLong,
+    /// SEARCH has seen no box for `search.max_time_s`.
+    SearchTooLong,
+    /// REACQUIRE climbed `reacquire.max_climb_m` without seeing the box, or the box was lost
+    /// again after `reacquire.max_retries` returns to the descent.
+    ReacquireFailed,
+    /// Link up, guided, `mission: full`, and above the tracking height: the descent is needed.
+    GuidedAbove,
     /// Link up, vehicle in a guided mode.
     Guided,
     /// Link up, guided, perception and controller fresh.
     AllClear,
+    /// At or below `descend.tracking_height_m`.
+    AtTrackingHeight,
+    /// No box for `descend.box_lost_s` while the box steers the descent.
+    BoxLost,
+    /// FLOW_SURVEY for `survey.max_time_s` without a stable mean.
+    SurveyTooLong,
+    /// The survey's samples are enough and agree (`survey.*`).
+    FlowStable,
+    /// Facing the upwind heading within `align.tolerance_rad`.
+    Aligned,
+    /// A box of at least `search.min_box_score` no older than `search.box_timeout_s`.
+    BoxSeen,
     /// The newest segment is not valid.
     SmokeLost,
     /// The newest segment is valid.
@@ -97,7 +155,7 @@ pub enum Event {
 }
 
 impl Event {
-    pub const ALL: [Event; 14] = [
+    pub const ALL: [Event; 23] = [
         Event::Abort,
         Event::Start,
         Event::NotGuided,
@@ -106,20 +164,36 @@ impl Event {
         Event::OutsideGeofence,
         Event::DurationOver,
         Event::HoldTooLong,
+        Event::SearchTooLong,
+        Event::ReacquireFailed,
         Event::PerceptionStale,
         Event::LostTooLong,
+        Event::GuidedAbove,
         Event::Guided,
         Event::AllClear,
+        Event::AtTrackingHeight,
+        Event::BoxLost,
+        Event::SurveyTooLong,
+        Event::FlowStable,
+        Event::Aligned,
+        Event::BoxSeen,
         Event::SmokeLost,
         Event::SmokeSeen,
     ];
+
+    /// The event's name in the state diagram.
+    pub fn name(self) -> String {
+        format!("{self:?}")
+    }
 }
 
 use Event as E;
 use State as S;
 
+/// The descending phase.
+const DESCENT: &[State] = &[S::Search, S::FlowSurvey, S::AlignUpwind, S::Descend, S::Reacquire];
 /// In flight: the states with the vehicle under the supervisor's commands.
-const FLYING: &[State] = &[S::Tracking, S::SmokeLost, S::Hold];
+const FLYING: &[State] = &[S::Search, S::FlowSurvey, S::AlignUpwind, S::Descend, S::Reacquire, S::Tracking, S::SmokeLost, S::Hold];
 const TRACKING: &[State] = &[S::Tracking, S::SmokeLost];
 
 /// The transition table: (from, event, to).
@@ -128,12 +202,24 @@ pub const TABLE: &[(&[State], Event, State)] = &[
     (&[S::WaitForGuided, S::Done, S::Failsafe], E::Abort, S::Idle),
     (FLYING, E::Abort, S::Done),
     (FLYING, E::NotGuided, S::WaitForGuided),
+    (&[S::WaitForGuided], E::GuidedAbove, S::Search),
     (&[S::WaitForGuided], E::Guided, S::Tracking),
+    // the link back, the descent starts over from SEARCH (GuidedAbove)
+    (DESCENT, E::LinkLost, S::WaitForGuided),
     (TRACKING, E::LinkLost, S::Hold),
     (FLYING, E::BelowMinHeight, S::Failsafe),
     (FLYING, E::OutsideGeofence, S::Failsafe),
     (FLYING, E::DurationOver, S::Done),
     (&[S::Hold], E::HoldTooLong, S::Failsafe),
+    (&[S::Search], E::SearchTooLong, S::Done),
+    (&[S::Search], E::BoxSeen, S::FlowSurvey),
+    (&[S::FlowSurvey], E::FlowStable, S::AlignUpwind),
+    (&[S::FlowSurvey], E::SurveyTooLong, S::Descend),
+    (&[S::AlignUpwind], E::Aligned, S::Descend),
+    (&[S::Descend], E::AtTrackingHeight, S::Tracking),
+    (&[S::Descend], E::BoxLost, S::Reacquire),
+    (&[S::Reacquire], E::BoxSeen, S::Descend),
+    (&[S::Reacquire], E::ReacquireFailed, S::Hold),
     (TRACKING, E::PerceptionStale, S::Hold),
     (&[S::SmokeLost], E::LostTooLong, S::Done),
     (&[S::Hold], E::AllClear, S::Tracking),

@@ -1,17 +1,23 @@
 //! `mission_supervisor`: wires [`mission_supervisor::node::SupervisorNode`] to its topics and
 //! services on the runtime's event loop. See docs/nodes.md.
+use std::rc::Rc;
 use std::time::Duration;
 
 use anyhow::Context;
-use log::info;
+use log::{info, warn};
 use mission_supervisor::node::{Publish, SupervisorNode};
 use mission_supervisor::params::SupervisorParams;
 use plume_interfaces::geometry_msgs::{PoseStamped, TwistStamped};
 use plume_interfaces::mavros_msgs::{MountControl, State as FcuState};
-use plume_interfaces::plume_msgs::{ControllerAction, MissionState, SmokeSegment};
+use plume_interfaces::plume_msgs::{ControllerAction, MissionState, SmokeFlow, SmokeSegment};
+use plume_interfaces::rcl_interfaces::{Parameter, SetParameters, SetParametersRequest, SetParametersResponse};
+use plume_interfaces::sensor_msgs::CameraInfo;
 use plume_interfaces::std_msgs::Header;
 use plume_interfaces::std_srvs::Trigger;
+use plume_interfaces::vision_msgs::Detection2DArray;
+use plume_runtime::params::ParamValue;
 use plume_runtime::{names, publish, Ctx, Delivery, Executor, Publisher, RosNode, TimeBase};
+use ros2_client::{Client, RmwRequestId};
 
 /// Frame of the ENU setpoints (MAVROS: `map`).
 const WORLD_FRAME: &str = "map";
@@ -21,7 +27,13 @@ struct App {
     setpoint: Publisher<TwistStamped>,
     mount: Publisher<MountControl>,
     state: Publisher<MissionState>,
+    /// Perception's `set_parameters` (full mission), and the requests sent: id and mode.
+    perception: Option<Rc<Client<SetParametersRequest, SetParametersResponse>>>,
+    mode_requests: Vec<(RmwRequestId, &'static str)>,
 }
+
+/// At most this many unanswered mode requests are remembered (each resend is one).
+const MODE_REQUESTS_KEPT: usize = 64;
 
 impl App {
     fn publish(&mut self, p: Publish, ctx: &Ctx) {
@@ -40,6 +52,34 @@ impl App {
             m.header = Header::new(stamp, "");
             publish(&self.state, m, "supervisor/state");
         }
+        if let (Some(mode), Some(client)) = (p.perception_mode, &self.perception) {
+            let req = SetParametersRequest { parameters: vec![Parameter { name: "mode".into(), value: ParamValue::String(mode.into()).to_msg() }] };
+            match client.send_request(req) {
+                Ok(id) => {
+                    self.mode_requests.push((id, mode));
+                    if self.mode_requests.len() > MODE_REQUESTS_KEPT {
+                        self.mode_requests.remove(0);
+                    }
+                }
+                Err(e) => warn!("cannot ask perception for mode {mode}: {e:?}"),
+            }
+        }
+    }
+
+    /// A reply of perception's `set_parameters` to one of the mode requests.
+    fn mode_reply(&mut self, id: RmwRequestId, r: SetParametersResponse) {
+        let Some(i) = self.mode_requests.iter().position(|(x, _)| *x == id) else { return };
+        let (_, mode) = self.mode_requests.remove(i);
+        let result = match r.results.first() {
+            Some(res) if res.successful => Ok(()),
+            Some(res) => Err(res.reason.clone()),
+            None => Err("an empty reply".to_owned()),
+        };
+        match &result {
+            Ok(()) => info!("perception now in mode {mode}"),
+            Err(e) => warn!("perception refused mode {mode}: {e}"),
+        }
+        self.logic.on_mode_reply(mode, result);
     }
 }
 
@@ -56,6 +96,24 @@ fn run(mut node: RosNode<SupervisorParams>) -> anyhow::Result<()> {
         a.logic.on_segment(&s);
         Ok::<_, String>(())
     })?;
+    let full = p.mission_full() == Some(true);
+    let mut perception = None;
+    if full {
+        ex.subscribe(&mut node, &names::SMOKE_DETECTIONS, Delivery::Each, |a: &mut App, d: Detection2DArray, _: &mut Ctx| {
+            a.logic.on_detections(&d);
+            Ok::<_, String>(())
+        })?;
+        ex.subscribe(&mut node, &names::CAMERA_INFO, Delivery::Newest, |a: &mut App, c: CameraInfo, _: &mut Ctx| {
+            a.logic.on_camera_info(&c);
+            Ok::<_, String>(())
+        })?;
+        ex.subscribe(&mut node, &names::SMOKE_FLOW, Delivery::Each, |a: &mut App, f: SmokeFlow, _: &mut Ctx| {
+            a.logic.on_flow(&f);
+            Ok::<_, String>(())
+        })?;
+        let service = format!("{}/set_parameters", p.perception.node);
+        perception = Some(ex.client::<SetParameters, _>(&mut node, &service, |a: &mut App, id, r, _: &mut Ctx| a.mode_reply(id, r))?);
+    }
     ex.subscribe(&mut node, &names::CONTROLLER_CMD_VEL, Delivery::Each, |a: &mut App, c: TwistStamped, ctx: &mut Ctx| {
         let out = a.logic.on_command(&c, ctx.now_ns)?;
         a.publish(out, ctx);
@@ -94,8 +152,16 @@ fn run(mut node: RosNode<SupervisorParams>) -> anyhow::Result<()> {
         setpoint: node.publisher(&names::MAVROS_SETPOINT_VELOCITY)?,
         mount: node.publisher(&names::MAVROS_MOUNT_CONTROL)?,
         state: node.publisher(&names::SUPERVISOR_STATE)?,
+        perception,
+        mode_requests: Vec::new(),
     };
-    info!("{}; setpoints at {} Hz and on each command, in {} only", app.logic.supervisor().state().name(), p.rate_hz, p.guided_modes.join(" / "));
+    info!(
+        "{}; mission {}; setpoints at {} Hz and on each command, in {} only",
+        app.logic.supervisor().state().name(),
+        p.mission,
+        p.rate_hz,
+        p.guided_modes.join(" / ")
+    );
     ex.run(&mut app)?;
     info!("stopping in {}", app.logic.supervisor().state().name());
     Ok(())

@@ -9,8 +9,10 @@
 use plume_interfaces::diagnostic_msgs::DiagnosticStatus;
 use plume_interfaces::geometry_msgs::{PoseStamped, Twist, TwistStamped};
 use plume_interfaces::mavros_msgs::{MountControl, State as FcuState};
-use plume_interfaces::plume_msgs::{ControllerAction, MissionState, SmokeSegment};
+use plume_interfaces::plume_msgs::{ControllerAction, MissionState, SmokeFlow, SmokeSegment};
+use plume_interfaces::sensor_msgs::CameraInfo;
 use plume_interfaces::std_srvs::TriggerResponse;
+use plume_interfaces::vision_msgs::Detection2DArray;
 use plume_runtime::diagnostics::{kv, RateMonitor};
 
 use crate::machine::State;
@@ -32,6 +34,8 @@ pub struct Publish {
     pub setpoint: Option<Twist>,
     /// `supervisor/state`: on a transition and every `state_period_s`.
     pub state: Option<MissionState>,
+    /// Perception's `mode` to set (`set_parameters`), sent again until answered.
+    pub perception_mode: Option<&'static str>,
 }
 
 /// The supervisor node's state between events.
@@ -88,7 +92,7 @@ impl SupervisorNode {
     fn step(&mut self, now_ns: i64, send_setpoint: impl FnOnce(State) -> bool) -> Publish {
         let out = self.sup.tick(now_ns);
         let send_setpoint = send_setpoint(self.sup.state());
-        let mut p = Publish { transition: out.transition, mount: out.mount, ..Publish::default() };
+        let mut p = Publish { transition: out.transition, mount: out.mount, perception_mode: out.perception_mode, ..Publish::default() };
         if p.transition.is_some() {
             self.transitions += 1;
             self.next_state_ns = now_ns;
@@ -119,6 +123,29 @@ impl SupervisorNode {
 
     pub fn on_segment(&mut self, s: &SmokeSegment) {
         self.sup.on_segment(s);
+    }
+
+    pub fn on_detections(&mut self, d: &Detection2DArray) {
+        self.sup.on_detections(d);
+    }
+
+    pub fn on_camera_info(&mut self, c: &CameraInfo) {
+        self.sup.on_camera_info(c);
+    }
+
+    pub fn on_flow(&mut self, f: &SmokeFlow) {
+        self.sup.on_flow(f);
+    }
+
+    /// Perception's answer to `set_parameters` for `mode`: `Err` names why it was not set.
+    pub fn on_mode_reply(&mut self, mode: &str, r: Result<(), String>) {
+        match r {
+            Ok(()) => self.sup.on_mode_reply(mode, true, ""),
+            Err(e) => {
+                let e = self.refuse(format!("perception mode {mode}: {e}"));
+                self.sup.on_mode_reply(mode, false, &e);
+            }
+        }
     }
 
     /// `controller/cmd_vel`: forwarded now, if the supervisor may command (WAIT_FOR_GUIDED's
@@ -165,6 +192,14 @@ impl SupervisorNode {
                 kv("setpoints sent", self.setpoints.to_string()),
                 kv("bad inputs", self.bad_inputs.to_string()),
                 kv("last error", self.last_error.clone()),
+                kv(
+                    "perception mode",
+                    match self.sup.perception_mode() {
+                        (None, _) => "not set by the supervisor (mission: tracking)".to_owned(),
+                        (Some(m), true) => format!("{m} (accepted)"),
+                        (Some(_), false) => self.sup.mode_problem().unwrap_or_default(),
+                    },
+                ),
             ],
         };
         vec![mission, self.rate.status(now_ns, hardware_id)]

@@ -1,13 +1,17 @@
 //! The supervisor's logic with no DDS in it: fed `/mavros/state`, the local pose, segments,
-//! the controller's commands and the operator's start/abort, it steps the state machine
-//! ([`crate::machine`]) at 20 Hz and gives the ENU velocity setpoint to send, if any. It is the
-//! only part of plumetrack that commands the vehicle, and it never does unless the vehicle is
-//! in a guided mode with the link up.
+//! the controller's commands, the operator's start/abort and — for the full mission — plume
+//! boxes, `camera_info` and the smoke flow, it steps the state machine ([`crate::machine`]) at
+//! 20 Hz and gives the ENU velocity setpoint to send, if any, the gimbal command and the mode
+//! perception should be in. It is the only part of plumetrack that commands the vehicle, and it
+//! never does unless the vehicle is in a guided mode with the link up.
 use plume_interfaces::geometry_msgs::{PoseStamped, Twist, TwistStamped, Vector3};
 use plume_interfaces::mavros_msgs::{MountControl, State as FcuState};
-use plume_interfaces::plume_msgs::{ControllerAction, MissionState, SmokeSegment};
+use plume_interfaces::plume_msgs::{ControllerAction, MissionState, SmokeFlow, SmokeSegment};
+use plume_interfaces::sensor_msgs::CameraInfo;
 use plume_interfaces::std_srvs::TriggerResponse;
+use plume_interfaces::vision_msgs::Detection2DArray;
 
+use crate::descent::{self, PlumeBox, Survey};
 use crate::machine::{fire, next, Event, State};
 use crate::params::SupervisorParams;
 use plume_frames::vector_level_flu_to_enu;
@@ -46,6 +50,17 @@ pub struct Output {
     pub setpoint: Option<Twist>,
     /// A gimbal command to send now (`/mavros/mount_control/command`), if any.
     pub mount: Option<MountControl>,
+    /// Perception's `mode` to set now (`<perception.node>/set_parameters`), if a request is due.
+    pub perception_mode: Option<&'static str>,
+}
+
+/// Perception's mode as the full mission wants it, and whether perception said yes.
+#[derive(Debug, Clone, Default, PartialEq)]
+struct ModeRequest {
+    wanted: Option<&'static str>,
+    answered: bool,
+    sent_ns: Option<i64>,
+    last_refusal: String,
 }
 
 /// The mission supervisor.
@@ -63,11 +78,24 @@ pub struct Supervisor {
     pose: Option<Pose>,
     /// Newest segment: stamp and `valid`.
     segment: Option<(i64, bool)>,
+    /// Segments are aged from here at the latest: entering TRACKING from the descent, when
+    /// perception has only just been asked to segment.
+    segments_from_ns: i64,
     lost_since_ns: Option<i64>,
     /// Newest controller command: when received, and the body-frame twist.
     command: Option<(i64, Twist)>,
     controller: String,
     controller_reason: String,
+    /// The descending phase: the image size (`camera_info`), the newest box, where SEARCH began,
+    /// the survey, the upwind heading, the height REACQUIRE began at and its returns so far.
+    image_size: Option<(u32, u32)>,
+    plume_box: Option<PlumeBox>,
+    search_centre: [f64; 2],
+    survey: Survey,
+    upwind: Option<f64>,
+    reacquire_from_m: f64,
+    retries: u32,
+    mode: ModeRequest,
 }
 
 impl Supervisor {
@@ -84,10 +112,19 @@ impl Supervisor {
             vehicle: None,
             pose: None,
             segment: None,
+            segments_from_ns: i64::MIN,
             lost_since_ns: None,
             command: None,
             controller: String::new(),
             controller_reason: String::new(),
+            image_size: None,
+            plume_box: None,
+            search_centre: [0.0; 2],
+            survey: Survey::default(),
+            upwind: None,
+            reacquire_from_m: 0.0,
+            retries: 0,
+            mode: ModeRequest::default(),
         }
     }
 
@@ -148,6 +185,50 @@ impl Supervisor {
         Ok(())
     }
 
+    /// `smoke/detections`: the best box of at least `search.min_box_score` becomes the newest
+    /// (none is kept before `camera_info` gave the image size).
+    pub fn on_detections(&mut self, d: &Detection2DArray) {
+        let Some((w, h)) = self.image_size else { return };
+        if let Some(b) = descent::best_box(d, w, h, self.p.search.min_box_score) {
+            if self.plume_box.is_none_or(|o| b.stamp_ns >= o.stamp_ns) {
+                self.plume_box = Some(b);
+            }
+        }
+    }
+
+    /// `camera/camera_info`: the image size boxes are measured against.
+    pub fn on_camera_info(&mut self, c: &CameraInfo) {
+        if c.width > 0 && c.height > 0 {
+            self.image_size = Some((c.width, c.height));
+        }
+    }
+
+    /// `smoke/flow`: a sample for the survey while it runs. True when it was counted.
+    pub fn on_flow(&mut self, f: &SmokeFlow) -> bool {
+        self.state == State::FlowSurvey && self.survey.add(f.header.stamp.as_nanos(), f64::from(f.direction_enu_rad))
+    }
+
+    /// Perception's answer to a mode request: `ok` false keeps the request going (it is resent).
+    pub fn on_mode_reply(&mut self, mode: &str, ok: bool, reason: &str) {
+        if self.mode.wanted == Some(mode) {
+            self.mode.answered = ok;
+            if !ok {
+                self.mode.last_refusal = format!("perception refused mode {mode}: {reason}");
+            }
+        }
+    }
+
+    /// The mode wanted of perception, and whether it was granted.
+    pub fn perception_mode(&self) -> (Option<&'static str>, bool) {
+        (self.mode.wanted, self.mode.answered)
+    }
+
+    fn want_mode(&mut self, mode: &'static str) {
+        if self.mode.wanted != Some(mode) {
+            self.mode = ModeRequest { wanted: Some(mode), ..ModeRequest::default() };
+        }
+    }
+
     /// The active controller as `controller/action` gives it: `pid` or `drl`, `auto(pid)` or
     /// `auto(drl)` when the operator chose `auto`, and why it is the active one. True when either
     /// changed.
@@ -190,7 +271,8 @@ impl Supervisor {
     }
 
     fn segment_age_s(&self, now_ns: i64) -> Option<f64> {
-        self.segment.map(|(t, _)| (now_ns - t) as f64 / NS)
+        let from = self.segment.map_or(self.segments_from_ns, |(t, _)| t.max(self.segments_from_ns));
+        (from > i64::MIN).then(|| (now_ns - from) as f64 / NS)
     }
 
     fn command_age_s(&self, now_ns: i64) -> Option<f64> {
@@ -200,6 +282,18 @@ impl Supervisor {
     fn stale(&self, now_ns: i64) -> bool {
         let old = |age: Option<f64>| age.is_none_or(|a| a > self.p.perception_timeout_s);
         old(self.segment_age_s(now_ns)) || old(self.command_age_s(now_ns))
+    }
+
+    fn box_age_s(&self, now_ns: i64) -> Option<f64> {
+        self.plume_box.map(|b| (now_ns - b.stamp_ns) as f64 / NS)
+    }
+
+    fn fresh_box(&self, now_ns: i64, limit_s: f64) -> Option<PlumeBox> {
+        self.plume_box.filter(|_| self.box_age_s(now_ns).is_some_and(|a| a <= limit_s))
+    }
+
+    fn full(&self) -> bool {
+        self.p.mission_full() == Some(true)
     }
 
     /// The events that hold at `now_ns`.
@@ -220,10 +314,24 @@ impl Supervisor {
         add(self.p.geofence_radius_m > 0.0 && self.pose.is_some_and(|p| p.x.hypot(p.y) > self.p.geofence_radius_m), Event::OutsideGeofence);
         add(self.p.duration_s > 0.0 && self.run_started_ns.is_some_and(|t| since(t) >= self.p.duration_s), Event::DurationOver);
         add(self.state == State::Hold && since(self.entered_ns) > self.p.hold_timeout_s, Event::HoldTooLong);
+        add(self.state == State::Search && since(self.entered_ns) > self.p.search.max_time_s, Event::SearchTooLong);
+        let climbed = self.pose.map_or(0.0, |p| p.z - self.reacquire_from_m);
+        add(
+            self.state == State::Reacquire && (self.retries >= self.p.reacquire.max_retries || climbed >= self.p.reacquire.max_climb_m),
+            Event::ReacquireFailed,
+        );
         add(self.stale(now_ns), Event::PerceptionStale);
         add(self.lost_since_ns.is_some_and(|t| since(t) > self.p.smoke_lost_timeout_s), Event::LostTooLong);
+        let height = self.pose.map_or(f64::NAN, |p| p.z);
+        add(link && self.guided() && self.full() && height > self.p.descend.tracking_height_m, Event::GuidedAbove);
         add(link && self.guided(), Event::Guided);
         add(link && self.guided() && !self.stale(now_ns), Event::AllClear);
+        add(height <= self.p.descend.tracking_height_m, Event::AtTrackingHeight);
+        add(height > self.p.descend.guided_above_m && self.fresh_box(now_ns, self.p.descend.box_lost_s).is_none(), Event::BoxLost);
+        add(self.state == State::FlowSurvey && self.survey.elapsed_s(now_ns) > self.p.survey.max_time_s, Event::SurveyTooLong);
+        add(self.state == State::FlowSurvey && self.survey.stable(&self.p.survey).is_some(), Event::FlowStable);
+        add(self.upwind.zip(self.pose).is_some_and(|(u, p)| descent::aligned(p.yaw, u, &self.p.align)), Event::Aligned);
+        add(self.fresh_box(now_ns, self.p.search.box_timeout_s).is_some(), Event::BoxSeen);
         add(self.segment.is_some_and(|(_, v)| !v), Event::SmokeLost);
         add(self.segment.is_some_and(|(_, v)| v), Event::SmokeSeen);
         e
@@ -270,7 +378,54 @@ impl Supervisor {
                 self.p.perception_timeout_s
             ),
             Event::LostTooLong => format!("smoke lost for more than {:.1} s", self.p.smoke_lost_timeout_s),
+            Event::SearchTooLong => format!("no plume box seen in {:.0} s of search", self.p.search.max_time_s),
+            Event::ReacquireFailed => {
+                if self.retries >= self.p.reacquire.max_retries {
+                    format!("plume box lost again after {} returns to the descent: holding", self.retries)
+                } else {
+                    format!("climbed {:.1} m without seeing the plume box again: holding", self.p.reacquire.max_climb_m)
+                }
+            }
+            Event::GuidedAbove => format!(
+                "vehicle in {} at {:.1} m, above the tracking height ({:.1} m): searching for the plume, gimbal down",
+                self.vehicle.as_ref().map_or("?", |v| &v.mode),
+                pose.map_or(f64::NAN, |p| p.z),
+                self.p.descend.tracking_height_m
+            ),
             Event::Guided => format!("vehicle in {}: tracking", self.vehicle.as_ref().map_or("?", |v| &v.mode)),
+            Event::AtTrackingHeight => {
+                format!(
+                    "at {:.1} m (tracking height {:.1} m): gimbal forward, perception segmenting",
+                    pose.map_or(f64::NAN, |p| p.z),
+                    self.p.descend.tracking_height_m
+                )
+            }
+            Event::BoxLost => {
+                format!("plume box lost: last seen {} (limit {:.1} s); climbing to find it", age(self.box_age_s(now_ns)), self.p.descend.box_lost_s)
+            }
+            Event::SurveyTooLong => {
+                let f = self.survey.figures();
+                format!(
+                    "no stable flow in {:.0} s ({} samples over {:.1} s, stability {:.2}): descending with the heading kept",
+                    self.p.survey.max_time_s, f.samples, f.span_s, f.stability
+                )
+            }
+            Event::FlowStable => {
+                let f = self.survey.figures();
+                format!(
+                    "smoke flows toward {:.0}° ENU ({} samples over {:.1} s, stability {:.2}): turning upwind to {:.0}°",
+                    f.mean_rad.to_degrees(),
+                    f.samples,
+                    f.span_s,
+                    f.stability,
+                    descent::upwind_of(f.mean_rad).to_degrees()
+                )
+            }
+            Event::Aligned => format!("facing upwind ({:.0}° ENU): descending", self.upwind.unwrap_or(f64::NAN).to_degrees()),
+            Event::BoxSeen => match self.plume_box {
+                Some(b) => format!("plume box at ({:.2}, {:.2}) of the image, {:.0} x {:.0} %, score {:.2}", b.cx, b.cy, 100.0 * b.w, 100.0 * b.h, b.score),
+                None => "plume box seen".into(),
+            },
             Event::AllClear => "link, perception and controller back: tracking".into(),
             Event::SmokeLost => "smoke lost: no valid segment".into(),
             Event::SmokeSeen => "smoke regained".into(),
@@ -286,15 +441,30 @@ impl Supervisor {
         self.abort_requested = false;
         if let Some((event, to, reason)) = fired {
             let from = self.state;
-            if from == State::WaitForGuided && to == State::Tracking {
-                out.mount = Some(MountControl {
-                    mode: MountControl::MAV_MOUNT_MODE_MAVLINK_TARGETING,
-                    pitch: self.p.tracking_gimbal_pitch_deg as f32,
-                    ..Default::default()
-                });
+            let gimbal = |pitch_deg: f64| MountControl { mode: MountControl::MAV_MOUNT_MODE_MAVLINK_TARGETING, pitch: pitch_deg as f32, ..Default::default() };
+            if to == State::Tracking && matches!(from, State::WaitForGuided | State::Descend) {
+                out.mount = Some(gimbal(self.p.tracking_gimbal_pitch_deg));
+                if self.full() {
+                    self.want_mode("segment");
+                    self.segments_from_ns = now_ns;
+                }
                 if self.run_started_ns.is_none() {
                     self.run_started_ns = Some(now_ns);
                 }
+            }
+            match (from, to) {
+                (_, State::Search) => {
+                    out.mount = Some(gimbal(self.p.search.gimbal_pitch_deg));
+                    self.want_mode("detect");
+                    self.search_centre = self.pose.map_or([0.0; 2], |p| [p.x, p.y]);
+                    self.upwind = None;
+                    self.retries = 0;
+                }
+                (_, State::FlowSurvey) => self.survey.start(now_ns),
+                (State::FlowSurvey, State::AlignUpwind) => self.upwind = self.survey.stable(&self.p.survey).map(descent::upwind_of),
+                (_, State::Reacquire) => self.reacquire_from_m = self.pose.map_or(0.0, |p| p.z),
+                (State::Reacquire, State::Descend) => self.retries += 1,
+                _ => {}
             }
             if event == Event::Start {
                 self.run_started_ns = None;
@@ -305,7 +475,41 @@ impl Supervisor {
             out.transition = Some(Transition { from, to, event, reason });
         }
         out.setpoint = self.setpoint(now_ns);
+        out.perception_mode = self.mode_request_due(now_ns);
         out
+    }
+
+    /// The mode request to (re)send now: once, then every `perception.resend_s` until answered.
+    fn mode_request_due(&mut self, now_ns: i64) -> Option<&'static str> {
+        let wanted = self.mode.wanted.filter(|_| !self.mode.answered)?;
+        let due = self.mode.sent_ns.is_none_or(|t| (now_ns - t) as f64 / NS >= self.p.perception.resend_s);
+        due.then(|| {
+            self.mode.sent_ns = Some(now_ns);
+            wanted
+        })
+    }
+
+    /// Why perception is not yet in the mode wanted, if it is not.
+    pub fn mode_problem(&self) -> Option<String> {
+        let wanted = self.mode.wanted.filter(|_| !self.mode.answered)?;
+        Some(if self.mode.last_refusal.is_empty() { format!("waiting for perception to accept mode {wanted}") } else { self.mode.last_refusal.clone() })
+    }
+
+    /// The descending phase's body-frame (FLU) velocity and ENU yaw rate for the current state.
+    fn descent_command(&self, now_ns: i64, pose: &Pose) -> ([f64; 3], f64) {
+        let d = &self.p;
+        match self.state {
+            State::Search => {
+                let v = descent::spiral_velocity([pose.x, pose.y], self.search_centre, d.search.speed_mps, d.search.spacing_m);
+                // the spiral is flown in ENU: turn it into the body frame the others use
+                let (s, c) = pose.yaw.sin_cos();
+                ([c * v[0] + s * v[1], -s * v[0] + c * v[1], 0.0], 0.0)
+            }
+            State::AlignUpwind => ([0.0; 3], self.upwind.map_or(0.0, |u| descent::yaw_rate(pose.yaw, u, &d.align))),
+            State::Descend => (descent::descent_velocity(self.fresh_box(now_ns, d.descend.box_lost_s).as_ref(), pose.z, &d.descend), 0.0),
+            State::Reacquire => ([0.0, 0.0, d.reacquire.climb_mps], 0.0),
+            _ => ([0.0; 3], 0.0),
+        }
     }
 
     /// The ENU setpoint for the current state, if the supervisor may command now.
@@ -320,9 +524,16 @@ impl Supervisor {
         }
         let pose = self.pose?;
         let forward = matches!(self.state, State::Tracking | State::SmokeLost) && !self.stale(now_ns);
-        let mut v = match (forward, self.command) {
-            (true, Some((_, c))) => vector_level_flu_to_enu(c.linear.into(), pose.yaw).into(),
-            _ => Vector3::default(),
+        let mut yaw_rate = 0.0;
+        let mut v = if self.state.descending() {
+            let (body, wz) = self.descent_command(now_ns, &pose);
+            yaw_rate = wz;
+            vector_level_flu_to_enu(body, pose.yaw).into()
+        } else {
+            match (forward, self.command) {
+                (true, Some((_, c))) => vector_level_flu_to_enu(c.linear.into(), pose.yaw).into(),
+                _ => Vector3::default(),
+            }
         };
         let h = v.x.hypot(v.y);
         if h > self.p.max_horizontal_mps {
@@ -336,7 +547,7 @@ impl Supervisor {
         } else if pose.z < self.p.min_height_m + self.p.min_height_margin_m {
             v.z = v.z.max(0.0);
         }
-        Some(Twist { linear: v, angular: Vector3::default() })
+        Some(Twist { linear: v, angular: Vector3 { x: 0.0, y: 0.0, z: yaw_rate } })
     }
 
     /// `supervisor/state` at `now_ns`.
@@ -351,7 +562,7 @@ impl Supervisor {
             altitude_m: self.pose.map_or(f32::NAN, |p| p.z as f32),
             smoke_visible: self.segment.is_some_and(|(_, v)| v),
             time_in_phase_s: ((now_ns - self.entered_ns) as f64 / NS) as f32,
-            upwind_heading_rad: f32::NAN,
+            upwind_heading_rad: self.upwind.map_or(f32::NAN, |u| u as f32),
             controller_reason: if tracking { self.controller_reason.clone() } else { String::new() },
         }
     }

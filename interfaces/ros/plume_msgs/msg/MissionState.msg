@@ -16,6 +16,8 @@ uint8 PHASE_DONE=8
 uint8 PHASE_HOLD=9
 # a safety limit was hit or a hold lasted too long: zero velocity, the run is over
 uint8 PHASE_FAILSAFE=10
+# descending phase: the box was lost in the descent; climbing until it is seen again
+uint8 PHASE_REACQUIRE=11
 std_msgs/Header header
 uint8 phase
 string phase_name

@@ -1,0 +1,306 @@
+//! The descending phase's pieces, each a pure function or a small accumulator with the clock
+//! passed in: the plume box from `smoke/detections`, the search spiral, the flow survey, the
+//! yaw toward upwind (wrapped across ±π) and the box-guided descent (DESIGN §4, the authors'
+//! simulation values). [`crate::supervisor`] calls them per state.
+use std::collections::VecDeque;
+
+use plume_frames::wrap_pi;
+use plume_interfaces::vision_msgs::{Detection2D, Detection2DArray};
+
+use crate::params::{AlignParams, DescendParams, SurveyParams};
+
+/// The plume's box in the image: centre and size as fractions of the image (x right, y down).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlumeBox {
+    pub cx: f64,
+    pub cy: f64,
+    pub w: f64,
+    pub h: f64,
+    pub score: f64,
+    pub stamp_ns: i64,
+}
+
+impl PlumeBox {
+    /// Horizontal image error, right positive (DESIGN §3's eh).
+    pub fn eh(&self) -> f64 {
+        self.cx - 0.5
+    }
+
+    /// Vertical image error, up positive (ev).
+    pub fn ev(&self) -> f64 {
+        0.5 - self.cy
+    }
+}
+
+fn score(d: &Detection2D) -> f64 {
+    d.results.iter().map(|r| r.hypothesis.score).fold(0.0, f64::max)
+}
+
+/// The best-scoring detection of at least `min_score` in an image of `width` x `height` px, as
+/// fractions of the image; boxes with non-finite or non-positive sizes are ignored. The same
+/// choice as `smoke_flow`'s.
+pub fn best_box(d: &Detection2DArray, width: u32, height: u32, min_score: f64) -> Option<PlumeBox> {
+    if width == 0 || height == 0 {
+        return None;
+    }
+    let (w, h) = (f64::from(width), f64::from(height));
+    d.detections
+        .iter()
+        .filter(|det| {
+            let b = &det.bbox;
+            score(det) >= min_score
+                && [b.center.position.x, b.center.position.y, b.size_x, b.size_y].iter().all(|v| v.is_finite())
+                && b.size_x > 0.0
+                && b.size_y > 0.0
+        })
+        .max_by(|a, b| score(a).total_cmp(&score(b)))
+        .map(|det| {
+            let b = &det.bbox;
+            PlumeBox {
+                cx: b.center.position.x / w,
+                cy: b.center.position.y / h,
+                w: b.size_x / w,
+                h: b.size_y / h,
+                score: score(det),
+                stamp_ns: d.header.stamp.as_nanos(),
+            }
+        })
+}
+
+/// Below this distance from the spiral's centre the search flies straight out, m.
+const SPIRAL_CORE_M: f64 = 1.0;
+
+/// The search's ENU horizontal velocity at `pos` for an outward spiral about `centre`: along
+/// the circle through `pos` (counter-clockwise) plus the outward drift that moves it
+/// `spacing_m` per turn, at `speed_mps` in all — an Archimedean spiral flown at constant speed.
+pub fn spiral_velocity(pos: [f64; 2], centre: [f64; 2], speed_mps: f64, spacing_m: f64) -> [f64; 2] {
+    let (dx, dy) = (pos[0] - centre[0], pos[1] - centre[1]);
+    let r = dx.hypot(dy);
+    if r < SPIRAL_CORE_M {
+        return [speed_mps, 0.0];
+    }
+    let (er, et) = ([dx / r, dy / r], [-dy / r, dx / r]);
+    let k = spacing_m / (2.0 * std::f64::consts::PI * r);
+    let v = [et[0] + k * er[0], et[1] + k * er[1]];
+    let n = v[0].hypot(v[1]);
+    [speed_mps * v[0] / n, speed_mps * v[1] / n]
+}
+
+/// The flow survey: the directions of travel `smoke/flow` gives (ENU, rad) since it began.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Survey {
+    started_ns: Option<i64>,
+    samples: VecDeque<(i64, f64)>,
+}
+
+/// The survey's figures now.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurveyFigures {
+    pub samples: usize,
+    /// From the first sample to the newest, s.
+    pub span_s: f64,
+    /// Circular mean of the directions, ENU rad (NaN without samples).
+    pub mean_rad: f64,
+    /// Mean resultant length in [0, 1].
+    pub stability: f64,
+}
+
+impl Survey {
+    pub fn start(&mut self, now_ns: i64) {
+        self.started_ns = Some(now_ns);
+        self.samples.clear();
+    }
+
+    /// A direction of travel (`SmokeFlow.direction_enu_rad`, stamped); NaN (no height, heading
+    /// or camera_info yet) and samples from before the survey are not counted.
+    pub fn add(&mut self, stamp_ns: i64, direction_enu_rad: f64) -> bool {
+        if !direction_enu_rad.is_finite() || self.started_ns.is_none_or(|t| stamp_ns < t) {
+            return false;
+        }
+        self.samples.push_back((stamp_ns, direction_enu_rad));
+        true
+    }
+
+    pub fn figures(&self) -> SurveyFigures {
+        let n = self.samples.len();
+        let (s, c) = self.samples.iter().fold((0.0, 0.0), |(s, c), (_, a)| (s + a.sin(), c + a.cos()));
+        let span_s = match (self.samples.front(), self.samples.back()) {
+            (Some(a), Some(b)) => (b.0 - a.0) as f64 * 1e-9,
+            _ => 0.0,
+        };
+        SurveyFigures { samples: n, span_s, mean_rad: if n > 0 { s.atan2(c) } else { f64::NAN }, stability: if n > 0 { s.hypot(c) / n as f64 } else { 0.0 } }
+    }
+
+    /// The mean direction when enough samples over enough time agree enough (`p`).
+    pub fn stable(&self, p: &SurveyParams) -> Option<f64> {
+        let f = self.figures();
+        (f.samples >= p.min_samples as usize && f.span_s + 1e-9 >= p.min_time_s && f.stability >= p.min_stability).then_some(f.mean_rad)
+    }
+
+    /// Seconds since the survey began.
+    pub fn elapsed_s(&self, now_ns: i64) -> f64 {
+        self.started_ns.map_or(0.0, |t| (now_ns - t) as f64 * 1e-9)
+    }
+}
+
+/// The heading that faces against the smoke's direction of travel (toward its source).
+pub fn upwind_of(direction_of_travel_rad: f64) -> f64 {
+    wrap_pi(direction_of_travel_rad + std::f64::consts::PI)
+}
+
+/// Yaw rate toward `target_rad` from `yaw_rad` (ENU, CCW positive), the shorter way round:
+/// `yaw_rate_radps`, `fine_yaw_rate_radps` within `fine_within_rad`, none within `tolerance_rad`.
+pub fn yaw_rate(yaw_rad: f64, target_rad: f64, p: &AlignParams) -> f64 {
+    let e = wrap_pi(target_rad - yaw_rad);
+    if e.abs() <= p.tolerance_rad {
+        0.0
+    } else if e.abs() <= p.fine_within_rad {
+        p.fine_yaw_rate_radps.copysign(e)
+    } else {
+        p.yaw_rate_radps.copysign(e)
+    }
+}
+
+/// Facing `target_rad` within the tolerance.
+pub fn aligned(yaw_rad: f64, target_rad: f64, p: &AlignParams) -> bool {
+    wrap_pi(target_rad - yaw_rad).abs() <= p.tolerance_rad
+}
+
+/// The descent's body-frame velocity (forward, left, up), m/s, at `height_m` above home with
+/// the newest fresh box: above `guided_above_m` the box steers (forward = (ev − box_ev)·gain,
+/// left = −eh·gain: the box is held near the top-centre of the frame), below it straight down;
+/// without a box, straight down.
+pub fn descent_velocity(b: Option<&PlumeBox>, height_m: f64, p: &DescendParams) -> [f64; 3] {
+    match b {
+        Some(b) if height_m > p.guided_above_m => [(b.ev() - p.box_ev) * p.gain, -b.eh() * p.gain, -p.descent_mps],
+        _ => [0.0, 0.0, -p.descent_mps],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::f64::consts::PI;
+
+    use plume_interfaces::builtin_interfaces::Time;
+    use plume_interfaces::std_msgs::Header;
+    use plume_interfaces::vision_msgs::{BoundingBox2D, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D};
+
+    use super::*;
+
+    fn det(cx: f64, cy: f64, w: f64, h: f64, score: f64) -> Detection2D {
+        Detection2D {
+            results: vec![ObjectHypothesisWithPose { hypothesis: ObjectHypothesis { class_id: "smoke".into(), score }, ..Default::default() }],
+            bbox: BoundingBox2D { center: Pose2D { position: Point2D { x: cx, y: cy }, theta: 0.0 }, size_x: w, size_y: h },
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn the_best_box_above_the_score_as_fractions_of_the_image() {
+        let d = Detection2DArray {
+            header: Header::new(Time::from_nanos(7), "camera"),
+            detections: vec![
+                det(320.0, 240.0, 64.0, 48.0, 0.5),
+                det(160.0, 120.0, 320.0, 240.0, 0.9),
+                det(10.0, 10.0, 5.0, 5.0, 0.2),
+                det(f64::NAN, 1.0, 1.0, 1.0, 0.99),
+            ],
+        };
+        let b = best_box(&d, 640, 480, 0.4).unwrap();
+        assert_eq!((b.cx, b.cy, b.w, b.h, b.score, b.stamp_ns), (0.25, 0.25, 0.5, 0.5, 0.9, 7));
+        assert_eq!((b.eh(), b.ev()), (-0.25, 0.25));
+        assert!(best_box(&d, 640, 480, 0.95).is_none(), "the NaN box never counts");
+        assert!(best_box(&d, 0, 480, 0.4).is_none(), "unknown image size");
+    }
+
+    #[test]
+    fn the_spiral_keeps_its_speed_and_opens_by_its_spacing_per_turn() {
+        let (speed, spacing) = (2.0, 20.0);
+        let mut p = [0.0, 0.0];
+        let dt = 0.05;
+        let (mut angle, mut last) = (0.0f64, 0.0f64);
+        let mut radius_at_turn = Vec::new();
+        for _ in 0..40_000 {
+            let v = spiral_velocity(p, [0.0, 0.0], speed, spacing);
+            assert!((v[0].hypot(v[1]) - speed).abs() < 1e-9);
+            p = [p[0] + v[0] * dt, p[1] + v[1] * dt];
+            let a = p[1].atan2(p[0]);
+            angle += wrap_pi(a - last);
+            last = a;
+            if angle >= 2.0 * PI * (radius_at_turn.len() + 1) as f64 {
+                radius_at_turn.push(p[0].hypot(p[1]));
+            }
+        }
+        assert!(radius_at_turn.len() >= 4, "{radius_at_turn:?}");
+        for w in radius_at_turn.windows(2).skip(1) {
+            assert!((w[1] - w[0] - spacing).abs() < 0.5, "turns {radius_at_turn:?}");
+        }
+    }
+
+    fn survey_params() -> SurveyParams {
+        SurveyParams { min_samples: 10, min_time_s: 10.0, max_time_s: 30.0, min_stability: 0.8 }
+    }
+
+    #[test]
+    fn the_survey_needs_its_samples_its_time_and_agreement_and_averages_across_pi() {
+        let mut s = Survey::default();
+        s.start(0);
+        assert!(!s.add(1, f64::NAN), "NaN not counted");
+        // ten samples 1.2 s apart either side of ±π: the mean is π, not 0
+        for k in 0..10 {
+            let a = if k % 2 == 0 { PI - 0.1 } else { -PI + 0.1 };
+            assert!(s.add(k * 1_200_000_000, a));
+            if k < 9 {
+                assert_eq!(s.stable(&survey_params()), None, "{k}: too few or too short");
+            }
+        }
+        let mean = s.stable(&survey_params()).unwrap();
+        assert!(wrap_pi(mean - PI).abs() < 1e-9, "{mean}");
+        assert!((upwind_of(mean)).abs() < 1e-9);
+        // opposite directions: never stable however many
+        let mut t = Survey::default();
+        t.start(0);
+        for k in 0..40 {
+            t.add(k * 500_000_000, if k % 2 == 0 { 0.0 } else { PI });
+        }
+        assert!(t.figures().stability < 1e-9);
+        assert_eq!(t.stable(&survey_params()), None);
+        // samples stamped before the survey began are old flow
+        let mut u = Survey::default();
+        u.start(5_000_000_000);
+        assert!(!u.add(4_000_000_000, 0.3));
+    }
+
+    #[test]
+    fn yaw_turns_the_short_way_across_pi_and_slows_near_the_heading() {
+        let p = AlignParams { yaw_rate_radps: 0.2, fine_yaw_rate_radps: 0.04, fine_within_rad: 0.5, tolerance_rad: 0.05 };
+        // from 170° to −170°: 20° counter-clockwise across ±π
+        assert_eq!(yaw_rate(170f64.to_radians(), (-170f64).to_radians(), &p), 0.04);
+        assert_eq!(yaw_rate((-170f64).to_radians(), 170f64.to_radians(), &p), -0.04);
+        assert_eq!(yaw_rate(3.0, -2.0, &p), 0.2, "1.28 rad the short way, counter-clockwise");
+        assert_eq!(yaw_rate(0.0, 1.0, &p), 0.2);
+        assert_eq!(yaw_rate(0.0, -0.3, &p), -0.04);
+        assert_eq!(yaw_rate(PI - 0.01, -PI + 0.01, &p), 0.0, "0.02 rad apart across ±π");
+        assert!(aligned(PI - 0.01, -PI + 0.01, &p));
+        assert!(!aligned(0.0, PI, &p));
+        // flown at these rates it arrives and stays
+        let (mut yaw, target, dt) = (2.5f64, -2.9f64, 0.05);
+        for _ in 0..2000 {
+            yaw = wrap_pi(yaw + yaw_rate(yaw, target, &p) * dt);
+        }
+        assert!(aligned(yaw, target, &p), "{yaw}");
+    }
+
+    #[test]
+    fn the_descent_steers_by_the_box_above_its_height_and_goes_straight_down_below() {
+        let p = DescendParams { guided_above_m: 15.0, tracking_height_m: 6.5, descent_mps: 3.0, box_ev: 0.10, gain: 5.0, box_lost_s: 1.0 };
+        let held = PlumeBox { cx: 0.5, cy: 0.4, w: 0.3, h: 0.3, score: 0.9, stamp_ns: 0 };
+        let v = descent_velocity(Some(&held), 30.0, &p);
+        assert!(v[0].abs() < 1e-12 && v[1].abs() < 1e-12 && v[2] == -3.0, "the box where it is held: down only, {v:?}");
+        let ahead_right = PlumeBox { cx: 0.7, cy: 0.2, ..held };
+        let v = descent_velocity(Some(&ahead_right), 30.0, &p);
+        assert!((v[0] - 1.0).abs() < 1e-9 && (v[1] + 1.0).abs() < 1e-9, "forward 1, right 1: {v:?}");
+        assert_eq!(descent_velocity(Some(&ahead_right), 10.0, &p), [0.0, 0.0, -3.0]);
+        assert_eq!(descent_velocity(None, 30.0, &p), [0.0, 0.0, -3.0]);
+    }
+}
