@@ -43,7 +43,8 @@
       fine_within_rad: 0.5
       tolerance_rad: 0.05
     descend:                     # DESIGN §4, the authors' simulation values
-      guided_above_m: 15.0       # above: forward (ev - box_ev) * gain, left -eh * gain; below: straight down
+      guided_above_m: 15.0       # above: forward (ev - box_ev) * gain, left -eh * gain, and a lost box means REACQUIRE
+      steer_when_low: true       # below: the same while a box is seen (false: straight down, the authors' law)
       tracking_height_m: 6.5     # gimbal forward, perception segmenting, TRACKING
       descent_mps: 3.0
       box_ev: 0.10               # box centre held at cy = 0.40

@@ -13,6 +13,9 @@
 #                         [--scenario-file my_wind.yaml]   (any wind in the params/scenarios format, instead of --scenario)
 #                         [--random-start]   (the start drawn from --seed as plume_eval draws it: start.* in params/sim.yaml)
 #                         [--model my_seg.onnx]   (a segmentation model in place of the shipped one)
+#                         [--mission tracking|full]   (full: the paper's two phases from a start drawn high above
+#                                                      the plume by --seed, gimbal down: search, flow survey (smoke_flow),
+#                                                      upwind alignment, box-guided descent, then tracking)
 #                         [--sim-param NAME:=VALUE ...]   (plume_sim parameters, e.g. start.position_m:=[0.0,70.0,4.0])
 #                         [--dashboard PORT]   (the live web dashboard on http://127.0.0.1:PORT; its URL with the token is printed)
 #
@@ -37,7 +40,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 
 usage() { sed -n '2,/^set -e/{/^#/p}' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
-scenario=S scenario_file="" controller=pid duration=60 seed=1 out="" bag=0 model="" sim_params=() dashboard="" autopilot=ardupilot takeback=""
+scenario=S scenario_file="" controller=pid duration=60 seed=1 out="" bag=0 model="" sim_params=() dashboard="" autopilot=ardupilot takeback="" mission=tracking
 BAG_TOPICS=(/smoke/mask /smoke/segment /controller/cmd_vel /controller/action /supervisor/state /mavros/state
   /mavros/local_position/pose /mavros/setpoint_velocity/cmd_vel /sim/ground_truth /sim/metrics)
 args=("$@")
@@ -56,6 +59,7 @@ while [[ $# -gt 0 ]]; do
     --dashboard) dashboard=${2:?}; shift 2 ;;
     --autopilot) autopilot=${2:?}; shift 2 ;;
     --pilot-takeback) takeback=${2:?}; shift 2 ;;
+    --mission) mission=${2:?}; shift 2 ;;
     -h|--help) usage ;;
     *) echo "launch_sim: unknown argument $1" >&2; usage ;;
   esac
@@ -73,6 +77,16 @@ fi
 [[ $seed =~ ^[0-9]+$ ]] || { echo "launch_sim: --seed wants a non-negative integer, got $seed" >&2; exit 2; }
 [[ -z $dashboard || $dashboard =~ ^[0-9]+$ ]] || { echo "launch_sim: --dashboard wants a TCP port, got $dashboard" >&2; exit 2; }
 [[ -z $takeback || $takeback =~ ^[0-9]+([.][0-9]+)?$ ]] || { echo "launch_sim: --pilot-takeback wants seconds, got $takeback" >&2; exit 2; }
+[[ $mission =~ ^(tracking|full)$ ]] || { echo "launch_sim: --mission wants tracking or full, got '$mission'" >&2; exit 2; }
+[[ $mission == tracking || -z $takeback ]] || { echo "launch_sim: --pilot-takeback is for tracking missions" >&2; exit 2; }
+perception_mode=segment first_state=TRACKING descent_s=0 nodes=(plume_sim mavlink_bridge smoke_perception plume_controller mission_supervisor)
+if [[ $mission == full ]]; then
+  # drawn above the plume; the smoke textured while the camera looks down (optical flow needs it;
+  # the shipped segmentation model was trained on smooth smoke: plume_eval --mission full does the same)
+  sim_params+=(-p start.random:=true -p start.mode:=above -p render.smoke_texture:=0.5 -p render.smoke_texture_max_pitch_deg:=-45.0)
+  # the supervisor sets perception's mode from here on
+  perception_mode=detect first_state=SEARCH,FLOW_SURVEY,ALIGN_UPWIND,DESCEND descent_s=390 nodes+=(smoke_flow)
+fi
 # the autopilot's hold and handover modes, from its mode table (mavlink_wire::modes, exported in graph.json)
 modes=$(.venv/bin/python -c 'import sys; from plumetrack_ros.names import AUTOPILOTS as A
 a = A.get(sys.argv[1]); a and print(a["hold"], a["handover"])' "$autopilot")
@@ -95,21 +109,22 @@ if [[ $ifaces != "lo " ]]; then
 fi
 
 name=launch_sim
-STOP_ORDER=(recorder mission_supervisor plume_controller smoke_perception mavlink_bridge plume_sim)
+STOP_ORDER=(recorder mission_supervisor plume_controller smoke_flow smoke_perception mavlink_bridge plume_sim)
 # shellcheck source=scripts/launch_common.sh
 source scripts/launch_common.sh
-launch_setup plume_sim mavlink_bridge smoke_perception plume_controller mission_supervisor
+launch_setup "${nodes[@]}"
 export ROS_LOCALHOST_ONLY=1
 
-log "scenario $scenario, controller $controller, $duration s, autopilot $autopilot; writing to $out"
+log "scenario $scenario, controller $controller, $duration s, autopilot $autopilot, mission $mission; writing to $out"
 start plume_sim "autopilot ready" --params-file params/sim.yaml --params-file "$scenario_file" -p scenario:="$scenario" \
   -p seed:="$seed" -p autopilot.flavour:="$autopilot" -p autopilot.airborne_mode:="$hold_mode" \
   -p run.controller:="$controller" -p run.report_dir:="$out" \
   -p run.stop_at_source_m:=5.0 "${sim_params[@]}"
 start mavlink_bridge "FCU link" --params-file params/mavlink_bridge.yaml
-start smoke_perception "mode Segment" --params-file params/smoke_perception.yaml -p mode:=segment ${model:+-p segment.model:="$model"}
+start smoke_perception "mode ${perception_mode^}" --params-file params/smoke_perception.yaml -p mode:="$perception_mode" ${model:+-p segment.model:="$model"}
+[[ $mission != full ]] || start smoke_flow "pairs" --params-file params/smoke_flow.yaml
 start plume_controller "commands at" --params-file params/plume_controller.yaml -p controller:="$controller"
-start mission_supervisor "setpoints at" --params-file params/mission_supervisor.yaml -p autostart:=true -p duration_s:="$duration"
+start mission_supervisor "setpoints at" --params-file params/mission_supervisor.yaml -p autostart:=true -p duration_s:="$duration" -p mission:="$mission"
 if [[ -n $dashboard ]]; then
   STOP_ORDER=(dashboard "${STOP_ORDER[@]}")
   # its log holds the URL with the token: readable by this user only, and kept out of launch.log
@@ -128,7 +143,7 @@ if [[ $bag == 1 ]]; then record "${BAG_TOPICS[@]}"; fi
 [[ $autopilot != px4 ]] || sleep 1.5
 log "pilot: $handover_mode"
 mission set-mode "$handover_mode" --timeout 15 | tee -a "$out/launch.log"
-mission wait TRACKING --timeout 10 >>"$out/launch.log" 2>&1 || { log "the handover to $handover_mode was not taken: no TRACKING within 10 s"; exit 1; }
+mission wait "$first_state" --timeout 10 >>"$out/launch.log" 2>&1 || { log "the handover to $handover_mode was not taken: no $first_state within 10 s"; exit 1; }
 status=0
 sim_ended=0
 if [[ -n $takeback ]]; then
@@ -148,7 +163,7 @@ if [[ -n $takeback ]]; then
 else
   # Until DONE or FAILSAFE, or until plume_sim ends the run itself (the source reached).
   (exec $py -m plumetrack_ros.mission wait DONE,FAILSAFE --fail-on FAILSAFE \
-    --timeout "$(awk "BEGIN{print $duration + 30}")" >>"$out/launch.log" 2>&1) &
+    --timeout "$(awk "BEGIN{print $duration + $descent_s + 30}")" >>"$out/launch.log" 2>&1) &
   waiter=$!
   tail -n 0 -f "$out/launch.log" --pid "$waiter" &
   tailer=$!
@@ -170,7 +185,7 @@ for n in "${!pids[@]}"; do
 done
 stop_all
 trap - EXIT
-check_logs plume_sim mavlink_bridge smoke_perception plume_controller mission_supervisor || status=1
+check_logs "${nodes[@]}" || status=1
 mission report "$out" | tee -a "$out/launch.log"
 if [[ -f $out/observer.json ]]; then
   $py scripts/plot_eval.py run "$out" >/dev/null || { log "the top-down plot failed"; status=1; }

@@ -141,3 +141,23 @@ def test_px4_is_handed_over_in_offboard_and_the_pilot_takes_it_back(isolated_net
     assert len(moving) > 100, f"{len(moving)} tracking commands between the handover and the takeback"
     after = [v for t, v in setpoints if t > back + 100_000_000]  # the state and a last command may cross in flight
     assert after and all(v == (0.0, 0.0, 0.0) for v in after), f"after the takeback: {after[:10]}"
+
+
+def test_a_full_mission_from_above_the_plume(isolated_net, tmp_path):
+    """--mission full, scenario S, seed 1: drawn 38 m above the plume with the gimbal down, the
+    graph (with smoke_flow) searches, surveys the flow, turns upwind, descends on the box and
+    tracks; perception's mode is switched by the supervisor through its set_parameters. The drone
+    is inside the plume when it reaches the tracking height (the simulator's observer samples)."""
+    r, out, report = launch(tmp_path, "S", "--mission", "full", "--seed", "1", duration=15)
+    assert r.returncode == 0, f"{r.stdout}\n{r.stderr}"
+    log = (out / "launch.log").read_text()
+    for state in ("FLOW_SURVEY", "ALIGN_UPWIND", "DESCEND", "TRACKING (at ", "DONE (duration of 15.0 s reached)"):
+        assert f"supervisor: {state}" in log, log
+    assert "FAILSAFE" not in log and "REACQUIRE" not in log, log
+    sup = (out / "logs" / "mission_supervisor.log").read_text()
+    assert "perception now in mode detect" in sup and "perception now in mode segment" in sup, sup
+    m = re.search(r"smoke flows toward (-?\d+)° ENU", log)
+    assert m and abs(int(m.group(1)) - 90) <= 10, log  # the S wind blows toward +y (north, 90°)
+    rows = [ln.split(",") for ln in (out / "timeseries.csv").read_text().splitlines()[1:]]
+    low = next(row for row in rows if float(row[3]) <= 6.6)
+    assert low[7] == "1", f"not inside the plume at the tracking height: {low}"

@@ -119,3 +119,18 @@ def test_one_seed_of_uh_with_each_controller(tmp_path):
     assert runs[0]["switches"] == [] and runs[1]["switches"] == []
     for t, frm, to, why in runs[2]["switches"]:
         assert frm.startswith("auto(") and to.startswith("auto(") and why.startswith("auto: "), (t, frm, to, why)
+
+
+def test_one_full_mission_seed_with_the_model(tmp_path):
+    """--mission full, S, seed 1, the model in the loop (detect mode, the flow node's library on the
+    rendered frames): the descent reaches TRACKING inside the plume and Table 1 scores from there."""
+    r = plume_eval("--mission", "full", "--scenario", "S", "--seeds", "1", "--duration", "5", "--out", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert "Full missions" in r.stdout and "| S | pid | 1 | 1/1 (100 %) | 1/1 (100 %) |" in r.stdout, r.stdout
+    run = json.loads((tmp_path / "results.json").read_text())["runs"][0]
+    m = run["mission"]
+    assert m["reached_tracking"] and m["inside_at_tracking"] and m["flow_samples"] >= 10, m
+    assert abs(m["upwind_rad"] - m["true_upwind_rad"]) < 0.2, m
+    names = [t[2] for t in run["transitions"]]
+    assert names[:6] == ["WAIT_FOR_GUIDED", "SEARCH", "FLOW_SURVEY", "ALIGN_UPWIND", "DESCEND", "TRACKING"], names
+    assert run["observer"]["summary"]["samples"] >= 20, "scored from TRACKING on: 5 s at 5 Hz"

@@ -168,11 +168,11 @@ pub fn aligned(yaw_rad: f64, target_rad: f64, p: &AlignParams) -> bool {
 
 /// The descent's body-frame velocity (forward, left, up), m/s, at `height_m` above home with
 /// the newest fresh box: above `guided_above_m` the box steers (forward = (ev − box_ev)·gain,
-/// left = −eh·gain: the box is held near the top-centre of the frame), below it straight down;
-/// without a box, straight down.
+/// left = −eh·gain: the box is held near the top-centre of the frame); below it the box steers
+/// too with `steer_when_low`, else the vehicle goes straight down; without a box, straight down.
 pub fn descent_velocity(b: Option<&PlumeBox>, height_m: f64, p: &DescendParams) -> [f64; 3] {
     match b {
-        Some(b) if height_m > p.guided_above_m => [(b.ev() - p.box_ev) * p.gain, -b.eh() * p.gain, -p.descent_mps],
+        Some(b) if height_m > p.guided_above_m || p.steer_when_low => [(b.ev() - p.box_ev) * p.gain, -b.eh() * p.gain, -p.descent_mps],
         _ => [0.0, 0.0, -p.descent_mps],
     }
 }
@@ -293,14 +293,18 @@ mod tests {
 
     #[test]
     fn the_descent_steers_by_the_box_above_its_height_and_goes_straight_down_below() {
-        let p = DescendParams { guided_above_m: 15.0, tracking_height_m: 6.5, descent_mps: 3.0, box_ev: 0.10, gain: 5.0, box_lost_s: 1.0 };
+        let mut p =
+            DescendParams { guided_above_m: 15.0, steer_when_low: false, tracking_height_m: 6.5, descent_mps: 3.0, box_ev: 0.10, gain: 5.0, box_lost_s: 1.0 };
         let held = PlumeBox { cx: 0.5, cy: 0.4, w: 0.3, h: 0.3, score: 0.9, stamp_ns: 0 };
         let v = descent_velocity(Some(&held), 30.0, &p);
         assert!(v[0].abs() < 1e-12 && v[1].abs() < 1e-12 && v[2] == -3.0, "the box where it is held: down only, {v:?}");
         let ahead_right = PlumeBox { cx: 0.7, cy: 0.2, ..held };
         let v = descent_velocity(Some(&ahead_right), 30.0, &p);
         assert!((v[0] - 1.0).abs() < 1e-9 && (v[1] + 1.0).abs() < 1e-9, "forward 1, right 1: {v:?}");
-        assert_eq!(descent_velocity(Some(&ahead_right), 10.0, &p), [0.0, 0.0, -3.0]);
+        assert_eq!(descent_velocity(Some(&ahead_right), 10.0, &p), [0.0, 0.0, -3.0], "the authors' law: straight down when low");
         assert_eq!(descent_velocity(None, 30.0, &p), [0.0, 0.0, -3.0]);
+        p.steer_when_low = true;
+        assert_eq!(descent_velocity(Some(&ahead_right), 10.0, &p), descent_velocity(Some(&ahead_right), 30.0, &p));
+        assert_eq!(descent_velocity(None, 10.0, &p), [0.0, 0.0, -3.0], "no box when low: straight down");
     }
 }

@@ -138,8 +138,12 @@ impl Default for AlignParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DescendParams {
-    /// Above this height the box steers the descent; below it the vehicle goes straight down, m.
+    /// Above this height the box steers the descent and a lost box means REACQUIRE; below it a
+    /// lost box does not stop the descent, m.
     pub guided_above_m: f64,
+    /// Below `guided_above_m`: steer by the box while one is seen (true), or go straight down
+    /// (false: the authors' law). Measured in docs/results.md ("Full mission").
+    pub steer_when_low: bool,
     /// TRACKING at this height: gimbal forward, perception to segment, m.
     pub tracking_height_m: f64,
     pub descent_mps: f64,
@@ -153,7 +157,7 @@ pub struct DescendParams {
 
 impl Default for DescendParams {
     fn default() -> Self {
-        DescendParams { guided_above_m: 15.0, tracking_height_m: 6.5, descent_mps: 3.0, box_ev: 0.10, gain: 5.0, box_lost_s: 1.0 }
+        DescendParams { guided_above_m: 15.0, steer_when_low: true, tracking_height_m: 6.5, descent_mps: 3.0, box_ev: 0.10, gain: 5.0, box_lost_s: 1.0 }
     }
 }
 
@@ -256,7 +260,8 @@ impl NodeParams for SupervisorParams {
             ParamSpec::new("align.fine_yaw_rate_radps", "yaw rate near the upwind heading").double_range(0.0, 1.0),
             ParamSpec::new("align.fine_within_rad", "the fine rate within this of the heading").double_range(0.0, 3.2),
             ParamSpec::new("align.tolerance_rad", "aligned within this").double_range(0.001, 1.0),
-            ParamSpec::new("descend.guided_above_m", "the box steers the descent above this height").double_range(0.0, 500.0),
+            ParamSpec::new("descend.guided_above_m", "above this height the box steers and a lost box means reacquire").double_range(0.0, 500.0),
+            ParamSpec::new("descend.steer_when_low", "below guided_above_m steer by the box while seen (false: straight down, the authors' law)"),
             ParamSpec::new("descend.tracking_height_m", "tracking begins at this height").double_range(0.0, 500.0),
             ParamSpec::new("descend.descent_mps", "descent speed").double_range(0.0, 10.0),
             ParamSpec::new("descend.box_ev", "vertical image error the box is held at").double_range(-0.5, 0.5),

@@ -567,3 +567,254 @@ impl Supervisor {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use plume_interfaces::builtin_interfaces::Time;
+    use plume_interfaces::geometry_msgs::{Point, Pose as RosPose, Quaternion};
+    use plume_interfaces::std_msgs::Header;
+    use plume_interfaces::vision_msgs::{BoundingBox2D, Detection2D, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D};
+
+    use super::*;
+    use crate::machine::State as S;
+
+    const MS: i64 = 1_000_000;
+
+    /// A full-mission supervisor, its clock and the vehicle's pose, stepped at 20 Hz.
+    struct Flight {
+        s: Supervisor,
+        t: i64,
+        pos: [f64; 3],
+        yaw: f64,
+        transitions: Vec<Transition>,
+        outputs: Vec<Output>,
+    }
+
+    impl Flight {
+        fn new(height_m: f64) -> Flight {
+            let p = SupervisorParams { autostart: true, mission: "full".into(), ..SupervisorParams::default() };
+            let mut s = Supervisor::new(p, 0);
+            s.on_camera_info(&CameraInfo { width: 640, height: 480, ..Default::default() });
+            Flight { s, t: 0, pos: [0.0, 40.0, height_m], yaw: 0.0, transitions: Vec::new(), outputs: Vec::new() }
+        }
+
+        fn vehicle(&mut self, mode: &str) {
+            self.s.on_fcu_state(&FcuState { connected: true, mode: mode.into(), ..Default::default() });
+            let pose = PoseStamped {
+                header: Header::new(Time::from_nanos(self.t), "map"),
+                pose: RosPose { position: Point { x: self.pos[0], y: self.pos[1], z: self.pos[2] }, orientation: Quaternion::from_yaw(self.yaw) },
+            };
+            self.s.on_pose(&pose, self.t).unwrap();
+        }
+
+        fn detect(&mut self, cx_px: f64, cy_px: f64) {
+            let det = Detection2D {
+                results: vec![ObjectHypothesisWithPose { hypothesis: ObjectHypothesis { class_id: "0".into(), score: 0.9 }, ..Default::default() }],
+                bbox: BoundingBox2D { center: Pose2D { position: Point2D { x: cx_px, y: cy_px }, theta: 0.0 }, size_x: 200.0, size_y: 200.0 },
+                ..Default::default()
+            };
+            self.s.on_detections(&Detection2DArray { header: Header::new(Time::from_nanos(self.t), "camera"), detections: vec![det] });
+        }
+
+        fn flow(&mut self, direction_enu_rad: f64) -> bool {
+            self.s.on_flow(&SmokeFlow {
+                header: Header::new(Time::from_nanos(self.t), "camera"),
+                direction_enu_rad: direction_enu_rad as f32,
+                ..Default::default()
+            })
+        }
+
+        /// `ms` of flight at 20 Hz in GUIDED; `each(self)` runs before every step.
+        fn fly(&mut self, ms: i64, mut each: impl FnMut(&mut Flight)) {
+            for _ in 0..ms / 50 {
+                self.t += 50 * MS;
+                each(self);
+                self.vehicle("GUIDED");
+                let o = self.s.tick(self.t);
+                if let Some(tr) = &o.transition {
+                    self.transitions.push(tr.clone());
+                }
+                if let Some(sp) = o.setpoint {
+                    // the vehicle follows its setpoint exactly
+                    self.pos = [self.pos[0] + sp.linear.x * 0.05, self.pos[1] + sp.linear.y * 0.05, self.pos[2] + sp.linear.z * 0.05];
+                    self.yaw = plume_frames::wrap_pi(self.yaw + sp.angular.z * 0.05);
+                }
+                self.outputs.push(o);
+            }
+        }
+
+        fn edges(&self) -> Vec<(S, Event, S)> {
+            self.transitions.iter().map(|t| (t.from, t.event, t.to)).collect()
+        }
+
+        fn has(&self, from: S, e: Event, to: S) -> bool {
+            self.edges().contains(&(from, e, to))
+        }
+    }
+
+    /// Up to FLOW_SURVEY: above the tracking height, a box seen at once.
+    fn surveying() -> Flight {
+        let mut f = Flight::new(40.0);
+        f.fly(200, |f| f.detect(320.0, 240.0));
+        assert_eq!(f.s.state(), S::FlowSurvey, "{:?}", f.edges());
+        f
+    }
+
+    /// Up to DESCEND: the flow blows toward +y (90°), upwind is −90°.
+    fn descending() -> Flight {
+        let mut f = surveying();
+        f.fly(11_000, |f| {
+            f.detect(320.0, 192.0);
+            f.flow(std::f64::consts::FRAC_PI_2);
+        });
+        f.fly(20_000, |f| f.detect(320.0, 192.0));
+        assert_eq!(f.s.state(), S::Descend, "{:?}", f.edges());
+        f
+    }
+
+    #[test]
+    fn the_handover_above_the_tracking_height_searches_and_below_it_tracks() {
+        let mut f = Flight::new(40.0);
+        f.fly(100, |_| {});
+        assert_eq!(f.edges(), vec![(S::Idle, Event::Start, S::WaitForGuided), (S::WaitForGuided, Event::GuidedAbove, S::Search)]);
+        let search = f.outputs.iter().find(|o| o.transition.as_ref().is_some_and(|t| t.to == S::Search)).unwrap();
+        assert_eq!(search.mount.as_ref().map(|m| m.pitch), Some(-90.0), "gimbal down");
+        assert_eq!(search.perception_mode, Some("detect"));
+        let mut low = Flight::new(5.0);
+        low.fly(100, |_| {});
+        assert!(low.has(S::WaitForGuided, Event::Guided, S::Tracking), "{:?}", low.edges());
+        // a tracking mission never searches, whatever its height
+        let mut t = Flight::new(40.0);
+        t.s.set_params(SupervisorParams { autostart: true, ..SupervisorParams::default() });
+        t.s.start_requested = Some("autostart");
+        t.fly(100, |_| {});
+        assert!(t.has(S::WaitForGuided, Event::Guided, S::Tracking), "{:?}", t.edges());
+    }
+
+    #[test]
+    fn the_search_flies_the_spiral_until_a_box_and_gives_up_after_its_time() {
+        let mut f = Flight::new(40.0);
+        f.fly(30_000, |_| {});
+        assert_eq!(f.s.state(), S::Search);
+        let moved = (f.pos[0] - 0.0).hypot(f.pos[1] - 40.0);
+        assert!(moved > 5.0 && (f.pos[2] - 40.0).abs() < 1e-9, "spiralled out at constant height: {:?}", f.pos);
+        let speed = f.outputs.last().and_then(|o| o.setpoint).map(|s| s.linear.x.hypot(s.linear.y)).unwrap();
+        assert!((speed - 2.0).abs() < 1e-9, "{speed}");
+        f.fly(1000, |f| f.detect(100.0, 100.0));
+        assert!(f.has(S::Search, Event::BoxSeen, S::FlowSurvey), "{:?}", f.edges());
+        let mut g = Flight::new(40.0);
+        g.s.p.search.max_time_s = 5.0;
+        g.fly(6000, |_| {});
+        assert!(g.has(S::Search, Event::SearchTooLong, S::Done), "{:?}", g.edges());
+    }
+
+    #[test]
+    fn a_stable_survey_turns_upwind_the_short_way_then_descends() {
+        let mut f = surveying();
+        assert!(f.s.state_msg(f.t).upwind_heading_rad.is_nan());
+        f.fly(11_000, |f| {
+            f.detect(320.0, 240.0);
+            assert!(f.flow(std::f64::consts::FRAC_PI_2) || f.s.state() != S::FlowSurvey);
+        });
+        assert!(f.has(S::FlowSurvey, Event::FlowStable, S::AlignUpwind), "{:?}", f.edges());
+        let up = f64::from(f.s.state_msg(f.t).upwind_heading_rad);
+        assert!((up + std::f64::consts::FRAC_PI_2).abs() < 1e-6, "{up}");
+        // from yaw 0 to −π/2: clockwise (negative rates), nothing flown but the turn
+        let turning: Vec<Twist> = f.outputs.iter().rev().take(20).filter_map(|o| o.setpoint).collect();
+        assert!(turning.iter().all(|s| s.angular.z < 0.0 && s.linear == Vector3::default()), "{turning:?}");
+        f.fly(20_000, |f| f.detect(320.0, 240.0));
+        assert!(f.has(S::AlignUpwind, Event::Aligned, S::Descend), "{:?}", f.edges());
+        assert!((f.yaw + std::f64::consts::FRAC_PI_2).abs() <= 0.05, "{}", f.yaw);
+    }
+
+    #[test]
+    fn a_survey_without_agreement_gives_up_and_descends_with_the_heading_kept() {
+        let mut f = surveying();
+        let mut k = 0;
+        f.fly(31_000, |f| {
+            f.detect(320.0, 240.0);
+            k += 1;
+            f.flow(if k % 2 == 0 { 0.0 } else { std::f64::consts::PI });
+        });
+        assert!(f.has(S::FlowSurvey, Event::SurveyTooLong, S::Descend), "{:?}", f.edges());
+        assert!(!f.edges().iter().any(|e| e.2 == S::AlignUpwind));
+        assert!(f.s.state_msg(f.t).upwind_heading_rad.is_nan());
+    }
+
+    #[test]
+    fn the_descent_follows_the_box_then_tracks_with_the_gimbal_forward_and_segmentation() {
+        let mut f = descending();
+        // the box ahead and to the right: forward and rightward (facing −90°: south; right is west)
+        f.fly(100, |f| f.detect(448.0, 96.0));
+        let sp = f.outputs.last().and_then(|o| o.setpoint).unwrap();
+        assert!(sp.linear.z == -3.0 && sp.linear.y < 0.0 && sp.linear.x < 0.0, "{sp:?}");
+        f.fly(20_000, |f| f.detect(320.0, 192.0));
+        assert!(f.has(S::Descend, Event::AtTrackingHeight, S::Tracking), "{:?}", f.edges());
+        let o = f.outputs.iter().find(|o| o.transition.as_ref().is_some_and(|t| t.to == S::Tracking)).unwrap();
+        assert_eq!(o.mount.as_ref().map(|m| m.pitch), Some(0.0));
+        assert_eq!(o.perception_mode, Some("segment"));
+        assert!(f.pos[2] <= 6.5 && f.pos[2] > 6.0, "{:?}", f.pos);
+    }
+
+    #[test]
+    fn a_box_lost_in_the_descent_climbs_until_seen_and_retries_are_limited() {
+        let mut f = descending();
+        f.fly(3000, |_| {});
+        assert!(f.has(S::Descend, Event::BoxLost, S::Reacquire), "{:?}", f.edges());
+        let climbing = f.outputs.last().and_then(|o| o.setpoint).unwrap();
+        assert_eq!(climbing.linear.z, 1.5);
+        f.fly(200, |f| f.detect(320.0, 192.0));
+        assert!(f.has(S::Reacquire, Event::BoxSeen, S::Descend), "{:?}", f.edges());
+        assert_eq!(f.s.retries, 1);
+        // climbing 15 m without the box: HOLD, and perception is left detecting (no AllClear)
+        f.fly(14_000, |_| {});
+        assert!(f.has(S::Reacquire, Event::ReacquireFailed, S::Hold), "{:?}", f.edges());
+        assert_eq!(f.s.perception_mode().0, Some("detect"));
+        let mut g = descending();
+        g.s.retries = g.s.p.reacquire.max_retries;
+        g.fly(2000, |_| {});
+        assert!(g.has(S::Reacquire, Event::ReacquireFailed, S::Hold), "{:?}", g.edges());
+        assert!(g.s.reason().contains("returns to the descent"), "{}", g.s.reason());
+    }
+
+    #[test]
+    fn the_descent_states_share_the_flying_alerts() {
+        for (i, state) in [S::Search, S::FlowSurvey, S::AlignUpwind, S::Descend, S::Reacquire].into_iter().enumerate() {
+            for (e, to) in [
+                (Event::Abort, S::Done),
+                (Event::NotGuided, S::WaitForGuided),
+                (Event::LinkLost, S::WaitForGuided),
+                (Event::BelowMinHeight, S::Failsafe),
+                (Event::OutsideGeofence, S::Failsafe),
+            ] {
+                assert_eq!(crate::machine::next(state, e), Some(to), "{i}: {state:?} on {e:?}");
+            }
+        }
+        // the link lost in the survey: back to WAIT_FOR_GUIDED, and the descent starts over from SEARCH
+        let mut f = surveying();
+        f.s.on_fcu_state(&FcuState { connected: false, mode: "GUIDED".into(), ..Default::default() });
+        f.t += 50 * MS;
+        let o = f.s.tick(f.t);
+        assert_eq!(o.transition.map(|t| (t.event, t.to)), Some((Event::LinkLost, S::WaitForGuided)));
+        f.fly(100, |f| f.detect(320.0, 240.0));
+        assert!(f.has(S::WaitForGuided, Event::GuidedAbove, S::Search), "{:?}", f.edges());
+    }
+
+    #[test]
+    fn the_mode_request_is_resent_until_perception_answers_yes() {
+        let mut f = Flight::new(40.0);
+        f.fly(2000, |_| {});
+        let sent: Vec<usize> = f.outputs.iter().enumerate().filter(|(_, o)| o.perception_mode.is_some()).map(|(i, _)| i).collect();
+        // from the step into SEARCH, every 0.5 s (10 steps)
+        assert!(sent.len() >= 3 && sent.windows(2).all(|w| w[1] - w[0] == 10), "{sent:?}");
+        f.s.on_mode_reply("detect", false, "no model");
+        assert!(f.s.mode_problem().unwrap().contains("no model"));
+        f.s.on_mode_reply("segment", true, "");
+        assert_eq!(f.s.perception_mode(), (Some("detect"), false), "an answer for another mode is not this one's");
+        f.s.on_mode_reply("detect", true, "");
+        let before = f.outputs.len();
+        f.fly(2000, |_| {});
+        assert!(f.outputs[before..].iter().all(|o| o.perception_mode.is_none()), "answered: no more requests");
+        assert_eq!(f.s.mode_problem(), None);
+    }
+}
