@@ -37,6 +37,7 @@
       min_time_s: 10.0
       max_time_s: 30.0           # then descend with the heading kept
       min_stability: 0.8         # mean resultant length of the flow directions
+      hold_box: true             # keep the box centred in the survey and the alignment (false: hover in place, the authors')
     align:                       # the authors' earlier code
       yaw_rate_radps: 0.2
       fine_yaw_rate_radps: 0.04  # within fine_within_rad of upwind

@@ -166,6 +166,12 @@ pub fn aligned(yaw_rad: f64, target_rad: f64, p: &AlignParams) -> bool {
     wrap_pi(target_rad - yaw_rad).abs() <= p.tolerance_rad
 }
 
+/// Horizontal body-frame velocity (forward, left, 0) that brings the box to the middle of the
+/// frame: forward = ev·gain, left = −eh·gain.
+pub fn centre_on_box(b: &PlumeBox, gain: f64) -> [f64; 3] {
+    [b.ev() * gain, -b.eh() * gain, 0.0]
+}
+
 /// The descent's body-frame velocity (forward, left, up), m/s, at `height_m` above home with
 /// the newest fresh box: above `guided_above_m` the box steers (forward = (ev − box_ev)·gain,
 /// left = −eh·gain: the box is held near the top-centre of the frame); below it the box steers
@@ -238,7 +244,7 @@ mod tests {
     }
 
     fn survey_params() -> SurveyParams {
-        SurveyParams { min_samples: 10, min_time_s: 10.0, max_time_s: 30.0, min_stability: 0.8 }
+        SurveyParams { min_samples: 10, min_time_s: 10.0, max_time_s: 30.0, min_stability: 0.8, hold_box: true }
     }
 
     #[test]
@@ -306,5 +312,8 @@ mod tests {
         p.steer_when_low = true;
         assert_eq!(descent_velocity(Some(&ahead_right), 10.0, &p), descent_velocity(Some(&ahead_right), 30.0, &p));
         assert_eq!(descent_velocity(None, 10.0, &p), [0.0, 0.0, -3.0], "no box when low: straight down");
+        let c = centre_on_box(&ahead_right, 5.0);
+        assert!((c[0] - 1.5).abs() < 1e-9 && (c[1] + 1.0).abs() < 1e-9 && c[2] == 0.0, "toward the box, height kept: {c:?}");
+        assert_eq!(centre_on_box(&PlumeBox { cx: 0.5, cy: 0.5, ..held }, 5.0), [0.0, 0.0, 0.0]);
     }
 }

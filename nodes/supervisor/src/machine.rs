@@ -239,9 +239,43 @@ pub fn fire(from: State, events: &[Event]) -> Option<(Event, State)> {
     sorted.into_iter().find_map(|e| next(from, e).map(|to| (e, to)))
 }
 
+/// The mission's states and transitions as a Markdown page: a Mermaid state diagram and the
+/// table, both written from [`TABLE`] (`docs/mission_states.md` is this page; a test keeps it so).
+pub fn document() -> String {
+    let mut rows: Vec<(State, Event, State)> = Vec::new();
+    for (from, e, to) in TABLE {
+        for f in *from {
+            rows.push((*f, *e, *to));
+        }
+    }
+    let mut out = String::from(
+        "# Mission states\n\n\
+         Written by `cargo run --release -p mission_supervisor --example state_diagram > docs/mission_states.md`\n\
+         from the transition table in `nodes/supervisor/src/machine.rs`; a unit test fails when this page and the table differ.\n\
+         When several events hold at one step, the first in the event order below with a row for the state fires.\n\n\
+         ```mermaid\nstateDiagram-v2\n    [*] --> IDLE\n",
+    );
+    for (f, e, t) in &rows {
+        out.push_str(&format!("    {} --> {}: {}\n", f.name(), t.name(), e.name()));
+    }
+    out.push_str("```\n\nEvents, in priority order: ");
+    out.push_str(&Event::ALL.iter().map(|e| format!("`{}`", e.name())).collect::<Vec<_>>().join(", "));
+    out.push_str(".\n\n| from | event | to |\n|---|---|---|\n");
+    for (from, e, to) in TABLE {
+        out.push_str(&format!("| {} | {} | {} |\n", from.iter().map(|s| s.name()).collect::<Vec<_>>().join(", "), e.name(), to.name()));
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_documented_state_diagram_is_the_table() {
+        let page = include_str!("../../../docs/mission_states.md");
+        assert!(page == document(), "docs/mission_states.md differs from the table: regenerate it (cargo run --release -p mission_supervisor --example state_diagram > docs/mission_states.md)");
+    }
 
     #[test]
     fn every_state_event_pair_has_at_most_one_row() {

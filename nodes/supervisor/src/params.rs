@@ -108,11 +108,15 @@ pub struct SurveyParams {
     pub max_time_s: f64,
     /// Least mean resultant length of the samples' directions (1: all the same) for a stable mean.
     pub min_stability: f64,
+    /// During the survey and the alignment, keep the box in the middle of the frame (horizontal
+    /// moves at `descend.gain` per unit of image error) instead of hovering in place (false: the
+    /// authors' hold). `smoke_flow` takes the camera's own motion out. Measured in docs/results.md.
+    pub hold_box: bool,
 }
 
 impl Default for SurveyParams {
     fn default() -> Self {
-        SurveyParams { min_samples: 10, min_time_s: 10.0, max_time_s: 30.0, min_stability: 0.8 }
+        SurveyParams { min_samples: 10, min_time_s: 10.0, max_time_s: 30.0, min_stability: 0.8, hold_box: true }
     }
 }
 
@@ -256,6 +260,7 @@ impl NodeParams for SupervisorParams {
             time("survey.min_time_s", "least survey time"),
             time("survey.max_time_s", "give up the survey (descend with the heading kept) after this"),
             ParamSpec::new("survey.min_stability", "least mean resultant length of the flow directions").double_range(0.0, 1.0),
+            ParamSpec::new("survey.hold_box", "keep the box centred during the survey and the alignment (false: hover in place)"),
             ParamSpec::new("align.yaw_rate_radps", "yaw rate toward upwind").double_range(0.0, 1.0),
             ParamSpec::new("align.fine_yaw_rate_radps", "yaw rate near the upwind heading").double_range(0.0, 1.0),
             ParamSpec::new("align.fine_within_rad", "the fine rate within this of the heading").double_range(0.0, 3.2),

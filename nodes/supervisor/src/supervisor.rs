@@ -505,7 +505,14 @@ impl Supervisor {
                 let (s, c) = pose.yaw.sin_cos();
                 ([c * v[0] + s * v[1], -s * v[0] + c * v[1], 0.0], 0.0)
             }
-            State::AlignUpwind => ([0.0; 3], self.upwind.map_or(0.0, |u| descent::yaw_rate(pose.yaw, u, &d.align))),
+            State::FlowSurvey | State::AlignUpwind => {
+                let hold = match self.fresh_box(now_ns, d.search.box_timeout_s) {
+                    Some(b) if d.survey.hold_box => descent::centre_on_box(&b, d.descend.gain),
+                    _ => [0.0; 3],
+                };
+                let wz = if self.state == State::AlignUpwind { self.upwind.map_or(0.0, |u| descent::yaw_rate(pose.yaw, u, &d.align)) } else { 0.0 };
+                (hold, wz)
+            }
             State::Descend => (descent::descent_velocity(self.fresh_box(now_ns, d.descend.box_lost_s).as_ref(), pose.z, &d.descend), 0.0),
             State::Reacquire => ([0.0, 0.0, d.reacquire.climb_mps], 0.0),
             _ => ([0.0; 3], 0.0),
