@@ -15,6 +15,7 @@
     run:
       duration_s: 0.0             # 0 = until SIGINT/SIGTERM
       stop_at_source_m: 0.0       # stop when this close (horizontally) to the source; 0 = never
+      score_from: ""              # "": the observer scores while the vehicle is flown; TRACKING: from the supervisor's first TRACKING
       report_dir: ""              # report.json, timeseries.csv, topdown.png; "" = none
       controller: ""              # label for the report
     wind:                         # ENU m/s; the scenario files replace this section

@@ -83,7 +83,8 @@ perception_mode=segment first_state=TRACKING descent_s=0 nodes=(plume_sim mavlin
 if [[ $mission == full ]]; then
   # drawn above the plume; the smoke textured while the camera looks down (optical flow needs it;
   # the shipped segmentation model was trained on smooth smoke: plume_eval --mission full does the same)
-  sim_params+=(-p start.random:=true -p start.mode:=above -p render.smoke_texture:=0.5 -p render.smoke_texture_max_pitch_deg:=-45.0)
+  sim_params+=(-p start.random:=true -p start.mode:=above -p render.smoke_texture:=0.5 -p render.smoke_texture_max_pitch_deg:=-45.0
+    -p run.score_from:=TRACKING)
   # the supervisor sets perception's mode from here on
   perception_mode=detect first_state=SEARCH,FLOW_SURVEY,ALIGN_UPWIND,DESCEND descent_s=390 nodes+=(smoke_flow)
 fi

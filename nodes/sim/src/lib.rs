@@ -15,6 +15,7 @@
 //! | `sim/metrics` | plume_msgs/TrackingMetrics | reliable | out, 10 Hz |
 //! | `sim/plume_map` | nav_msgs/OccupancyGrid (the observer image) | reliable, KeepLast 1 | out, 1 Hz |
 //! | `/clock` | rosgraph_msgs/Clock | clock | out, each physics step, when `clock.publish` |
+//! | `supervisor/state` | plume_msgs/MissionState | latched | in, with `run.score_from` (scoring from TRACKING) |
 //! | `/diagnostics` | diagnostic_msgs/DiagnosticArray | reliable | out, 1 Hz |
 //! | MAVLink 2 over UDP, `mavlink.bind` | ArduCopter / PX4 autopilot | | in/out |
 //!

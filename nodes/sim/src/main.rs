@@ -11,11 +11,11 @@ use log::{info, warn};
 use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::diagnostic_msgs::DiagnosticStatus;
 use plume_interfaces::nav_msgs::OccupancyGrid;
-use plume_interfaces::plume_msgs::{SimGroundTruth, TrackingMetrics};
+use plume_interfaces::plume_msgs::{MissionState, SimGroundTruth, TrackingMetrics};
 use plume_interfaces::rosgraph_msgs::Clock;
 use plume_interfaces::sensor_msgs::{CameraInfo, Image};
 use plume_runtime::params::{ParamValue, USE_SIM_TIME};
-use plume_runtime::{diagnostics, names, publish, Ctx, Executor, Publisher, RosNode, TimeBase, TimerId};
+use plume_runtime::{diagnostics, names, publish, Ctx, Delivery, Executor, Publisher, RosNode, TimeBase, TimerId};
 use plume_sim::mavlink_link::MavlinkLink;
 use plume_sim::pace::{Due, Pacer};
 use plume_sim::params::SimParams;
@@ -37,6 +37,8 @@ struct App {
     step_rate: diagnostics::RateMonitor,
     first_step: bool,
     finished: Option<Finished>,
+    /// `run.score_from` was seen (or is empty).
+    scoring: bool,
 }
 
 impl App {
@@ -134,7 +136,7 @@ fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
     if node.param(USE_SIM_TIME) == Some(ParamValue::Bool(true)) {
         bail!("use_sim_time:=true would make plume_sim wait for a /clock that only it can publish; it is the clock source: set clock.publish:=true (and use_sim_time:=true on the other nodes)");
     }
-    let core = SimCore::new(&p).context("plume_sim")?;
+    let mut core = SimCore::new(&p).context("plume_sim")?;
     let bind: SocketAddr = p.mavlink.bind.parse().context("mavlink.bind")?;
     let mut link = MavlinkLink::bind(bind).with_context(|| format!("MAVLink endpoint on {bind}"))?;
     if !p.mavlink.remote.is_empty() {
@@ -144,6 +146,19 @@ fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
     link.set_version_policy(core.autopilot().version_policy());
     let mut ex = Executor::<App, SimParams>::new(&mut node)?;
     ex.io("the MAVLink endpoint", |a: &App| vec![a.link.fd()], |a: &mut App, _| a.mavlink());
+    if !p.run.score_from.is_empty() {
+        // a full mission: the observer scores the in-plume phase, from the supervisor's TRACKING on
+        core.set_scoring(false);
+        let phase = p.run.score_from.clone();
+        ex.subscribe(&mut node, &names::SUPERVISOR_STATE, Delivery::Each, move |a: &mut App, m: MissionState, _: &mut Ctx| {
+            if m.phase_name == phase && !a.scoring {
+                a.scoring = true;
+                a.core.set_scoring(true);
+                info!("supervisor in {phase} at t = {:.1} s: the observer scores from now on", a.core.time_s());
+            }
+            Ok::<_, String>(())
+        })?;
+    }
     let dt_s = core.dt_s();
     let timer: TimerId = ex.timer(TimeBase::Wall, step_period(dt_s, p.real_time_factor), |a: &mut App, ctx| a.steps(ctx));
     let frame_rate_name = format!("{}: camera rate", node.name());
@@ -210,6 +225,7 @@ fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
         step_rate: diagnostics::RateMonitor::new(format!("{}: physics rate", node.name()), 0.0, f64::INFINITY, 5.0),
         first_step: true,
         finished: None,
+        scoring: p.run.score_from.is_empty(),
     };
     ex.run(&mut app)?;
     let core = &app.core;

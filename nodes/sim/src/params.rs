@@ -81,11 +81,15 @@ pub struct RunParams {
     pub report_dir: String,
     /// Controller label written into the report and `sim/metrics` (the sim cannot know it).
     pub controller: String,
+    /// "": the observer scores whenever the vehicle is flown (GUIDED/OFFBOARD, airborne).
+    /// "TRACKING": from the first `supervisor/state` in TRACKING on — a full mission's in-plume
+    /// phase, as `plume_eval --mission full` scores it.
+    pub score_from: String,
 }
 
 impl Default for RunParams {
     fn default() -> Self {
-        RunParams { duration_s: 0.0, stop_at_source_m: 0.0, report_dir: String::new(), controller: String::new() }
+        RunParams { duration_s: 0.0, stop_at_source_m: 0.0, report_dir: String::new(), controller: String::new(), score_from: String::new() }
     }
 }
 
@@ -197,6 +201,9 @@ impl NodeParams for SimParams {
     }
 
     fn validate(&self) -> Result<(), (String, String)> {
+        if !matches!(self.run.score_from.as_str(), "" | "TRACKING") {
+            return Err(("run.score_from".into(), format!("expected \"\" or TRACKING, got '{}'", self.run.score_from)));
+        }
         if self.real_time_factor == 0.0 && !self.clock.publish {
             return Err((
                 "real_time_factor".into(),
@@ -233,6 +240,7 @@ impl SimParams {
             ParamSpec::new("run.stop_at_source_m", "stop when this close (horizontally) to the source (0: never)").double_range(0.0, 1000.0).read_only(),
             ParamSpec::new("run.report_dir", "directory for report.json, timeseries.csv, observer.png and observer.json (empty: none)").read_only(),
             ParamSpec::new("run.controller", "controller label for the report").read_only(),
+            ParamSpec::new("run.score_from", "\"\": score while flown; TRACKING: from the supervisor's first TRACKING on").read_only(),
             ParamSpec::new("wind.base_mps", "constant wind [x, y, z], m/s (ENU)").read_only(),
             ParamSpec::new("wind.sine_x", "crosswind sinusoids [amplitude_mps, frequency_hz, phase_rad, ...]").double_array().read_only(),
             ParamSpec::new("wind.sine_y", "streamwise sinusoids (triples)").double_array().read_only(),
