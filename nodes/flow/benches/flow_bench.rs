@@ -8,10 +8,8 @@
 //! ms and the rate one core sustains.
 use std::time::Instant;
 
-use plume_interfaces::builtin_interfaces::Time;
 use plume_interfaces::sensor_msgs::Image;
-use plume_interfaces::std_msgs::Header;
-use plume_interfaces::vision_msgs::{BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D};
+use plume_interfaces::vision_msgs::{Detection2D, Detection2DArray};
 use smoke_flow::node::SmokeFlowNode;
 use smoke_flow::params::FlowParams;
 use smoke_flow::synthetic::{Scene, Texture};
@@ -35,25 +33,13 @@ fn main() {
         ground_px: [0.3, -0.2],
         smoke_px: [2.0, -3.0],
     };
-    let image = |k: u32, t_ns: i64| {
-        let data: Vec<u8> = sc.frame(k).data.iter().flat_map(|v| [*v as u8; 3]).collect();
-        Image { header: Header::new(Time::from_nanos(t_ns), "camera"), height: 480, width: 640, encoding: "rgb8".into(), is_bigendian: 0, step: 1920, data }
-    };
-    let frames: Vec<Image> = (0..=PAIRS as u32).map(|k| image(k, k as i64 * 100_000_000)).collect();
+    let frames: Vec<Image> = (0..=PAIRS as u32).map(|k| sc.image(k, k as i64 * 100_000_000)).collect();
     let mut node = SmokeFlowNode::new(FlowParams::default(), "smoke_flow");
     let mut ms = vec![];
     for (k, f) in frames.into_iter().enumerate() {
         let t_ns = k as i64 * 100_000_000;
         let b = sc.smoke_box(k as u32);
-        let det = Detection2D {
-            results: vec![ObjectHypothesisWithPose { hypothesis: ObjectHypothesis { class_id: "0".into(), score: 0.9 }, ..Default::default() }],
-            bbox: BoundingBox2D {
-                center: Pose2D { position: Point2D { x: 0.5 * (b[0] + b[2]) as f64, y: 0.5 * (b[1] + b[3]) as f64 }, theta: 0.0 },
-                size_x: (b[2] - b[0]) as f64,
-                size_y: (b[3] - b[1]) as f64,
-            },
-            ..Default::default()
-        };
+        let det = Detection2D::from_corners(f.header.clone(), "0".into(), 0.9, b.map(f64::from));
         node.on_detections(&Detection2DArray { header: f.header.clone(), detections: vec![det] });
         node.on_image(f);
         let started = Instant::now();

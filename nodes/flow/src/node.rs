@@ -73,16 +73,13 @@ impl SmokeFlowNode {
         }
     }
 
-    /// The best-scoring detection at or above `min_box_score` becomes the box.
+    /// The best-scoring detection at or above `min_box_score` with a usable box becomes the box
+    /// (`Detection2DArray::best`).
     pub fn on_detections(&mut self, d: &Detection2DArray) {
-        let score = |det: &plume_interfaces::vision_msgs::Detection2D| det.results.iter().map(|r| r.hypothesis.score).fold(0.0, f64::max);
-        let best = d.detections.iter().filter(|det| score(det) >= self.p.min_box_score).max_by(|a, b| score(a).total_cmp(&score(b)));
-        if let Some(det) = best {
+        if let Some(det) = d.best(self.p.min_box_score) {
             let b = &det.bbox;
             let (cx, cy, hw, hh) = (b.center.position.x, b.center.position.y, 0.5 * b.size_x, 0.5 * b.size_y);
-            if [cx, cy, hw, hh].iter().all(|v| v.is_finite()) && hw > 0.0 && hh > 0.0 {
-                self.estimator.on_box(BoxPx { x0: cx - hw, y0: cy - hh, x1: cx + hw, y1: cy + hh, stamp_s: stamp_s(&d.header) });
-            }
+            self.estimator.on_box(BoxPx { x0: cx - hw, y0: cy - hh, x1: cx + hw, y1: cy + hh, stamp_s: stamp_s(&d.header) });
         }
     }
 
@@ -200,7 +197,7 @@ mod tests {
     use super::*;
     use crate::synthetic::{Scene, Texture};
     use plume_interfaces::builtin_interfaces::Time;
-    use plume_interfaces::vision_msgs::{BoundingBox2D, Detection2D, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D};
+    use plume_interfaces::vision_msgs::Detection2D;
     use std::f64::consts::FRAC_PI_2;
 
     const S: i64 = 1_000_000_000;
@@ -219,24 +216,10 @@ mod tests {
         }
     }
 
-    fn image(sc: &Scene, k: u32, t_ns: i64) -> Image {
-        let g = sc.frame(k);
-        let data: Vec<u8> = g.data.iter().flat_map(|v| [*v as u8; 3]).collect();
-        Image { header: Header::new(Time::from_nanos(t_ns), "camera"), height: 240, width: 320, encoding: "rgb8".into(), is_bigendian: 0, step: 960, data }
-    }
-
     fn detections(sc: &Scene, k: u32, t_ns: i64, score: f64) -> Detection2DArray {
-        let b = sc.smoke_box(k);
-        let det = Detection2D {
-            results: vec![ObjectHypothesisWithPose { hypothesis: ObjectHypothesis { class_id: "smoke".into(), score }, ..Default::default() }],
-            bbox: BoundingBox2D {
-                center: Pose2D { position: Point2D { x: (0.5 * (b[0] + b[2])) as f64, y: (0.5 * (b[1] + b[3])) as f64 }, theta: 0.0 },
-                size_x: (b[2] - b[0]) as f64,
-                size_y: (b[3] - b[1]) as f64,
-            },
-            ..Default::default()
-        };
-        Detection2DArray { header: Header::new(Time::from_nanos(t_ns), "camera"), detections: vec![det] }
+        let header = Header::new(Time::from_nanos(t_ns), "camera");
+        let det = Detection2D::from_corners(header.clone(), "smoke".into(), score, sc.smoke_box(k).map(f64::from));
+        Detection2DArray { header, detections: vec![det] }
     }
 
     #[test]
@@ -253,7 +236,7 @@ mod tests {
             n.on_height(40.0, t);
             n.on_heading(90.0, t);
             n.on_detections(&detections(&sc, k, t, 0.8));
-            n.on_image(image(&sc, k, t));
+            n.on_image(sc.image(k, t));
             out.extend(n.process(t));
         }
         assert_eq!(out.len(), 3);
@@ -271,7 +254,7 @@ mod tests {
         for k in 0..2u32 {
             let t = k as i64 * S / 10;
             n.on_detections(&detections(&sc, k, t, 0.8));
-            n.on_image(image(&sc, k, t));
+            n.on_image(sc.image(k, t));
             out.extend(n.process(t));
         }
         assert_eq!(out.len(), 1);
@@ -283,12 +266,12 @@ mod tests {
         let sc = scene();
         let mut n = SmokeFlowNode::new(FlowParams::default(), "smoke_flow");
         n.on_detections(&detections(&sc, 0, 0, 0.2));
-        n.on_image(image(&sc, 0, 0));
+        n.on_image(sc.image(0, 0));
         assert!(n.process(0).is_none());
-        n.on_image(image(&sc, 1, S / 20));
-        n.on_image(image(&sc, 1, S / 10));
+        n.on_image(sc.image(1, S / 20));
+        n.on_image(sc.image(1, S / 10));
         assert!(n.process(S / 10).is_none(), "a box under min_box_score was used");
-        let mut bad = image(&sc, 2, S / 5);
+        let mut bad = sc.image(2, S / 5);
         bad.encoding = "yuv422".into();
         n.on_image(bad);
         assert!(n.process(S / 5).is_none());

@@ -1,6 +1,10 @@
 //! Synthetic scenes with known motion, for the tests, the benchmark and the accuracy check:
 //! textures defined everywhere in the plane (so a moved texture is rendered exactly, not
 //! resampled) and a smoke layer over a ground layer, each moving its own way.
+use plume_interfaces::builtin_interfaces::Time;
+use plume_interfaces::sensor_msgs::Image;
+use plume_interfaces::std_msgs::Header;
+
 use crate::pyramid::Gray;
 
 /// Value noise: `octaves` layers of a random lattice (cell `cell_px`, halving each octave)
@@ -92,6 +96,20 @@ impl Scene {
             })
             .collect();
         Gray::new(self.width, self.height, data)
+    }
+
+    /// Frame `k` as the camera sends it: rgb8 (grey in all three channels), stamped `t_ns`.
+    pub fn image(&self, k: u32, t_ns: i64) -> Image {
+        let data: Vec<u8> = self.frame(k).data.iter().flat_map(|v| [*v as u8; 3]).collect();
+        Image {
+            header: Header::new(Time::from_nanos(t_ns), "camera"),
+            height: self.height as u32,
+            width: self.width as u32,
+            encoding: "rgb8".into(),
+            is_bigendian: 0,
+            step: 3 * self.width as u32,
+            data,
+        }
     }
 
     /// The smoke's bounding box at frame `k`: x0, y0, x1, y1 px.

@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use plume_interfaces::plume_msgs::SmokeSegment;
 use plume_interfaces::sensor_msgs::Image;
-use plume_interfaces::vision_msgs::{BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D};
+use plume_interfaces::vision_msgs::{Detection2D, Detection2DArray};
 
 use crate::decode::{decode, mask, DecodeParams, Detection, Mask};
 use crate::letterbox::Letterbox;
@@ -67,25 +67,8 @@ fn stages(model: &mut YoloModel, img: &Image, p: DecodeParams) -> Result<Stages,
 /// Detections of `img` as vision_msgs/Detection2DArray (boxes in image pixels, class index as id).
 pub fn detect_frame(model: &mut YoloModel, img: &Image, p: DecodeParams) -> Result<(Detection2DArray, Timings), FrameError> {
     let Stages { lb, dets, pre_ms, infer_ms, post_start, .. } = stages(model, img, p)?;
-    let detections = dets
-        .iter()
-        .map(|d| {
-            let b = d.box_image(&lb);
-            Detection2D {
-                header: img.header.clone(),
-                results: vec![ObjectHypothesisWithPose {
-                    hypothesis: ObjectHypothesis { class_id: d.class.to_string(), score: f64::from(d.score) },
-                    ..Default::default()
-                }],
-                bbox: BoundingBox2D {
-                    center: Pose2D { position: Point2D { x: f64::from(b[0] + b[2]) / 2.0, y: f64::from(b[1] + b[3]) / 2.0 }, theta: 0.0 },
-                    size_x: f64::from(b[2] - b[0]),
-                    size_y: f64::from(b[3] - b[1]),
-                },
-                id: String::new(),
-            }
-        })
-        .collect();
+    let detections =
+        dets.iter().map(|d| Detection2D::from_corners(img.header.clone(), d.class.to_string(), f64::from(d.score), d.box_image(&lb).map(f64::from))).collect();
     Ok((Detection2DArray { header: img.header.clone(), detections }, Timings { pre_ms, infer_ms, post_ms: ms(post_start) }))
 }
 

@@ -5,7 +5,7 @@
 use std::collections::VecDeque;
 
 use plume_frames::wrap_pi;
-use plume_interfaces::vision_msgs::{Detection2D, Detection2DArray};
+use plume_interfaces::vision_msgs::Detection2DArray;
 
 use crate::params::{AlignParams, DescendParams, SurveyParams};
 
@@ -32,39 +32,25 @@ impl PlumeBox {
     }
 }
 
-fn score(d: &Detection2D) -> f64 {
-    d.results.iter().map(|r| r.hypothesis.score).fold(0.0, f64::max)
-}
-
-/// The best-scoring detection of at least `min_score` in an image of `width` x `height` px, as
-/// fractions of the image; boxes with non-finite or non-positive sizes are ignored. The same
-/// choice as `smoke_flow`'s.
+/// The best-scoring detection of at least `min_score` with a usable box
+/// (`Detection2DArray::best`, the box `smoke_flow` measures in), as fractions of an image of
+/// `width` x `height` px.
 pub fn best_box(d: &Detection2DArray, width: u32, height: u32, min_score: f64) -> Option<PlumeBox> {
     if width == 0 || height == 0 {
         return None;
     }
     let (w, h) = (f64::from(width), f64::from(height));
-    d.detections
-        .iter()
-        .filter(|det| {
-            let b = &det.bbox;
-            score(det) >= min_score
-                && [b.center.position.x, b.center.position.y, b.size_x, b.size_y].iter().all(|v| v.is_finite())
-                && b.size_x > 0.0
-                && b.size_y > 0.0
-        })
-        .max_by(|a, b| score(a).total_cmp(&score(b)))
-        .map(|det| {
-            let b = &det.bbox;
-            PlumeBox {
-                cx: b.center.position.x / w,
-                cy: b.center.position.y / h,
-                w: b.size_x / w,
-                h: b.size_y / h,
-                score: score(det),
-                stamp_ns: d.header.stamp.as_nanos(),
-            }
-        })
+    d.best(min_score).map(|det| {
+        let b = &det.bbox;
+        PlumeBox {
+            cx: b.center.position.x / w,
+            cy: b.center.position.y / h,
+            w: b.size_x / w,
+            h: b.size_y / h,
+            score: det.score(),
+            stamp_ns: d.header.stamp.as_nanos(),
+        }
+    })
 }
 
 /// Below this distance from the spiral's centre the search flies straight out, m.
@@ -189,7 +175,7 @@ mod tests {
 
     use plume_interfaces::builtin_interfaces::Time;
     use plume_interfaces::std_msgs::Header;
-    use plume_interfaces::vision_msgs::{BoundingBox2D, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D};
+    use plume_interfaces::vision_msgs::{BoundingBox2D, Detection2D, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D};
 
     use super::*;
 
