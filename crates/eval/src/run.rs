@@ -23,10 +23,10 @@ use std::time::Instant;
 
 use mavlink::dialects::ardupilotmega::{MavCmd, MavMessage, COMMAND_LONG_DATA};
 use mavlink::MavHeader;
-use mavlink_bridge::frames::velocity_setpoint_local_ned;
+use mavlink_bridge::frames::{compass_hdg_deg, velocity_setpoint_local_ned};
 use mavlink_bridge::mount::mount_message;
 use mavlink_wire::modes::arducopter;
-use mission_supervisor::machine::State;
+use mission_supervisor::machine::{State, DESCENT};
 use mission_supervisor::node::{Publish, SupervisorNode};
 use mission_supervisor::params::SupervisorParams;
 use plume_controller::node::{ControllerNode, Step};
@@ -38,7 +38,8 @@ use plume_interfaces::mavros_msgs::State as FcuState;
 use plume_interfaces::plume_msgs::{SmokeFlow, SmokeSegment};
 use plume_interfaces::sensor_msgs::Image;
 use plume_interfaces::std_msgs::Header;
-use plume_interfaces::vision_msgs::{BoundingBox2D, Detection2D, Detection2DArray, ObjectHypothesis, ObjectHypothesisWithPose, Point2D, Pose2D};
+use plume_interfaces::vision_msgs::{Detection2D, Detection2DArray};
+use plume_sim::autopilot::{heading_cdeg, yaw_enu_to_ned};
 use plume_sim::metrics::Summary;
 use plume_sim::params::SimParams;
 use plume_sim::render::Renderer;
@@ -181,7 +182,8 @@ pub struct MissionFigures {
     pub time_to_tracking_s: Option<f64>,
     /// The observer's first sample in TRACKING found the drone inside the plume.
     pub inside_at_tracking: Option<bool>,
-    /// Time spent in each descending state, s: search, survey, align, descend, reacquire.
+    /// Time spent in each descending state, s, in `machine::DESCENT`'s order: search, survey,
+    /// align, descend, reacquire.
     pub phase_s: [f64; 5],
     /// The upwind heading the survey found, and the true one (against the mean wind), ENU rad.
     pub upwind_rad: Option<f64>,
@@ -315,21 +317,8 @@ fn truth_detection(mask: &Mask, scale: f64, min_area: usize, header: &Header) ->
         b = [b[0].min(x), b[1].min(y), b[2].max(x + 1), b[3].max(y + 1)];
         n += 1;
     }
-    let detections = if n >= min_area.max(1) {
-        let (x0, y0, x1, y1) = (b[0] as f64 * scale, b[1] as f64 * scale, b[2] as f64 * scale, b[3] as f64 * scale);
-        vec![Detection2D {
-            header: header.clone(),
-            results: vec![ObjectHypothesisWithPose { hypothesis: ObjectHypothesis { class_id: "0".into(), score: 1.0 }, ..Default::default() }],
-            bbox: BoundingBox2D {
-                center: Pose2D { position: Point2D { x: 0.5 * (x0 + x1), y: 0.5 * (y0 + y1) }, theta: 0.0 },
-                size_x: x1 - x0,
-                size_y: y1 - y0,
-            },
-            id: String::new(),
-        }]
-    } else {
-        Vec::new()
-    };
+    let detections =
+        if n >= min_area.max(1) { vec![Detection2D::from_corners(header.clone(), "0".into(), 1.0, b.map(|v| v as f64 * scale))] } else { Vec::new() };
     Detection2DArray { header: header.clone(), detections }
 }
 
@@ -498,7 +487,6 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
             Perception::Model { .. } => out.frame,
             Perception::Ideal { .. } => ideal_frames.due(t_s),
         };
-        let descending = g.sup.supervisor().state().descending();
         if frame_due && g.mode == "detect" {
             frames += 1;
             let stamp = Time::from_nanos(now);
@@ -514,7 +502,11 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
                         let v = core.world().vehicle().state();
                         f.on_camera_info(&core.camera_info(stamp));
                         f.on_height(v.pos[2], now);
-                        f.on_heading((90.0 - v.yaw.to_degrees()).rem_euclid(360.0), now);
+                        // compass_hdg as the bridge gives it from the autopilot's GLOBAL_POSITION_INT
+                        let hdg = heading_cdeg(yaw_enu_to_ned(v.yaw));
+                        if let Some(deg) = compass_hdg_deg(hdg) {
+                            f.on_heading(deg, now);
+                        }
                         f.on_detections(&d);
                         f.on_image(img);
                         if let Some(m) = f.process(now) {
@@ -649,8 +641,7 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
         }
         let sup = g.sup.supervisor();
         if full {
-            let i = [State::Search, State::FlowSurvey, State::AlignUpwind, State::Descend, State::Reacquire].iter().position(|s| *s == sup.state());
-            if let (Some(i), true) = (i, descending) {
+            if let Some(i) = DESCENT.iter().position(|s| *s == sup.state()) {
                 descent.phase_s[i] += core.dt_s();
             }
             if !descent.reached_tracking && sup.state() == State::Tracking {

@@ -190,8 +190,8 @@ impl Event {
 use Event as E;
 use State as S;
 
-/// The descending phase.
-const DESCENT: &[State] = &[S::Search, S::FlowSurvey, S::AlignUpwind, S::Descend, S::Reacquire];
+/// The descending phase, in the mission's order.
+pub const DESCENT: &[State] = &[S::Search, S::FlowSurvey, S::AlignUpwind, S::Descend, S::Reacquire];
 /// In flight: the states with the vehicle under the supervisor's commands.
 const FLYING: &[State] = &[S::Search, S::FlowSurvey, S::AlignUpwind, S::Descend, S::Reacquire, S::Tracking, S::SmokeLost, S::Hold];
 const TRACKING: &[State] = &[S::Tracking, S::SmokeLost];
