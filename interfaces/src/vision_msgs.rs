@@ -105,7 +105,10 @@ mod tests {
         let a = d(0.5, [0.0, 0.0, 10.0, 20.0]);
         assert_eq!((a.bbox.center.position.x, a.bbox.center.position.y, a.bbox.size_x, a.bbox.size_y), (5.0, 10.0, 10.0, 20.0));
         assert_eq!(a.score(), 0.5);
-        let arr = Detection2DArray { header: Header::default(), detections: vec![a.clone(), d(0.9, [f64::NAN, 0.0, 1.0, 1.0]), d(0.8, [5.0, 5.0, 5.0, 9.0]), d(0.7, [1.0, 1.0, 3.0, 3.0])] };
+        let arr = Detection2DArray {
+            header: Header::default(),
+            detections: vec![a.clone(), d(0.9, [f64::NAN, 0.0, 1.0, 1.0]), d(0.8, [5.0, 5.0, 5.0, 9.0]), d(0.7, [1.0, 1.0, 3.0, 3.0])],
+        };
         assert_eq!(arr.best(0.4).map(Detection2D::score), Some(0.7), "the NaN box and the empty one are not usable");
         assert_eq!(arr.best(0.75), None);
         assert_eq!(Detection2D::default().score(), 0.0);

@@ -142,8 +142,8 @@ impl SupervisorNode {
         match r {
             Ok(()) => self.sup.on_mode_reply(mode, true, ""),
             Err(e) => {
-                let e = self.refuse(format!("perception mode {mode}: {e}"));
                 self.sup.on_mode_reply(mode, false, &e);
+                self.refuse(format!("perception refused mode {mode}: {e}"));
             }
         }
     }

@@ -495,15 +495,14 @@ impl Supervisor {
         Some(if self.mode.last_refusal.is_empty() { format!("waiting for perception to accept mode {wanted}") } else { self.mode.last_refusal.clone() })
     }
 
-    /// The descending phase's body-frame (FLU) velocity and ENU yaw rate for the current state.
+    /// The descending phase's ENU velocity and yaw rate for the current state: the spiral is
+    /// flown in ENU, the rest is set in the body frame (FLU) and turned by the pose's yaw.
     fn descent_command(&self, now_ns: i64, pose: &Pose) -> ([f64; 3], f64) {
         let d = &self.p;
-        match self.state {
+        let body = match self.state {
             State::Search => {
                 let v = descent::spiral_velocity([pose.x, pose.y], self.search_centre, d.search.speed_mps, d.search.spacing_m);
-                // the spiral is flown in ENU: turn it into the body frame the others use
-                let (s, c) = pose.yaw.sin_cos();
-                ([c * v[0] + s * v[1], -s * v[0] + c * v[1], 0.0], 0.0)
+                return ([v[0], v[1], 0.0], 0.0);
             }
             State::FlowSurvey | State::AlignUpwind => {
                 let hold = match self.fresh_box(now_ns, d.search.box_timeout_s) {
@@ -516,7 +515,8 @@ impl Supervisor {
             State::Descend => (descent::descent_velocity(self.fresh_box(now_ns, d.descend.box_lost_s).as_ref(), pose.z, &d.descend), 0.0),
             State::Reacquire => ([0.0, 0.0, d.reacquire.climb_mps], 0.0),
             _ => ([0.0; 3], 0.0),
-        }
+        };
+        (vector_level_flu_to_enu(body.0, pose.yaw), body.1)
     }
 
     /// The ENU setpoint for the current state, if the supervisor may command now.
@@ -533,9 +533,9 @@ impl Supervisor {
         let forward = matches!(self.state, State::Tracking | State::SmokeLost) && !self.stale(now_ns);
         let mut yaw_rate = 0.0;
         let mut v = if self.state.descending() {
-            let (body, wz) = self.descent_command(now_ns, &pose);
+            let (enu, wz) = self.descent_command(now_ns, &pose);
             yaw_rate = wz;
-            vector_level_flu_to_enu(body, pose.yaw).into()
+            enu.into()
         } else {
             match (forward, self.command) {
                 (true, Some((_, c))) => vector_level_flu_to_enu(c.linear.into(), pose.yaw).into(),
