@@ -366,6 +366,27 @@ mod tests {
         (frames, truths, None)
     }
 
+    /// The first frame of a vehicle 20 m above the plume with the gimbal at `pitch_deg`.
+    fn first_frame(texture: f64, max_pitch_deg: f64, pitch_deg: f64) -> Vec<u8> {
+        let mut p = params(0.0);
+        p.start.position_m = vec![0.0, 40.0, 20.0];
+        p.start.gimbal_pitch_deg = pitch_deg;
+        p.render.smoke_texture = texture;
+        p.render.smoke_texture_max_pitch_deg = max_pitch_deg;
+        let mut core = SimCore::new(&p).unwrap();
+        while !core.step(Time::default()).frame {}
+        core.image(Time::default()).data
+    }
+
+    #[test]
+    fn the_smoke_texture_is_drawn_only_at_or_below_its_gimbal_pitch() {
+        let smooth_down = first_frame(0.0, -45.0, -90.0);
+        assert_ne!(first_frame(0.5, -45.0, -90.0), smooth_down, "looking down: textured");
+        assert_ne!(first_frame(0.5, 0.0, -90.0), smooth_down, "0: at every pitch");
+        assert_eq!(first_frame(0.5, -45.0, -30.0), first_frame(0.0, -45.0, -30.0), "above the limit: the look's smooth smoke");
+        assert_ne!(first_frame(0.5, 0.0, -30.0), first_frame(0.0, 0.0, -30.0));
+    }
+
     #[test]
     fn camera_and_ground_truth_rates_change_at_run_time() {
         let mut core = SimCore::new(&params(0.0)).unwrap();

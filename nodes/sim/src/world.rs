@@ -36,7 +36,7 @@ pub struct StartParams {
     pub height_m: Vec<f64>,
     /// Largest drawn heading error from upwind, degrees.
     pub heading_error_deg: f64,
-    /// `in_plume`: the draw above (DESIGN §3's tracking starts). `above`: the full mission's
+    /// `in_plume`: the draw from the ranges above (DESIGN §3's tracking starts). `above`: the full mission's
     /// start high above the plume — `above_height_m` up, a point on the plume's centre line
     /// `downwind_m` from the source moved up to `above_offset_m` in any direction, any heading,
     /// the gimbal straight down.
@@ -327,6 +327,32 @@ mod tests {
     fn axis_x(w: &World, y0: f64, y1: f64) -> f64 {
         let sel: Vec<f64> = w.plume().puffs().iter().filter(|p| p.pos[1] >= y0 && p.pos[1] < y1).map(|p| p.pos[0]).collect();
         sel.iter().sum::<f64>() / sel.len() as f64
+    }
+
+    #[test]
+    fn the_start_above_the_plume_is_drawn_within_its_ranges_with_the_gimbal_down() {
+        let mut c = config("UH");
+        c.start = StartParams { random: true, mode: "above".into(), ..StartParams::default() };
+        let (mut headings, mut offsets) = (Vec::new(), Vec::new());
+        for seed in 1..=40 {
+            let w = World::new(&c, seed).unwrap();
+            let d = w.drawn_start().unwrap();
+            let v = w.vehicle().state();
+            assert!((30.0..=60.0).contains(&v.pos[2]) && v.pos[2] == d.position_m[2], "{seed}: height {}", v.pos[2]);
+            assert_eq!(w.vehicle().gimbal_target_deg(), -90.0);
+            // within the disc of 40 m about a centre-line point 30-70 m downwind
+            assert!(d.crosswind_offset_m.abs() <= 40.0 && (-10.0..=110.0).contains(&d.downwind_m), "{d:?}");
+            let frame = AxisFrame::from_wind(w.plume().source(), w.wind().mean_velocity());
+            let point = frame.to_enu([d.downwind_m, 0.0]);
+            assert!((point[1] - d.position_m[1]).abs() < 1e-9, "downwind is +y in UH: {d:?}");
+            assert!(crate::vehicle::wrap_pi(d.yaw_rad - v.yaw).abs() < 1e-9);
+            headings.push(d.yaw_rad);
+            offsets.push(d.crosswind_offset_m);
+            assert_eq!(World::new(&c, seed).unwrap().drawn_start(), Some(d), "{seed}: the same seed, the same start");
+        }
+        // any heading, offsets either side
+        assert!(headings.iter().any(|h| *h > 2.0) && headings.iter().any(|h| *h < -2.0) && headings.iter().any(|h| h.abs() < 1.0), "{headings:?}");
+        assert!(offsets.iter().any(|o| *o > 10.0) && offsets.iter().any(|o| *o < -10.0), "{offsets:?}");
     }
 
     #[test]
