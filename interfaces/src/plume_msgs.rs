@@ -128,6 +128,8 @@ pub struct SimGroundTruth {
     pub armed: bool,
     pub source: Point,
     pub wind: Vector3,
+    pub flow_direction_enu_rad: f64,
+    pub flow_direction_image_rad: f64,
     pub puff_count: u32,
     pub concentration_kgpm3: f64,
     pub inside_plume: bool,

@@ -3,6 +3,7 @@ subscriber, /clock in sim-time mode, its MAVLink endpoint flown by pymavlink, th
 the end of a run, the camera rate tuned live from a Cyclone peer, SIGINT seen while the
 simulation is slower than real time, and bad parameters failing with one line."""
 import json
+import math
 import os
 import subprocess
 import sys
@@ -72,6 +73,9 @@ def test_camera_clock_and_ground_truth_over_dds(sim):
     assert g.scenario == "UL" and g.flight_mode == "GUIDED" and g.armed
     assert abs(g.position.y - 40.0) < 1.0 and abs(g.position.z - 4.0) < 0.5
     assert g.puff_count == 500 and abs(g.wind.y - 4.5) < 1.0
+    # flow ground truth: the wind's heading, and a direction in the image
+    assert abs(g.flow_direction_enu_rad - math.atan2(g.wind.y, g.wind.x)) < 1e-6
+    assert -math.pi <= g.flow_direction_image_rad <= math.pi
 
 
 def test_pymavlink_flies_the_simulated_vehicle(sim):

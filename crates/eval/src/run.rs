@@ -529,10 +529,9 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
         if matches!(perception, Perception::Ideal { .. }) && g.sup.supervisor().state() == State::FlowSurvey && t_s + 1e-9 >= next_ideal_flow_s {
             // the truth as smoke_flow would measure it: the smoke travels with the wind
             next_ideal_flow_s = t_s + IDEAL_FLOW_PERIOD_S;
-            let w = core.world().wind_now();
             let m = SmokeFlow {
                 header: Header::new(Time::from_nanos(now), &sim.render.frame_id),
-                direction_enu_rad: w[1].atan2(w[0]) as f32,
+                direction_enu_rad: core.world().flow_truth().enu_rad as f32,
                 ..SmokeFlow::default()
             };
             g.sup.on_flow(&m);

@@ -20,7 +20,7 @@ use std::f64::consts::{PI, TAU};
 use std::time::Instant;
 
 use plume_sim::appearance::Look;
-use plume_sim::camera::{dot, CameraParams, CameraPose};
+use plume_sim::camera::{CameraParams, CameraPose};
 use plume_sim::plume::{Plume, PlumeParams};
 use plume_sim::render::Renderer;
 use plume_sim::rng::Rng;
@@ -104,7 +104,7 @@ fn main() -> anyhow::Result<()> {
                 let w = wind.velocity(t);
                 let m = plume.meander();
                 let v = [w[0] + m[0], w[1] + m[1], w[2] + m[2]];
-                let truth = dot(v, [-pose.down[0], -pose.down[1], -pose.down[2]]).atan2(dot(v, pose.right));
+                let truth = pose.image_direction_rad(v);
                 match result {
                     Ok(f) => {
                         ms.push(elapsed);

@@ -124,6 +124,14 @@ impl CameraPose {
         }
         Some((k.cx + k.fx * dot(r, self.right) / z, k.cy + k.fy * dot(r, self.down) / z, z))
     }
+
+    /// The direction in which a world point moving with velocity `v` moves in the image at the
+    /// principal point, `atan2(-v_down, v_right)`: radians counter-clockwise from the image's right, as
+    /// `plume_msgs/SmokeFlow.direction_image_rad` gives it. Motion along the optical axis does not
+    /// move that point, so only `v`'s part across the view counts (square pixels).
+    pub fn image_direction_rad(&self, v: [f64; 3]) -> f64 {
+        (-dot(v, self.down)).atan2(dot(v, self.right))
+    }
 }
 
 pub fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -168,5 +176,23 @@ mod tests {
         let p = [0, 1, 2].map(|i| c.pos[i] + r[i] * 10.0);
         let (u2, v2, _) = c.project(&k, p).unwrap();
         assert!((u2 - u).abs() < 1e-9 && (v2 - v).abs() < 1e-9);
+    }
+
+    #[test]
+    fn image_direction_is_where_a_moving_point_goes() {
+        use std::f64::consts::{FRAC_PI_2, PI};
+        let k = CameraParams::default().intrinsics();
+        // Looking down, heading south: northward motion goes to the image's bottom, eastward to its left.
+        let c = CameraPose::looking([3.0, -2.0, 40.0], -FRAC_PI_2, -90.0);
+        assert!((c.image_direction_rad([0.0, 4.5, 0.0]) + FRAC_PI_2).abs() < 1e-12);
+        assert!((c.image_direction_rad([1.0, 0.0, 0.3]).abs() - PI).abs() < 1e-12);
+        // At any pose and velocity, the point on the optical axis moves that way over a short step.
+        for (yaw, pitch, v) in [(0.3, -90.0, [1.0, 2.0, 0.0]), (2.5, -60.0, [-3.0, 0.5, 0.2]), (-1.2, -45.0, [0.4, -1.5, -0.3])] {
+            let c = CameraPose::looking([5.0, 7.0, 30.0], yaw, pitch);
+            let p = [0, 1, 2].map(|i| c.pos[i] + 25.0 * c.forward[i]);
+            let (u0, v0, _) = c.project(&k, p).unwrap();
+            let (u1, v1, _) = c.project(&k, [0, 1, 2].map(|i| p[i] + 1e-4 * v[i])).unwrap();
+            assert!(((v0 - v1).atan2(u1 - u0) - c.image_direction_rad(v)).abs() < 1e-6);
+        }
     }
 }

@@ -272,6 +272,7 @@ impl SimCore {
         let s = self.world.vehicle().state();
         let src = self.world.plume().source();
         let w = self.world.wind_now();
+        let flow = self.world.flow_truth();
         let sample = self.last_sample.as_ref();
         SimGroundTruth {
             header: Header { stamp, frame_id: "map".into() },
@@ -284,6 +285,8 @@ impl SimCore {
             armed: self.autopilot.armed(),
             source: Point { x: src[0], y: src[1], z: src[2] },
             wind: Vector3 { x: w[0], y: w[1], z: w[2] },
+            flow_direction_enu_rad: flow.enu_rad,
+            flow_direction_image_rad: flow.image_rad,
             puff_count: u32::try_from(self.world.plume().puffs().len()).unwrap_or(u32::MAX),
             concentration_kgpm3: self.world.plume().concentration(s.pos),
             inside_plume: sample.is_some_and(|x| x.inside),

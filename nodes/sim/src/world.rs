@@ -291,6 +291,11 @@ impl World {
         let m = self.plume.meander();
         [w[0] + m[0], w[1] + m[1], w[2] + m[2]]
     }
+    /// Flow ground truth now: which way the smoke travels (`wind_now`, shared by every puff).
+    pub fn flow_truth(&self) -> FlowTruth {
+        let w = self.wind_now();
+        FlowTruth { enu_rad: w[1].atan2(w[0]), image_rad: self.camera_pose().image_direction_rad(w) }
+    }
     pub fn plume(&self) -> &Plume {
         &self.plume
     }
@@ -312,6 +317,15 @@ impl World {
     pub fn camera_pose(&self) -> CameraPose {
         CameraPose::of_vehicle(self.vehicle.state(), &self.camera.offset_m)
     }
+}
+
+/// Which way the smoke travels, as `sim/ground_truth` publishes it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FlowTruth {
+    /// ENU heading of the horizontal motion, radians from east, CCW.
+    pub enu_rad: f64,
+    /// Direction in the gimbal camera's image at its centre, `atan2(-v, u)` (as `SmokeFlow.direction_image_rad`).
+    pub image_rad: f64,
 }
 
 #[cfg(test)]
@@ -353,6 +367,36 @@ mod tests {
         // any heading, offsets either side
         assert!(headings.iter().any(|h| *h > 2.0) && headings.iter().any(|h| *h < -2.0) && headings.iter().any(|h| h.abs() < 1.0), "{headings:?}");
         assert!(offsets.iter().any(|o| *o > 10.0) && offsets.iter().any(|o| *o < -10.0), "{offsets:?}");
+    }
+
+    #[test]
+    fn the_flow_truth_is_the_way_the_smoke_in_view_moves_in_the_image() {
+        let k = crate::camera::CameraParams::default().intrinsics();
+        for (name, seed) in [("S", 1), ("UH", 2), ("U3D", 3)] {
+            let mut c = config(name);
+            c.start = StartParams { random: true, mode: "above".into(), ..StartParams::default() };
+            let mut w = World::new(&c, seed).unwrap();
+            for _ in 0..40 {
+                w.step(0.05);
+            }
+            // the mean image motion of the puffs in view over one step, each puff found again by its age
+            let pose = w.camera_pose();
+            let in_view = |p: &crate::plume::Puff| pose.project(&k, p.pos).filter(|(u, v, _)| (0.0..640.0).contains(u) && (0.0..480.0).contains(v));
+            let before: Vec<(f64, (f64, f64, f64))> = w.plume().puffs().iter().filter_map(|p| in_view(p).map(|x| (p.age_s, x))).collect();
+            let truth = w.flow_truth();
+            w.step(0.05);
+            let (mut du, mut dv, mut n) = (0.0, 0.0, 0);
+            for p in w.plume().puffs() {
+                if let (Some((u1, v1, _)), Some((_, (u0, v0, _)))) = (pose.project(&k, p.pos), before.iter().find(|(a, _)| (a + 0.05 - p.age_s).abs() < 1e-6)) {
+                    (du, dv, n) = (du + u1 - u0, dv + v1 - v0, n + 1);
+                }
+            }
+            assert!(n > 20, "{name}: {n} puffs in view");
+            let seen = (-dv).atan2(du);
+            assert!(crate::vehicle::wrap_pi(seen - truth.image_rad).abs() < 5f64.to_radians(), "{name}: seen {seen:.3}, truth {truth:?}");
+            let wn = w.wind_now();
+            assert!(crate::vehicle::wrap_pi(truth.enu_rad - wn[1].atan2(wn[0])).abs() < 0.05, "{name}: {truth:?}");
+        }
     }
 
     #[test]

@@ -15,6 +15,11 @@ bool armed
 geometry_msgs/Point source
 # scenario wind plus the plume's meander, m/s
 geometry_msgs/Vector3 wind
+# flow ground truth: the way the smoke travels (`wind`, which every puff shares), as the ENU heading
+# of its horizontal part (radians from east, CCW) and as the gimbal camera sees it at the image's
+# centre (atan2(-v, u), radians CCW from the image's right, as plume_msgs/SmokeFlow gives it)
+float64 flow_direction_enu_rad
+float64 flow_direction_image_rad
 uint32 puff_count
 # smoke concentration at the vehicle, kg/m^3
 float64 concentration_kgpm3
