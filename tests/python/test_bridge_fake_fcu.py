@@ -582,17 +582,11 @@ def test_late_joiner_of_the_latched_state(make_rig):
     for k, v in got.items():
         assert v, f"late reader ({k}) got nothing: the latched state is not delivered to a late joiner; {summary}"
         assert key(v[-1]) == key(newest), f"late reader ({k}) did not end on the newest state; {summary}"
-    # What a latched topic from rustdds really delivers (DESIGN §4, docs/architecture.md): the writer
-    # keeps samples until every matched reader has acknowledged them and trims to its depth only on
-    # a periodic cache clean-up, so a late reader is sent the history, oldest first, ending on the
-    # newest. What it keeps of that burst depends on its depth and on when it reads (a keep-last-1
-    # reader read after the burst holds the newest alone; one read during it sees some older ones).
-    published = [key(x) for x in early]
+    # The writer keeps the last 1 (mavros/state's QoS): a late reader is sent that one alone, whatever
+    # its own depth, although the writer still held older states no reader had acknowledged
+    # (vendor/rustdds: a durable keep-last writer's late joiner gets only its last N samples).
     for k, v in got.items():
-        keys = [key(x) for x in v]
-        it = iter(published)
-        assert all(any(p == q for p in it) for q in keys), \
-            f"{k}: not states of the publication, in its order; {summary}; all: {report[k]}"
+        assert len(v) == 1, f"late reader ({k}) got {len(v)} states, not the newest alone; {summary}; all: {report[k]}"
 
 
 def test_signing(make_rig, tmp_path):

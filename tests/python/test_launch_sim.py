@@ -8,16 +8,20 @@ plume_controller, mission_supervisor) flies 60 s runs handed over in GUIDED.
   prints answers during the run, and its websocket shows the mission tracking;
 - scenario UH with the shipped PPO policy (--controller drl), 30 s: the policy flies it (its
   decisions in controller/action), the supervisor's state names it, and no failsafe.
-Each run's report.json, timeseries.csv, topdown.png and logs are checked to exist."""
+Each run's report.json, timeseries.csv, topdown.png and logs are checked to exist. During the S
+run, a ROS 2 tool's late join is checked: its first latched samples are the current ones."""
 import json
 import re
 import subprocess
 import threading
+import time
 import urllib.request
 
 import pytest
 
 from conftest import ROOT
+from plumetrack_ros import names
+from plumetrack_ros.dds import RosParticipant, qos
 from plumetrack_ros.testing import free_tcp_port
 
 
@@ -71,10 +75,64 @@ class DashboardCheck:
             self.seen = (int(port), None, repr(e))
 
 
+class LateJoiner:
+    """The latched topics (``/mavros/state``, ``supervisor/state``) read as a ROS 2 tool that joins a
+    running graph reads them (``ros2 topic echo --once``): an early participant follows them from
+    the launch on; ``join_after_s`` later a new participant subscribes, with keep last 1 (the
+    graph's QoS) and keep last 10 (a typical rclpy depth). Its first sample of each topic must be
+    the current one: no older than the newest the early reader had when the late one joined."""
+
+    TOPICS = ("MAVROS_STATE", "SUPERVISOR_STATE")
+
+    def __init__(self, join_after_s: float = 20.0):
+        self.join_after_s = join_after_s
+        self.result = None
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    @staticmethod
+    def _key(x):
+        return (x.header.stamp.sec, x.header.stamp.nanosec)
+
+    def _run(self):
+        try:
+            early_dp = RosParticipant()
+            early = {t: early_dp.subscriber(*names.topic(t), qos(transient_local=True, depth=1)) for t in self.TOPICS}
+            newest = {t: None for t in self.TOPICS}
+            end = time.monotonic() + self.join_after_s
+            while time.monotonic() < end:
+                for t, r in early.items():
+                    for x in r.take(N=100):
+                        newest[t] = self._key(x)
+                time.sleep(0.01)
+            late_dp = RosParticipant()
+            late = {(t, d): late_dp.subscriber(*names.topic(t), qos(transient_local=True, depth=d)) for t in self.TOPICS for d in (1, 10)}
+            first = {k: None for k in late}
+            end = time.monotonic() + 5.0
+            while time.monotonic() < end and any(v is None for v in first.values()):
+                for k, r in late.items():
+                    got = r.take(N=100)
+                    if got and first[k] is None:
+                        first[k] = self._key(got[0])
+                time.sleep(0.005)
+            self.result = (newest, first)
+        except Exception as e:  # reported by the test
+            self.result = repr(e)
+
+    def check(self):
+        self.thread.join(30)
+        assert isinstance(self.result, tuple), f"late joiner: {self.result}"
+        newest, first = self.result
+        for (t, depth), got in first.items():
+            assert newest[t] is not None, f"the early reader saw no {t}"
+            assert got is not None, f"the late reader (keep last {depth}) got no {t}"
+            assert got >= newest[t], f"the late reader's (keep last {depth}) first {t} is stamped {got}, older than the current {newest[t]}"
+
+
 @pytest.mark.parametrize("scenario", ["S", "UH"])
 def test_a_60_s_tracking_run(isolated_net, tmp_path, scenario):
     extra = ["--sim-param", "start.position_m:=[0.0,70.0,4.0]"] if scenario == "S" else []
-    check = None
+    check, joiner = None, LateJoiner() if scenario == "S" else None
     if scenario == "UH":
         check = DashboardCheck()
         extra += ["--dashboard", str(check.port)]
@@ -91,6 +149,7 @@ def test_a_60_s_tracking_run(isolated_net, tmp_path, scenario):
         port, status, phases = check.seen
         assert port == check.port and status == 200 and "TRACKING" in phases, check.seen
     if scenario == "S":
+        joiner.check()
         log = (out / "launch.log").read_text()
         assert "DONE (duration of 60.0 s reached)" in log, log
         assert report["metrics"]["t_r_pct"] >= 80.0, report["metrics"]

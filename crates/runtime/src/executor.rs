@@ -63,7 +63,7 @@ pub enum Delivery {
     /// Every message, oldest first.
     Each,
     /// Only the newest; the others are counted as superseded. For inputs where only the latest
-    /// matters (a camera frame, a latched state whose late joiner may get old samples first).
+    /// matters (a camera frame, the vehicle's state).
     Newest,
 }
 

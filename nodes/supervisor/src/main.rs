@@ -86,7 +86,7 @@ impl App {
 fn run(mut node: RosNode<SupervisorParams>) -> anyhow::Result<()> {
     let p = node.params();
     let mut ex = Executor::<App, SupervisorParams>::new(&mut node)?;
-    // A latched topic's late joiner may get old samples first: act on the newest.
+    // Only the vehicle's current state matters: act on the newest of a batch.
     ex.subscribe(&mut node, &names::MAVROS_STATE, Delivery::Newest, |a: &mut App, s: FcuState, _: &mut Ctx| {
         a.logic.on_fcu_state(&s);
         Ok::<_, String>(())
