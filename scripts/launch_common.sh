@@ -22,7 +22,8 @@ launch_setup() {
 
 log() { echo "$name: $*" | tee -a "$out/launch.log"; }
 
-mission() { $py -m plumetrack_ros.mission "$@"; }
+# the mission tool, for the drone in the caller's $ns ("" = the root namespace)
+mission() { $py -m plumetrack_ros.mission --ns "${ns:-}" "$@"; }
 
 # stop_all: SIGINT to every started process in STOP_ORDER, SIGKILL after 10 s.
 stop_all() {

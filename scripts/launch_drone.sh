@@ -23,6 +23,8 @@
 #   --duration S         end the run S seconds after tracking began (default 0: no limit)
 #   --bag                record masks, segments, commands, states and pose to OUT/bag
 #   --out DIR            logs (and the bag); default runs/drone-<date>
+#   --ns /drone1         every node under this namespace (`__ns:=/drone1`): /drone1/mavros/state,
+#                        /drone1/camera/image_raw, ...; several drones can then share one DDS domain
 # DDS goes where ROS 2 settings send it (ROS_DOMAIN_ID, ROS_LOCALHOST_ONLY / ROS_AUTOMATIC_DISCOVERY_RANGE):
 # the ground station on the same network sees every topic. Exits 0 after a clean stop, 1 if a node
 # failed to start or died, 2 on bad arguments.
@@ -31,9 +33,10 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 
 usage() { sed -n '2,/^set -e/{/^#/p}' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
-fcu_url="" camera="" controller=pid autostart=false duration=0 bag=0 out=""
-BAG_TOPICS=(/smoke/mask /smoke/segment /controller/cmd_vel /controller/action /supervisor/state /mavros/state
-  /mavros/local_position/pose /mavros/setpoint_velocity/cmd_vel)
+fcu_url="" camera="" controller=pid autostart=false duration=0 bag=0 out="" ns=""
+# relative to the drone's namespace
+BAG_TOPICS=(smoke/mask smoke/segment controller/cmd_vel controller/action supervisor/state mavros/state
+  mavros/local_position/pose mavros/setpoint_velocity/cmd_vel)
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --fcu-url) fcu_url=${2:?}; shift 2 ;;
@@ -44,6 +47,7 @@ while [[ $# -gt 0 ]]; do
     --duration) duration=${2:?}; shift 2 ;;
     --bag) bag=1; shift ;;
     --out) out=${2:?}; shift 2 ;;
+    --ns) ns=${2:?}; shift 2 ;;
     -h|--help) usage ;;
     *) echo "launch_drone: unknown argument $1" >&2; usage ;;
   esac
@@ -53,7 +57,9 @@ done
 [[ $camera == external || -d $camera ]] || { echo "launch_drone: no folder $camera" >&2; exit 2; }
 [[ $controller =~ ^(pid|drl|auto)$ ]] || { echo "launch_drone: --controller wants pid, drl or auto, got '$controller'" >&2; exit 2; }
 [[ $duration =~ ^[0-9]+([.][0-9]+)?$ ]] || { echo "launch_drone: --duration wants seconds, got $duration" >&2; exit 2; }
-out=${out:-runs/drone-$(date +%Y%m%d-%H%M%S)}
+[[ -z $ns || $ns =~ ^(/[A-Za-z][A-Za-z0-9_]*)+$ ]] || { echo "launch_drone: --ns wants a ROS namespace such as /drone1, got '$ns'" >&2; exit 2; }
+ns_args=(${ns:+-r "__ns:=$ns"})
+out=${out:-runs/drone-${ns:+${ns//\//}-}$(date +%Y%m%d-%H%M%S)}
 
 name=launch_drone
 STOP_ORDER=(recorder mission_supervisor plume_controller smoke_perception image_folder_camera mavlink_bridge)
@@ -65,17 +71,17 @@ launch_setup "${nodes[@]}"
 stopping=0
 trap 'stopping=1' INT TERM
 
-log "fcu_url $fcu_url, camera $camera, controller $controller; writing to $out"
-start mavlink_bridge "FCU link" --params-file params/mavlink_bridge.yaml -p fcu_url:="$fcu_url"
+log "fcu_url $fcu_url, camera $camera, controller $controller, namespace ${ns:-/}; writing to $out"
+start mavlink_bridge "FCU link" "${ns_args[@]}" --params-file params/mavlink_bridge.yaml -p fcu_url:="$fcu_url"
 if [[ $camera != external ]]; then
-  start image_folder_camera "frames from" --params-file params/image_folder_camera.yaml -p folder:="$camera"
+  start image_folder_camera "frames from" "${ns_args[@]}" --params-file params/image_folder_camera.yaml -p folder:="$camera"
 fi
-start smoke_perception "mode Segment" --params-file params/smoke_perception.yaml -p mode:=segment
-start plume_controller "commands at" --params-file params/plume_controller.yaml -p controller:="$controller"
-start mission_supervisor "setpoints at" --params-file params/mission_supervisor.yaml -p autostart:="$autostart" -p duration_s:="$duration"
-if [[ $bag == 1 ]]; then record "${BAG_TOPICS[@]}"; fi
+start smoke_perception "mode Segment" "${ns_args[@]}" --params-file params/smoke_perception.yaml -p mode:=segment
+start plume_controller "commands at" "${ns_args[@]}" --params-file params/plume_controller.yaml -p controller:="$controller"
+start mission_supervisor "setpoints at" "${ns_args[@]}" --params-file params/mission_supervisor.yaml -p autostart:="$autostart" -p duration_s:="$duration"
+if [[ $bag == 1 ]]; then record "${BAG_TOPICS[@]/#/$ns/}"; fi
 log "up; the pilot hands over with GUIDED (PX4: OFFBOARD, once the mission is started); Ctrl-C stops"
-(exec $py -m plumetrack_ros.mission follow >>"$out/launch.log" 2>&1) &
+(exec $py -m plumetrack_ros.mission --ns "$ns" follow >>"$out/launch.log" 2>&1) &
 pids[follower]=$!
 tail -n +1 -f "$out/launch.log" --pid "${pids[follower]}" &
 tailer=$!

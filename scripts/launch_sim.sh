@@ -18,6 +18,10 @@
 #                                                      upwind alignment, box-guided descent, then tracking)
 #                         [--sim-param NAME:=VALUE ...]   (plume_sim parameters, e.g. start.position_m:=[0.0,70.0,4.0])
 #                         [--dashboard PORT]   (the live web dashboard on http://127.0.0.1:PORT; its URL with the token is printed)
+#                         [--ns /drone1]   (every node under this namespace, as `__ns:=/drone1`: /drone1/mavros/state,
+#                                           /drone1/supervisor/state, ...; the default is the root namespace)
+#                         [--mavlink-port P]   (the simulated autopilot's UDP port, default 14555; the bridge binds
+#                                               P - 5: give each drone of one DDS domain its own)
 #
 # Starts, each with its params/ file, waiting until each is up: plume_sim (params/sim.yaml +
 # params/scenarios/<scenario>.yaml, airborne in the hold mode), mavlink_bridge, smoke_perception (segment
@@ -32,17 +36,19 @@
 # plumetrack dashboard runs next to the nodes, on a Unix socket ($out/dashboard.sock) that a relay
 # started before the network namespace serves on 127.0.0.1:PORT, so a browser on this machine
 # reaches it (docs/ground_station.md).
-# DDS stays on loopback: outside a private network namespace the script re-runs itself inside one
-# (scripts/netns.sh). Exits 0 when the run ended in DONE, 1 on FAILSAFE, a node failing or a
+# Two drones share one DDS domain by namespace: run two launches, each with its --ns and --mavlink-port,
+# inside one network namespace (scripts/netns.sh bash -c '...'). DDS stays on loopback: outside a private
+# network namespace the script re-runs itself inside one (scripts/netns.sh). Exits 0 when the run ended in DONE, 1 on FAILSAFE, a node failing or a
 # timeout, 2 on bad arguments.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 
 usage() { sed -n '2,/^set -e/{/^#/p}' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
-scenario=S scenario_file="" controller=pid duration=60 seed=1 out="" bag=0 model="" sim_params=() dashboard="" autopilot=ardupilot takeback="" mission=tracking
-BAG_TOPICS=(/smoke/mask /smoke/segment /controller/cmd_vel /controller/action /supervisor/state /mavros/state
-  /mavros/local_position/pose /mavros/setpoint_velocity/cmd_vel /sim/ground_truth /sim/metrics)
+scenario=S scenario_file="" controller=pid duration=60 seed=1 out="" bag=0 model="" sim_params=() dashboard="" autopilot=ardupilot takeback="" mission=tracking ns="" mavlink_port=14555
+# relative to the drone's namespace
+BAG_TOPICS=(smoke/mask smoke/segment controller/cmd_vel controller/action supervisor/state mavros/state
+  mavros/local_position/pose mavros/setpoint_velocity/cmd_vel sim/ground_truth sim/metrics)
 args=("$@")
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -60,6 +66,8 @@ while [[ $# -gt 0 ]]; do
     --autopilot) autopilot=${2:?}; shift 2 ;;
     --pilot-takeback) takeback=${2:?}; shift 2 ;;
     --mission) mission=${2:?}; shift 2 ;;
+    --ns) ns=${2:?}; shift 2 ;;
+    --mavlink-port) mavlink_port=${2:?}; shift 2 ;;
     -h|--help) usage ;;
     *) echo "launch_sim: unknown argument $1" >&2; usage ;;
   esac
@@ -79,6 +87,11 @@ fi
 [[ -z $takeback || $takeback =~ ^[0-9]+([.][0-9]+)?$ ]] || { echo "launch_sim: --pilot-takeback wants seconds, got $takeback" >&2; exit 2; }
 [[ $mission =~ ^(tracking|full)$ ]] || { echo "launch_sim: --mission wants tracking or full, got '$mission'" >&2; exit 2; }
 [[ $mission == tracking || -z $takeback ]] || { echo "launch_sim: --pilot-takeback is for tracking missions" >&2; exit 2; }
+[[ -z $ns || $ns =~ ^(/[A-Za-z][A-Za-z0-9_]*)+$ ]] || { echo "launch_sim: --ns wants a ROS namespace such as /drone1, got '$ns'" >&2; exit 2; }
+[[ $mavlink_port =~ ^[0-9]+$ ]] && (( mavlink_port >= 1029 && mavlink_port <= 65535 )) \
+  || { echo "launch_sim: --mavlink-port wants a UDP port in 1029-65535 (the bridge binds it - 5), got '$mavlink_port'" >&2; exit 2; }
+bridge_port=$((mavlink_port - 5))
+ns_args=(${ns:+-r "__ns:=$ns"})
 perception_mode=segment first_state=TRACKING descent_s=0 nodes=(plume_sim mavlink_bridge smoke_perception plume_controller mission_supervisor)
 if [[ $mission == full ]]; then
   # drawn above the plume; the smoke textured while the camera looks down (optical flow needs it;
@@ -93,7 +106,7 @@ modes=$(.venv/bin/python -c 'import sys; from plumetrack_ros.names import AUTOPI
 a = A.get(sys.argv[1]); a and print(a["hold"], a["handover"])' "$autopilot")
 [[ -n $modes ]] || { echo "launch_sim: --autopilot wants ardupilot or px4, got '$autopilot'" >&2; exit 2; }
 read -r hold_mode handover_mode <<<"$modes"
-out=${out:-runs/$scenario-$controller-$(date +%Y%m%d-%H%M%S)}
+out=${out:-runs/${ns:+${ns//\//}-}$scenario-$controller-$(date +%Y%m%d-%H%M%S)}
 
 if [[ -n $dashboard && ${PLUME_DASHBOARD_RELAYED:-} != 1 ]]; then
   # outside the namespace the graph will run in: 127.0.0.1:PORT relayed to the dashboard's socket
@@ -116,20 +129,20 @@ source scripts/launch_common.sh
 launch_setup "${nodes[@]}"
 export ROS_LOCALHOST_ONLY=1
 
-log "scenario $scenario, controller $controller, $duration s, autopilot $autopilot, mission $mission; writing to $out"
-start plume_sim "autopilot ready" --params-file params/sim.yaml --params-file "$scenario_file" -p scenario:="$scenario" \
+log "scenario $scenario, controller $controller, $duration s, autopilot $autopilot, mission $mission, namespace ${ns:-/}, MAVLink 127.0.0.1:$bridge_port <-> 127.0.0.1:$mavlink_port; writing to $out"
+start plume_sim "autopilot ready" "${ns_args[@]}" --params-file params/sim.yaml --params-file "$scenario_file" -p scenario:="$scenario" \
   -p seed:="$seed" -p autopilot.flavour:="$autopilot" -p autopilot.airborne_mode:="$hold_mode" \
   -p run.controller:="$controller" -p run.report_dir:="$out" \
-  -p run.stop_at_source_m:=5.0 "${sim_params[@]}"
-start mavlink_bridge "FCU link" --params-file params/mavlink_bridge.yaml
-start smoke_perception "mode ${perception_mode^}" --params-file params/smoke_perception.yaml -p mode:="$perception_mode" ${model:+-p segment.model:="$model"}
-[[ $mission != full ]] || start smoke_flow "pairs" --params-file params/smoke_flow.yaml
-start plume_controller "commands at" --params-file params/plume_controller.yaml -p controller:="$controller"
-start mission_supervisor "setpoints at" --params-file params/mission_supervisor.yaml -p autostart:=true -p duration_s:="$duration" -p mission:="$mission"
+  -p run.stop_at_source_m:=5.0 -p mavlink.bind:="127.0.0.1:$mavlink_port" "${sim_params[@]}"
+start mavlink_bridge "FCU link" "${ns_args[@]}" --params-file params/mavlink_bridge.yaml -p fcu_url:="udp://127.0.0.1:$bridge_port@127.0.0.1:$mavlink_port"
+start smoke_perception "mode ${perception_mode^}" "${ns_args[@]}" --params-file params/smoke_perception.yaml -p mode:="$perception_mode" ${model:+-p segment.model:="$model"}
+[[ $mission != full ]] || start smoke_flow "pairs" "${ns_args[@]}" --params-file params/smoke_flow.yaml
+start plume_controller "commands at" "${ns_args[@]}" --params-file params/plume_controller.yaml -p controller:="$controller"
+start mission_supervisor "setpoints at" "${ns_args[@]}" --params-file params/mission_supervisor.yaml -p autostart:=true -p duration_s:="$duration" -p mission:="$mission"
 if [[ -n $dashboard ]]; then
   STOP_ORDER=(dashboard "${STOP_ORDER[@]}")
   # its log holds the URL with the token: readable by this user only, and kept out of launch.log
-  (umask 077; exec $py -m plumetrack_ros.dashboard --unix "$out/dashboard.sock" --port "$dashboard" >"$out/logs/dashboard.log" 2>&1) &
+  (umask 077; exec $py -m plumetrack_ros.dashboard --ns "$ns" --unix "$out/dashboard.sock" --port "$dashboard" >"$out/logs/dashboard.log" 2>&1) &
   pids[dashboard]=$!
   for _ in $(seq 100); do grep -q "open http" "$out/logs/dashboard.log" && break; sleep 0.1; done
   grep -q "open http" "$out/logs/dashboard.log" || { log "the dashboard did not start:"; cat "$out/logs/dashboard.log"; exit 1; }
@@ -138,7 +151,7 @@ if [[ -n $dashboard ]]; then
 fi
 
 mission wait WAIT_FOR_GUIDED --timeout 20 | tee -a "$out/launch.log"
-if [[ $bag == 1 ]]; then record "${BAG_TOPICS[@]}"; fi
+if [[ $bag == 1 ]]; then record "${BAG_TOPICS[@]/#/$ns/}"; fi
 # PX4 accepts OFFBOARD only once setpoints have streamed for a second (the supervisor's hold
 # stream began with WAIT_FOR_GUIDED); ArduCopter takes GUIDED at once
 [[ $autopilot != px4 ]] || sleep 1.5
@@ -163,7 +176,7 @@ if [[ -n $takeback ]]; then
   fi
 else
   # Until DONE or FAILSAFE, or until plume_sim ends the run itself (the source reached).
-  (exec $py -m plumetrack_ros.mission wait DONE,FAILSAFE --fail-on FAILSAFE \
+  (exec $py -m plumetrack_ros.mission --ns "$ns" wait DONE,FAILSAFE --fail-on FAILSAFE \
     --timeout "$(awk "BEGIN{print $duration + $descent_s + 30}")" >>"$out/launch.log" 2>&1) &
   waiter=$!
   tail -n 0 -f "$out/launch.log" --pid "$waiter" &

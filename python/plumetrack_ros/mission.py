@@ -69,12 +69,12 @@ def wait(states: list[str], fail_on: list[str], timeout_s: float, ns: str, reaso
     return 1
 
 
-def wait_connected(timeout_s: float) -> bool:
-    """Waits for /mavros/state to say connected (the bridge hears the FCU's heartbeat)."""
+def wait_connected(timeout_s: float, ns: str = "") -> bool:
+    """Waits for mavros/state (under ``ns``) to say connected (the bridge hears the FCU's heartbeat)."""
     from . import names
 
     ros, node = _node("plumetrack_mission")
-    topic, type_name = names.topic("MAVROS_STATE")
+    topic, type_name = names.topic("MAVROS_STATE", ns)
     connected: list[bool] = []
     node.create_subscription(ros.get_message(type_name), topic, lambda m: connected.append(m.connected), ros.topic_qos("MAVROS_STATE"))
     end = time.monotonic() + timeout_s
@@ -118,7 +118,7 @@ def report(run_dir: Path) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="mission", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--ns", default="", help="namespace of the supervisor (e.g. /drone1)")
+    ap.add_argument("--ns", default="", help="the drone's namespace (e.g. /drone1): its supervisor and mavros")
     sub = ap.add_subparsers(dest="verb", required=True)
     w = sub.add_parser("wait")
     w.add_argument("states", help="comma-separated phase names")
@@ -144,10 +144,10 @@ def main(argv: list[str] | None = None) -> int:
         if a.verb == "wait":
             return wait(a.states.split(","), [s for s in a.fail_on.split(",") if s], a.timeout, ns, a.reason)
         if a.verb == "set-mode":
-            if not wait_connected(a.timeout):
-                print(f"mission: /mavros/state not connected within {a.timeout:.0f} s", file=sys.stderr)
+            if not wait_connected(a.timeout, ns):
+                print(f"mission: {names.topic('MAVROS_STATE', ns)[0]} not connected within {a.timeout:.0f} s", file=sys.stderr)
                 return 1
-            r = call(*names.service("SRV_MAVROS_SET_MODE"), {"base_mode": 0, "custom_mode": a.mode}, a.timeout)
+            r = call(*names.service("SRV_MAVROS_SET_MODE", ns), {"base_mode": 0, "custom_mode": a.mode}, a.timeout)
             print(f"set_mode {a.mode}: {'sent' if r['mode_sent'] else 'refused'}")
             return 0 if r["mode_sent"] else 1
         if a.verb in ("start", "abort"):

@@ -31,7 +31,9 @@ def test_graph_json_is_what_the_rust_side_exports():
     assert json.loads(out) == json.loads(names.GRAPH_FILE.read_text()), \
         f"{names.GRAPH_FILE} is out of date: regenerate it with target/release/plume_graph > {names.GRAPH_FILE.relative_to(ROOT)}"
     assert names.topic("SUPERVISOR_STATE", "/drone1") == ("/drone1/supervisor/state", "plume_msgs/msg/MissionState")
-    assert names.topic("MAVROS_STATE", "/drone1")[0] == "/mavros/state", "absolute names stay"
+    assert names.topic("MAVROS_STATE", "/drone1")[0] == "/drone1/mavros/state", "MAVROS's names are relative, as MAVROS's"
+    assert names.topic("MAVROS_STATE")[0] == "/mavros/state"
+    assert names.topic("DIAGNOSTICS", "/drone1")[0] == "/diagnostics", "absolute names stay"
     assert names.QOS[names.TOPICS["SUPERVISOR_STATE"]["qos"]]["durability"] == "transient_local"
 
 

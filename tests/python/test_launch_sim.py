@@ -220,3 +220,47 @@ def test_a_full_mission_from_above_the_plume(isolated_net, tmp_path):
     rows = [ln.split(",") for ln in (out / "timeseries.csv").read_text().splitlines()[1:]]
     low = next(row for row in rows if float(row[3]) <= 6.6)
     assert low[7] == "1", f"not inside the plume at the tracking height: {low}"
+
+
+def test_two_drones_by_namespace(isolated_net, tmp_path):
+    """Two complete graphs in one DDS domain: /drone1 flies S, /drone2 UL, each with its own
+    simulator on its own MAVLink port (launch_sim.sh --ns, --mavlink-port). No cross-talk: DDS
+    discovery shows each drone's setpoint topic written by its own supervisor alone and read by
+    its own bridge alone, nothing under the root /mavros; both hand over and track."""
+    from plumetrack_ros.topic import endpoints
+
+    drones = {"/drone1": ("S", 14555), "/drone2": ("UL", 14565)}
+    runs = {}
+
+    def fly(ns, scenario, port):
+        runs[ns] = launch(tmp_path / ns[1:], scenario, "--ns", ns, "--mavlink-port", str(port), duration=40)
+
+    threads = [threading.Thread(target=fly, args=(ns, *a)) for ns, a in drones.items()]
+    for t in threads:
+        t.start()
+    time.sleep(20)  # both graphs up and tracking
+    dp = RosParticipant()
+    owners = {}
+    for ns in drones:
+        topic = lambda tid: names.topic(tid, ns)[0]
+        setpoint = endpoints(dp, topic("MAVROS_SETPOINT_VELOCITY"), 2.0)
+        supervisor = {e.participant_key for e in endpoints(dp, topic("SUPERVISOR_STATE"), 1.0)["PUBLISHER"]}
+        bridge = {e.participant_key for e in endpoints(dp, topic("MAVROS_STATE"), 1.0)["PUBLISHER"]}
+        writers = {e.participant_key for e in setpoint["PUBLISHER"]}
+        readers = {e.participant_key for e in setpoint["SUBSCRIPTION"]}
+        assert len(supervisor) == 1 and len(bridge) == 1, (ns, supervisor, bridge)
+        assert writers == supervisor, f"{topic('MAVROS_SETPOINT_VELOCITY')} written by {writers}, its supervisor is {supervisor}"
+        assert readers == bridge, f"{topic('MAVROS_SETPOINT_VELOCITY')} read by {readers}, its bridge is {bridge}"
+        owners[ns] = supervisor | bridge
+    assert not owners["/drone1"] & owners["/drone2"], owners
+    root = endpoints(dp, names.topic("MAVROS_SETPOINT_VELOCITY")[0], 1.0)
+    assert not root["PUBLISHER"] and not root["SUBSCRIPTION"], root
+    for t in threads:
+        t.join(200)
+    for ns, (scenario, _) in drones.items():
+        r, out, report = runs[ns]
+        assert r.returncode == 0, f"{ns}: {r.stdout}\n{r.stderr}"
+        log = (out / "launch.log").read_text()
+        assert f"namespace {ns}" in log and "DONE (duration of 40.0 s reached)" in log and "FAILSAFE" not in log, log
+        assert report["scenario"] == scenario and report["metrics"]["t_r_pct"] >= 80.0, (ns, report["metrics"])
+        assert f"{ns}/mission_supervisor" in (out / "logs" / "mission_supervisor.log").read_text()

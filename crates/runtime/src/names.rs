@@ -1,5 +1,6 @@
 //! Every topic and service of the plumetrack graph, with its QoS (DESIGN §2). Names are
-//! relative to the node's namespace unless absolute; MAVROS names sit under `/mavros`.
+//! relative to the node's namespace unless absolute. MAVROS names are relative too (`mavros/...`), as
+//! MAVROS's are: `/mavros/state` in the root namespace, `/drone1/mavros/state` under `__ns:=/drone1`.
 use crate::qos::{self, QosProfile};
 
 /// A topic name with its message type and the QoS both ends use. A node's publisher or
@@ -42,31 +43,31 @@ pub const SIM_METRICS: Topic = t("sim/metrics", "plume_msgs/msg/TrackingMetrics"
 /// volatile so that no writer history builds up while nobody listens.
 pub const SIM_PLUME_MAP: Topic = t("sim/plume_map", "nav_msgs/msg/OccupancyGrid", qos::RELIABLE_LAST);
 
-pub const MAVROS_SETPOINT_VELOCITY: Topic = t("/mavros/setpoint_velocity/cmd_vel", "geometry_msgs/msg/TwistStamped", qos::SENSOR);
-pub const MAVROS_SETPOINT_VELOCITY_UNSTAMPED: Topic = t("/mavros/setpoint_velocity/cmd_vel_unstamped", "geometry_msgs/msg/Twist", qos::SENSOR);
-pub const MAVROS_STATE: Topic = t("/mavros/state", "mavros_msgs/msg/State", qos::LATCHED);
-pub const MAVROS_EXTENDED_STATE: Topic = t("/mavros/extended_state", "mavros_msgs/msg/ExtendedState", qos::LATCHED);
-pub const MAVROS_LOCAL_POSE: Topic = t("/mavros/local_position/pose", "geometry_msgs/msg/PoseStamped", qos::SENSOR);
-pub const MAVROS_LOCAL_VELOCITY: Topic = t("/mavros/local_position/velocity_local", "geometry_msgs/msg/TwistStamped", qos::SENSOR);
-pub const MAVROS_GLOBAL: Topic = t("/mavros/global_position/global", "sensor_msgs/msg/NavSatFix", qos::SENSOR);
-pub const MAVROS_REL_ALT: Topic = t("/mavros/global_position/rel_alt", "std_msgs/msg/Float64", qos::SENSOR);
-pub const MAVROS_COMPASS_HDG: Topic = t("/mavros/global_position/compass_hdg", "std_msgs/msg/Float64", qos::SENSOR);
-pub const MAVROS_IMU: Topic = t("/mavros/imu/data", "sensor_msgs/msg/Imu", qos::SENSOR);
-pub const MAVROS_MOUNT_CONTROL: Topic = t("/mavros/mount_control/command", "mavros_msgs/msg/MountControl", qos::RELIABLE);
-pub const MAVROS_MOUNT_ORIENTATION: Topic = t("/mavros/mount_control/orientation", "geometry_msgs/msg/QuaternionStamped", qos::SENSOR);
-pub const MAVROS_BATTERY: Topic = t("/mavros/battery", "sensor_msgs/msg/BatteryState", qos::SENSOR);
-pub const MAVROS_STATUSTEXT_RECV: Topic = t("/mavros/statustext/recv", "mavros_msgs/msg/StatusText", qos::RELIABLE);
+pub const MAVROS_SETPOINT_VELOCITY: Topic = t("mavros/setpoint_velocity/cmd_vel", "geometry_msgs/msg/TwistStamped", qos::SENSOR);
+pub const MAVROS_SETPOINT_VELOCITY_UNSTAMPED: Topic = t("mavros/setpoint_velocity/cmd_vel_unstamped", "geometry_msgs/msg/Twist", qos::SENSOR);
+pub const MAVROS_STATE: Topic = t("mavros/state", "mavros_msgs/msg/State", qos::LATCHED);
+pub const MAVROS_EXTENDED_STATE: Topic = t("mavros/extended_state", "mavros_msgs/msg/ExtendedState", qos::LATCHED);
+pub const MAVROS_LOCAL_POSE: Topic = t("mavros/local_position/pose", "geometry_msgs/msg/PoseStamped", qos::SENSOR);
+pub const MAVROS_LOCAL_VELOCITY: Topic = t("mavros/local_position/velocity_local", "geometry_msgs/msg/TwistStamped", qos::SENSOR);
+pub const MAVROS_GLOBAL: Topic = t("mavros/global_position/global", "sensor_msgs/msg/NavSatFix", qos::SENSOR);
+pub const MAVROS_REL_ALT: Topic = t("mavros/global_position/rel_alt", "std_msgs/msg/Float64", qos::SENSOR);
+pub const MAVROS_COMPASS_HDG: Topic = t("mavros/global_position/compass_hdg", "std_msgs/msg/Float64", qos::SENSOR);
+pub const MAVROS_IMU: Topic = t("mavros/imu/data", "sensor_msgs/msg/Imu", qos::SENSOR);
+pub const MAVROS_MOUNT_CONTROL: Topic = t("mavros/mount_control/command", "mavros_msgs/msg/MountControl", qos::RELIABLE);
+pub const MAVROS_MOUNT_ORIENTATION: Topic = t("mavros/mount_control/orientation", "geometry_msgs/msg/QuaternionStamped", qos::SENSOR);
+pub const MAVROS_BATTERY: Topic = t("mavros/battery", "sensor_msgs/msg/BatteryState", qos::SENSOR);
+pub const MAVROS_STATUSTEXT_RECV: Topic = t("mavros/statustext/recv", "mavros_msgs/msg/StatusText", qos::RELIABLE);
 
 pub const DIAGNOSTICS: Topic = t("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", qos::RELIABLE);
 pub const CLOCK: Topic = t("/clock", "rosgraph_msgs/msg/Clock", qos::CLOCK);
 pub const PARAMETER_EVENTS: Topic = t("/parameter_events", "rcl_interfaces/msg/ParameterEvent", qos::PARAMETER_EVENTS);
 pub const ROSOUT: Topic = t("/rosout", "rcl_interfaces/msg/Log", qos::ROSOUT);
 
-pub const SRV_MAVROS_SET_MODE: Service = srv("/mavros/set_mode", "mavros_msgs/srv/SetMode");
-pub const SRV_MAVROS_ARMING: Service = srv("/mavros/cmd/arming", "mavros_msgs/srv/CommandBool");
-pub const SRV_MAVROS_TAKEOFF: Service = srv("/mavros/cmd/takeoff", "mavros_msgs/srv/CommandTOL");
-pub const SRV_MAVROS_LAND: Service = srv("/mavros/cmd/land", "mavros_msgs/srv/CommandTOL");
-pub const SRV_MAVROS_COMMAND: Service = srv("/mavros/cmd/command", "mavros_msgs/srv/CommandLong");
+pub const SRV_MAVROS_SET_MODE: Service = srv("mavros/set_mode", "mavros_msgs/srv/SetMode");
+pub const SRV_MAVROS_ARMING: Service = srv("mavros/cmd/arming", "mavros_msgs/srv/CommandBool");
+pub const SRV_MAVROS_TAKEOFF: Service = srv("mavros/cmd/takeoff", "mavros_msgs/srv/CommandTOL");
+pub const SRV_MAVROS_LAND: Service = srv("mavros/cmd/land", "mavros_msgs/srv/CommandTOL");
+pub const SRV_MAVROS_COMMAND: Service = srv("mavros/cmd/command", "mavros_msgs/srv/CommandLong");
 pub const SRV_SUPERVISOR_START: Service = srv("supervisor/start", "std_srvs/srv/Trigger");
 pub const SRV_SUPERVISOR_ABORT: Service = srv("supervisor/abort", "std_srvs/srv/Trigger");
 pub const SRV_CONTROLLER_SELECT: Service = srv("controller/select", "plume_msgs/srv/SelectController");
@@ -173,6 +174,10 @@ mod tests {
         assert_eq!(expand("/diagnostics", "/drone1", "talker"), "/diagnostics");
         assert_eq!(expand("~/get_parameters", "/drone1", "talker"), "/drone1/talker/get_parameters");
         assert_eq!(expand("~", "/", "talker"), "/talker");
+        // MAVROS's names: under /mavros by default, under the drone's namespace with __ns
+        assert_eq!(expand(MAVROS_STATE.name, "/", "mavlink_bridge"), "/mavros/state");
+        assert_eq!(expand(SRV_MAVROS_SET_MODE.name, "/drone1", "mavlink_bridge"), "/drone1/mavros/set_mode");
+        assert_eq!(expand(DIAGNOSTICS.name, "/drone1", "mavlink_bridge"), "/diagnostics");
     }
 
     #[test]
