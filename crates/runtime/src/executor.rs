@@ -528,7 +528,8 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
     }
 
     /// Publishes `/diagnostics` every `period_s` of wall time: the statuses `build` gives, then
-    /// one `<node>: subscriptions` status with every input's counts.
+    /// one `<node>: subscriptions` status with every input's counts, and once the DDS crates
+    /// have logged, a `<node>: DDS log` status with their lines (logged, held back).
     /// Its period can change like any timer's through the returned id.
     pub fn diagnostics(
         &mut self,
@@ -574,6 +575,28 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
             hardware_id: self.fqn.clone(),
             values,
         }
+    }
+
+    /// The DDS crates' log lines per module, rate-limited by the logger
+    /// (`logging::DDS_LINE_EVERY`): WARN once some were held back.
+    fn dds_log_status(&self) -> Option<DiagnosticStatus> {
+        let lines = crate::logging::dds_lines();
+        if lines.is_empty() {
+            return None;
+        }
+        let held: u64 = lines.iter().map(|(_, n)| n.held_back).sum();
+        let mut values = Vec::new();
+        for (module, n) in &lines {
+            values.push(diagnostics::kv(&format!("{module}: lines"), n.logged.to_string()));
+            values.push(diagnostics::kv(&format!("{module}: held back"), n.held_back.to_string()));
+        }
+        Some(DiagnosticStatus {
+            level: if held > 0 { DiagnosticStatus::WARN } else { DiagnosticStatus::OK },
+            name: format!("{}: DDS log", self.name),
+            message: format!("{held} lines held back (at most one per {} s per module)", crate::logging::DDS_LINE_EVERY.as_secs()),
+            hardware_id: self.fqn.clone(),
+            values,
+        })
     }
 
     fn wall_ns(&self) -> i64 {
@@ -662,9 +685,11 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
 
     fn publish_diagnostics(&mut self, app: &mut A, ctx: &mut Ctx) {
         let inputs = (!self.inputs.is_empty()).then(|| self.inputs_status());
+        let dds_log = self.dds_log_status();
         let Some(d) = self.diagnostics.as_mut() else { return };
         let mut statuses = (d.build)(app, ctx);
         statuses.extend(inputs);
+        statuses.extend(dds_log);
         if let Err(e) = d.publisher.publish(diagnostics::array(ctx.now(), statuses)) {
             warn!("publish on /diagnostics: {e:?}");
         }
