@@ -10,6 +10,7 @@
 #   - plumetrack_sim, the simulator's Python binding and gymnasium env (nodes/sim/python), built
 #     with maturin and installed into .venv (editable), on every run: part of the venv, so
 #     --no-build builds it too; cargo's incremental build makes it quick when nothing changed
+#   - cargo-afl, the AFL++ fuzzing front end scripts/fuzz.sh runs (pinned to the afl crate of fuzz/)
 #   - the Rust workspace, release profile (skipped with --no-build: the caller builds it)
 # Usage: scripts/setup.sh [--no-build]
 set -euo pipefail
@@ -57,6 +58,12 @@ cat > .local/env.sh <<ENV
 export ORT_DYLIB_PATH="$root/$lib"
 export PLUME_BIN_DIR="\${PLUME_BIN_DIR:-$root/target/release}"
 ENV
+
+afl_version=0.18.2
+if ! cargo afl --version 2>/dev/null | grep -q "^cargo-afl $afl_version "; then
+  echo "setup: cargo install cargo-afl $afl_version (builds AFL++ from its source)"
+  cargo install cargo-afl --version "$afl_version" --locked --quiet
+fi
 
 echo "setup: pip install -e python (plumetrack_ros, the ground station, with its plumetrack command)"
 .venv/bin/python -m pip install -q --no-deps --no-build-isolation -e python

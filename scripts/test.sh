@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The test command: setup if needed, format and lint checks (cargo fmt, clippy -D warnings),
 # build, then every Rust and Python test. Tests that start DDS participants run inside a private
-# loopback-only network namespace (scripts/netns.sh).
+# loopback-only network namespace (scripts/netns.sh). Ends with a short fuzzing run of every
+# decoder that faces the outside (scripts/fuzz.sh).
 # Exits non-zero on any failure.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -22,4 +23,6 @@ scripts/netns.sh bash -c '
   echo "test: pytest (private network namespace)"
   .venv/bin/python -m pytest -q tests/python
 '
+echo "test: fuzzing every target for a few seconds (scripts/fuzz.sh)"
+scripts/fuzz.sh --seconds 10
 echo "test: all passed"

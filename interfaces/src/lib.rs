@@ -32,7 +32,7 @@ pub mod std_msgs;
 pub mod std_srvs;
 pub mod vision_msgs;
 
-pub use registry::{cdr_from_json, json_from_cdr, registered_types, sample_json, RegistryError};
+pub use registry::{cdr_from_json, cdr_reencode, json_from_cdr, registered_types, sample_json, RegistryError};
 
 /// A ROS 2 message type.
 pub trait RosMessage: ros2_client::Message + Clone + std::fmt::Debug + Send + 'static {

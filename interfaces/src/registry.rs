@@ -51,6 +51,18 @@ macro_rules! registry {
             )*
             Err(RegistryError::Unknown(type_name.to_owned()))
         }
+
+        /// Decodes CDR payload bytes as `type_name` and encodes the value again: what a node
+        /// that received them would send on.
+        pub fn cdr_reencode(type_name: &str, bytes: &[u8]) -> Result<Vec<u8>, RegistryError> {
+            $(
+                if type_name == <$t as RosMessage>::TYPE_NAME {
+                    let v: $t = from_cdr(bytes)?;
+                    return Ok(to_cdr(&v)?);
+                }
+            )*
+            Err(RegistryError::Unknown(type_name.to_owned()))
+        }
     };
 }
 

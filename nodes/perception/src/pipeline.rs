@@ -4,9 +4,10 @@ use std::time::Instant;
 
 use plume_interfaces::plume_msgs::SmokeSegment;
 use plume_interfaces::sensor_msgs::Image;
+use plume_interfaces::std_msgs::Header;
 use plume_interfaces::vision_msgs::{Detection2D, Detection2DArray};
 
-use crate::decode::{decode, mask, DecodeParams, Detection, Mask};
+use crate::decode::{decode, mask, DecodeError, DecodeParams, Detection, Mask};
 use crate::letterbox::Letterbox;
 use crate::onnx::{ModelError, RawOutputs, Task, YoloModel};
 use crate::segment::{choose, mask_image, segment_msg, Chosen};
@@ -88,15 +89,45 @@ pub fn segment_frame(
         (Some(pr), Some(s)) => (pr, s),
         _ => return Err(FrameError::WrongTask(model.task)),
     };
+    let frame = SegmentFrame { input_w: model.input_w, input_h: model.input_h, lb: &lb, width, height, header: &img.header };
+    let (seg, mask_img) = segment_outputs(&dets, protos, shape, &frame, min_area_px, side).map_err(ModelError::from)?;
+    Ok((seg, mask_img, Timings { pre_ms, infer_ms, post_ms: ms(post_start) }))
+}
+
+/// The frame a segmentation model's outputs belong to.
+pub struct SegmentFrame<'a> {
+    /// The model's input size.
+    pub input_w: usize,
+    pub input_h: usize,
+    /// The image's place in that input.
+    pub lb: &'a Letterbox,
+    /// The image's size.
+    pub width: usize,
+    pub height: usize,
+    pub header: &'a Header,
+}
+
+/// Segmentation post-processing of decoded detections: each one's mask from the prototypes, the
+/// largest over `min_area_px` image pixels, and from it `smoke/segment` and the `side` x `side`
+/// `smoke/mask`.
+pub fn segment_outputs(
+    dets: &[Detection],
+    protos: &[f32],
+    proto_shape: [usize; 3],
+    frame: &SegmentFrame<'_>,
+    min_area_px: usize,
+    side: usize,
+) -> Result<(SmokeSegment, Image), DecodeError> {
+    let (lb, width, height) = (frame.lb, frame.width, frame.height);
     // masks at the input size; only the chosen one is made at the image's
     let mut masks: Vec<Mask> = Vec::with_capacity(dets.len());
-    for d in &dets {
-        masks.push(mask(d, protos, shape, model.input_w, model.input_h).map_err(ModelError::from)?);
+    for d in dets {
+        masks.push(mask(d, protos, proto_shape, frame.input_w, frame.input_h)?);
     }
-    let areas: Vec<usize> = masks.iter().map(|m| m.image_area(&lb, width, height)).collect();
-    let full = choose(&areas, min_area_px).map(|i| (masks[i].to_image(&lb, width, height), dets[i].score));
+    let areas: Vec<usize> = masks.iter().map(|m| m.image_area(lb, width, height)).collect();
+    let full = choose(&areas, min_area_px).map(|i| (masks[i].to_image(lb, width, height), dets[i].score));
     let chosen = full.as_ref().map(|(mask, confidence)| Chosen { mask, confidence: *confidence });
-    let seg = segment_msg(chosen.as_ref(), width, height, img.header.stamp, &img.header.frame_id);
-    let mask_img = mask_image(chosen.as_ref(), side, img.header.stamp, &img.header.frame_id);
-    Ok((seg, mask_img, Timings { pre_ms, infer_ms, post_ms: ms(post_start) }))
+    let seg = segment_msg(chosen.as_ref(), width, height, frame.header.stamp, &frame.header.frame_id);
+    let mask_img = mask_image(chosen.as_ref(), side, frame.header.stamp, &frame.header.frame_id);
+    Ok((seg, mask_img))
 }
