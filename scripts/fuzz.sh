@@ -2,13 +2,12 @@
 # Coverage-guided fuzzing of the decoders that face the outside (fuzz/src/lib.rs, docs/fuzzing.md)
 # with AFL++ through cargo-afl.
 #
-#   scripts/fuzz.sh [--seconds N] [--save-corpus] [TARGET ...]
+#   scripts/fuzz.sh [--seconds N] [TARGET ...]
 #
 # Targets: mavlink cdr ros_args yolo image (default: all). Each runs N seconds (default 60) on one
-# core, one after another, from fuzz/seeds/TARGET and fuzz/corpus/TARGET, into
+# core, one after another, from fuzz/seeds/TARGET and fuzz/regressions/TARGET, into
 # runs/fuzz/TARGET (AFL's output: queue, crashes, hangs, fuzzer_stats). Prints per target the
-# executions, the corpus size, the crashes and the hangs. --save-corpus minimises each queue
-# (afl-cmin) into fuzz/corpus/TARGET, which the unit tests replay. Needs cargo-afl
+# executions, the corpus size, the crashes and the hangs. Needs cargo-afl
 # (`cargo install cargo-afl`, scripts/setup.sh does); builds the harness into target/afl.
 # Exits 1 if any target found a crash or a hang (replay one with
 # target/release/plume_fuzz TARGET < FILE), 2 on bad arguments.
@@ -18,11 +17,10 @@ cd "$root"
 
 usage() { sed -n '2,/^set -e/{/^#/p}' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
 all=(mavlink cdr ros_args yolo image)
-seconds=60 save=0 targets=()
+seconds=60 targets=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --seconds) seconds=${2:?}; shift 2 ;;
-    --save-corpus) save=1; shift ;;
     -h|--help) usage ;;
     -*) echo "fuzz: unknown option $1" >&2; usage ;;
     *) targets+=("$1"); shift ;;
@@ -45,7 +43,7 @@ printf '%-9s %8s %12s %10s %8s %8s %6s\n' target seconds executions execs/s corp
 for t in "${targets[@]}"; do
   in=$(mktemp -d)
   cp fuzz/seeds/"$t"/* "$in"/
-  [[ ! -d fuzz/corpus/$t ]] || cp fuzz/corpus/"$t"/* "$in"/ 2>/dev/null || true
+  [[ ! -d fuzz/regressions/$t ]] || cp fuzz/regressions/"$t"/* "$in"/
   out=runs/fuzz/$t
   rm -rf "$out"
   mkdir -p "$out"
@@ -60,14 +58,6 @@ for t in "${targets[@]}"; do
   if [[ $crashes != 0 || $hangs != 0 ]]; then
     status=1
     find "$out/default/crashes" "$out/default/hangs" -name 'id*' | sed "s|^|  replay: target/release/plume_fuzz $t < |"
-  fi
-  if [[ $save == 1 ]]; then
-    rm -rf "fuzz/corpus/$t"
-    cargo afl cmin -i "$out/default/queue" -o "fuzz/corpus/$t" -- "$bin" "$t" >"$out/cmin.log" 2>&1 \
-      || { echo "fuzz: afl-cmin failed on $t; its log:" >&2; tail -n 30 "$out/cmin.log" >&2; exit 1; }
-    # names without AFL's ':' and ',' (content hashes), so that any checkout takes them
-    for f in "fuzz/corpus/$t"/*; do mv "$f" "fuzz/corpus/$t/$(sha1sum "$f" | cut -c1-16)"; done
-    echo "          saved $(ls "fuzz/corpus/$t" | wc -l) inputs to fuzz/corpus/$t"
   fi
 done
 exit $status

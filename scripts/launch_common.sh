@@ -39,12 +39,16 @@ stop_all() {
   done
 }
 
-# start NAME READY_LINE ARGS...: starts node NAME with --ros-args ARGS, waits (20 s) for
-# READY_LINE in its log ($out/logs/NAME.log); exits with its log's tail if it does not come up.
+# start NAME READY_LINE ARGS...: starts node NAME with --ros-args ARGS (and -p NAME:=VALUE for
+# each NAME:NAME:=VALUE in the caller's node_params), waits (20 s) for READY_LINE in its log
+# ($out/logs/NAME.log); exits with its log's tail if it does not come up.
 start() {
-  local node=$1 ready=$2
+  local node=$1 ready=$2 p extra=()
   shift 2
-  "$bin/$node" --ros-args "$@" >"$out/logs/$node.log" 2>&1 &
+  for p in ${node_params[@]+"${node_params[@]}"}; do
+    [[ $p != "$node:"* ]] || extra+=(-p "${p#"$node:"}")
+  done
+  "$bin/$node" --ros-args "$@" "${extra[@]}" >"$out/logs/$node.log" 2>&1 &
   pids[$node]=$!
   for _ in $(seq 200); do
     grep -q -- "$ready" "$out/logs/$node.log" && { log "$node up"; return 0; }

@@ -17,6 +17,7 @@
 #                                                      the plume by --seed, gimbal down: search, flow survey (smoke_flow),
 #                                                      upwind alignment, box-guided descent, then tracking)
 #                         [--sim-param NAME:=VALUE ...]   (plume_sim parameters, e.g. start.position_m:=[0.0,70.0,4.0])
+#                         [--param NODE:NAME:=VALUE ...]   (any node's parameter, e.g. plume_controller:pid.kh:=2.0)
 #                         [--dashboard PORT]   (the live web dashboard on http://127.0.0.1:PORT; its URL with the token is printed)
 #                         [--ns /drone1]   (every node under this namespace, as `__ns:=/drone1`: /drone1/mavros/state,
 #                                           /drone1/supervisor/state, ...; the default is the root namespace)
@@ -45,7 +46,7 @@ root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
 
 usage() { sed -n '2,/^set -e/{/^#/p}' "$0" | sed 's/^# \{0,1\}//'; exit 2; }
-scenario=S scenario_file="" controller=pid duration=60 seed=1 out="" bag=0 model="" sim_params=() dashboard="" autopilot=ardupilot takeback="" mission=tracking ns="" mavlink_port=14555
+scenario=S scenario_file="" controller=pid duration=60 seed=1 out="" bag=0 model="" sim_params=() node_params=() dashboard="" autopilot=ardupilot takeback="" mission=tracking ns="" mavlink_port=14555
 # relative to the drone's namespace
 BAG_TOPICS=(smoke/mask smoke/segment controller/cmd_vel controller/action supervisor/state mavros/state
   mavros/local_position/pose mavros/setpoint_velocity/cmd_vel sim/ground_truth sim/metrics)
@@ -62,6 +63,8 @@ while [[ $# -gt 0 ]]; do
     --bag) bag=1; shift ;;
     --model) model=${2:?}; shift 2 ;;
     --sim-param) sim_params+=(-p "${2:?}"); shift 2 ;;
+    --param) [[ ${2:-} =~ ^[a-z_]+:[A-Za-z0-9_.]+:= ]] || { echo "launch_sim: --param wants NODE:NAME:=VALUE, got '${2:-}'" >&2; exit 2; }
+      node_params+=("$2"); shift 2 ;;
     --dashboard) dashboard=${2:?}; shift 2 ;;
     --autopilot) autopilot=${2:?}; shift 2 ;;
     --pilot-takeback) takeback=${2:?}; shift 2 ;;

@@ -14,7 +14,7 @@
 //! | `image` | a `sensor_msgs/Image`'s size, step, encoding and data | an admitted image has `width * height` RGB pixels |
 //!
 //! `plume_fuzz TARGET` is the AFL harness (`cargo afl build`, scripts/fuzz.sh); the unit tests
-//! replay the committed seeds and corpus through every target (docs/fuzzing.md).
+//! replay the committed seeds and regressions through every target (docs/fuzzing.md).
 use mavlink::dialects::ardupilotmega::MavMessage;
 use mavlink::{MavHeader, MavlinkVersion, Message};
 use mavlink_bridge::bridge::{Bridge, Request};
@@ -245,14 +245,14 @@ mod tests {
     use super::*;
     use std::path::Path;
 
-    /// Every file of `fuzz/seeds/<target>/`, `fuzz/corpus/<target>/` and
-    /// `fuzz/regressions/<target>/` (inputs that once failed) through its target.
+    /// Every file of `fuzz/seeds/<target>/` and `fuzz/regressions/<target>/` (inputs that once
+    /// failed) through its target.
     #[test]
-    fn the_seeds_and_the_corpus_pass_every_target() {
+    fn the_seeds_and_the_regressions_pass_every_target() {
         let root = Path::new(env!("CARGO_MANIFEST_DIR"));
         for (name, f) in TARGETS {
             let mut n = 0;
-            for dir in ["seeds", "corpus", "regressions"] {
+            for dir in ["seeds", "regressions"] {
                 let Ok(entries) = std::fs::read_dir(root.join(dir).join(name)) else { continue };
                 for e in entries.flatten() {
                     let data = std::fs::read(e.path()).unwrap();

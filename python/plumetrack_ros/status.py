@@ -200,7 +200,8 @@ def format_summary(s: dict) -> str:
 class RunRecord:
     """The headless summary of a run for scripts and CI: the monitor looked at once a second
     (``sample``), then ``result()``: phases with their time, transitions, alarms, each topic's
-    rate (min / mean / max over the samples after its first message) and the final view."""
+    rate (min / mean / max over the samples after its first message, and min / median / max of
+    its steady state, ``steady``) and the final view."""
 
     def __init__(self, mon: Monitor):
         self.mon = mon
@@ -213,6 +214,17 @@ class RunRecord:
         for k in self.mon.topics:
             if k in self.mon.newest:
                 self.rates[k].append(self.mon.rate(k, now))
+
+    @staticmethod
+    def steady(v: list[float]) -> dict | None:
+        """The rate samples of the steady state: from two rate windows after a topic's first
+        message (its window full) to one window before the end (the graph stopping)."""
+        w = int(RATE_WINDOW_S)
+        v = v[2 * w:len(v) - w]
+        if not v:
+            return None
+        m = sorted(v)
+        return {"min": round(m[0], 2), "median": round(m[len(m) // 2], 2), "max": round(m[-1], 2), "samples": len(m)}
 
     def result(self) -> dict:
         end = time.time()
@@ -230,7 +242,7 @@ class RunRecord:
             "transitions": trans,
             "alarms": list(self.mon.alarms),
             "rates_hz": {names.resolve(names.TOPICS[k]["name"], self.mon.ns): {"min": round(min(v), 2), "mean": round(sum(v) / len(v), 2), "max": round(max(v), 2),
-                                                   "samples": len(v)}
+                                                   "samples": len(v), "steady": self.steady(v)}
                          for k, v in self.rates.items() if v},
             "silent_topics": [names.resolve(names.TOPICS[k]["name"], self.mon.ns) for k, v in self.rates.items() if not v],
             "metrics": metrics,
