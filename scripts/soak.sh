@@ -50,7 +50,7 @@ t0=$(date +%s)
 while kill -0 "$launch" 2>/dev/null; do
   t=$(($(date +%s) - t0))
   for n in "${nodes[@]}"; do
-    pid=$(pgrep -n -x "$n" || true)
+    pid=$(pgrep -n -x "${n:0:15}" || true)  # a process name is its first 15 characters
     [[ -z $pid ]] || awk -v t="$t" -v n="$n" '/^VmRSS:/ {print t "," n "," $2}' "/proc/$pid/status" >>"$out/rss.csv" 2>/dev/null || true
   done
   sleep 10
