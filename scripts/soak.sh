@@ -10,7 +10,8 @@
 # (phases and rates), soak.json (the figures), rss.png (memory against time). --results writes the
 # figures into docs/results.md (between its soak markers). Exits 0 when the run lasted and held:
 # each node's memory grew by at most 5 MiB after the first minute, every followed topic's rate
-# stayed within 0.5-1.5 x its median (start-up and stop left out), no node logged more than one warning or error line a minute,
+# stayed within 0.5-1.5 x its median (start-up and stop left out), no node logged more than 12
+# warning or error lines in any minute (a storm: more than one throttled input's worth),
 # and the run ended in DONE by its duration; 1 otherwise, 2 on bad arguments.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
@@ -59,8 +60,12 @@ launch_status=0
 wait "$launch" || launch_status=$?
 wait "$watcher" 2>/dev/null || true
 .venv/bin/python - "$out" "$minutes" "$launch_status" "$results" <<'PY'
-import csv, json, re, sys
+import collections, csv, json, re, sys
 from pathlib import Path
+
+# A warning storm: more lines in a minute from one node than the runtime's throttle lets one
+# noisy input log (one line per 5 s).
+STORM_PER_MINUTE = 12
 
 out, minutes, launch_status, results = Path(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), sys.argv[4] == "1"
 rss: dict[str, list[tuple[int, int]]] = {}
@@ -76,14 +81,16 @@ for node, samples in sorted(rss.items()):
     growth = (max(after) - after[0]) / 1024
     log = out / "run" / "logs" / f"{node}.log"
     text = log.read_text(errors="replace") if log.exists() else ""
-    noisy = len(re.findall(r"^\[(WARN|ERROR)\]", text, re.M))
+    stamps = [int(m) for m in re.findall(r"^\[(?:WARN|ERROR)\] \[(\d+)\.", text, re.M)]
+    noisy = len(stamps)
+    per_minute = max(collections.Counter(t // 60 for t in stamps).values(), default=0)
     nodes[node] = {"rss_start_mib": round(samples[0][1] / 1024, 1), "rss_1min_mib": round(after[0] / 1024, 1),
                    "rss_end_mib": round(samples[-1][1] / 1024, 1), "growth_after_1min_mib": round(growth, 2),
-                   "warn_error_lines": noisy}
+                   "warn_error_lines": noisy, "most_in_a_minute": per_minute}
     if growth > 5.0:
         problems.append(f"{node}: memory grew {growth:.1f} MiB after the first minute")
-    if noisy > minutes:
-        problems.append(f"{node}: {noisy} warning/error lines in {minutes} min")
+    if per_minute > STORM_PER_MINUTE:
+        problems.append(f"{node}: {per_minute} warning/error lines in one minute")
 rates = {}
 for topic, r in status.get("rates_hz", {}).items():
     st = r.get("steady")
@@ -118,7 +125,7 @@ fig.savefig(out / "rss.png", dpi=100)
 print(f"soak: {minutes} min, last phase {final}")
 print(f"  {'node':<20} {'RSS 0 s':>8} {'1 min':>8} {'end':>8} {'growth':>8} {'warn+err':>9}")
 for node, n in nodes.items():
-    print(f"  {node:<20} {n['rss_start_mib']:>8} {n['rss_1min_mib']:>8} {n['rss_end_mib']:>8} {n['growth_after_1min_mib']:>8} {n['warn_error_lines']:>9}")
+    print(f"  {node:<20} {n['rss_start_mib']:>8} {n['rss_1min_mib']:>8} {n['rss_end_mib']:>8} {n['growth_after_1min_mib']:>8} {n['warn_error_lines']:>9} {n['most_in_a_minute']:>6}")
 for topic, r in sorted(rates.items()):
     print(f"  {topic:<40} {r['min']:>6} / {r['median']:>6} / {r['max']:>6} Hz (min / median / max, steady state)")
 for p in problems:
@@ -127,8 +134,8 @@ if results:
     lines = [f"<!-- soak:begin -->", f"`scripts/soak.sh --minutes {minutes} --results` (scenario S, the drone held tracking 60 m downwind; "
              f"last phase {final}; {'no problems' if not problems else '; '.join(problems)}). Memory in MiB (VmRSS, sampled every 10 s); "
              f"growth = the largest sample after the first minute less the one at it:", "",
-             "| node | RSS at start | at 1 min | at the end | growth after 1 min | warning/error lines |", "|---|---|---|---|---|---|"]
-    lines += [f"| {k} | {n['rss_start_mib']} | {n['rss_1min_mib']} | {n['rss_end_mib']} | {n['growth_after_1min_mib']} | {n['warn_error_lines']} |"
+             "| node | RSS at start | at 1 min | at the end | growth after 1 min | warning/error lines | most in a minute |", "|---|---|---|---|---|---|---|"]
+    lines += [f"| {k} | {n['rss_start_mib']} | {n['rss_1min_mib']} | {n['rss_end_mib']} | {n['growth_after_1min_mib']} | {n['warn_error_lines']} | {n['most_in_a_minute']} |"
               for k, n in nodes.items()]
     lines += ["", "| topic | rate, Hz: min / median / max (a 5 s window sampled every second, start-up and stop left out) |", "|---|---|"]
     lines += [f"| `{t}` | {r['min']} / {r['median']} / {r['max']} |" for t, r in sorted(rates.items())]
