@@ -144,14 +144,61 @@ pub const PHOTO_METHOD: &str = "photo: the authors' method — a nadir photo fro
 /// How the observer decides what is smoke, as `report.json` names it.
 pub const COLUMN_METHOD: &str = "column density: cells of the top-down column density at or above the threshold, largest 8-connected region with holes filled";
 
+/// What a [`Summary`] is computed from, updated per sample: a run of any length costs the same
+/// memory (the soak's 30 minutes grew the simulator 5.6 MiB when every observer kept its samples).
+#[derive(Debug, Clone, Default)]
+struct Totals {
+    samples: usize,
+    inside: usize,
+    visible: usize,
+    /// (time, drone position) of the first and the last sample.
+    first: Option<(f64, [f64; 3])>,
+    last: Option<(f64, [f64; 3])>,
+    path_length_m: f64,
+    /// Sum, count and maximum of d_m over the samples that have it, and of d_c over the samples
+    /// outside with a plume in view.
+    dm: (f64, usize, Option<f64>),
+    dc: (f64, usize, Option<f64>),
+}
+
+impl Totals {
+    fn add(&mut self, s: &Sample) {
+        let horizontal = |a: [f64; 3], b: [f64; 3]| (b[0] - a[0]).hypot(b[1] - a[1]);
+        if let Some((_, p)) = self.last {
+            self.path_length_m += horizontal(p, s.drone_enu_m);
+        }
+        self.first.get_or_insert((s.t_s, s.drone_enu_m));
+        self.last = Some((s.t_s, s.drone_enu_m));
+        self.samples += 1;
+        self.inside += usize::from(s.inside);
+        self.visible += usize::from(s.plume_visible);
+        let acc = |a: &mut (f64, usize, Option<f64>), v: f64| {
+            a.0 += v;
+            a.1 += 1;
+            a.2 = Some(a.2.map_or(v, |m| m.max(v)));
+        };
+        if let Some(d) = s.d_m_m {
+            acc(&mut self.dm, d);
+        }
+        if let (true, false, Some(d)) = (s.plume_visible, s.inside, s.d_c_m) {
+            acc(&mut self.dc, d);
+        }
+    }
+}
+
 /// Accumulates observer samples over one tracking run: the observer of `params` and, sampled at
 /// the same instants on the same observer image, one more per `params.compare_thresholds_kgpm2`.
+/// Only this observer keeps its samples (the time series of `write_csv`, 5 Hz × ~130 B, about
+/// 2.3 MB an hour); the comparison and photo observers keep their totals.
 #[derive(Debug, Clone)]
 pub struct MetricsRun {
     scenario: String,
     controller: String,
     params: ObserverParams,
-    samples: Vec<Sample>,
+    totals: Totals,
+    /// Every sample (`None`: totals and the newest sample only).
+    samples: Option<Vec<Sample>>,
+    newest: Option<Sample>,
     next_due_s: Option<f64>,
     compare: Vec<MetricsRun>,
     /// The photo observer (made at the first sample, when the plume's frame is known) and its run.
@@ -180,7 +227,9 @@ impl MetricsRun {
             scenario: scenario.to_string(),
             controller: controller.to_string(),
             params,
-            samples: Vec::new(),
+            totals: Totals::default(),
+            samples: Some(Vec::new()),
+            newest: None,
             next_due_s: None,
             compare: Vec::new(),
             photo: None,
@@ -199,6 +248,7 @@ impl MetricsRun {
                     photo: PhotoParams { enabled: false, ..params.photo.clone() },
                     ..params.clone()
                 },
+                samples: None,
                 ..MetricsRun::new(scenario, controller)
             })
             .collect();
@@ -210,6 +260,7 @@ impl MetricsRun {
                     photo: PhotoParams { enabled: false, ..params.photo.clone() },
                     ..params.clone()
                 },
+                samples: None,
                 ..MetricsRun::new(scenario, controller)
             };
             Box::new(PhotoRun { observer: None, run, thresholds: Vec::new(), last: None })
@@ -236,12 +287,10 @@ impl MetricsRun {
     pub fn controller(&self) -> &str {
         &self.controller
     }
+    /// Every sample of this observer (empty for the comparison and photo observers, which keep
+    /// totals only).
     pub fn samples(&self) -> &[Sample] {
-        &self.samples
-    }
-    /// The sampled drone positions, ENU m (for `observer::plot_png`).
-    pub fn trajectory(&self) -> Vec<[f64; 3]> {
-        self.samples.iter().map(|s| s.drone_enu_m).collect()
+        self.samples.as_deref().unwrap_or_default()
     }
 
     /// Whether a sample is due at `t_s` at `rate_hz` (always for the first one).
@@ -300,42 +349,39 @@ impl MetricsRun {
             next = t_s + period; // after a gap, restart the schedule instead of bursting
         }
         self.next_due_s = Some(next);
-        self.samples.push(sample.clone());
+        self.totals.add(&sample);
+        if let Some(all) = self.samples.as_mut() {
+            all.push(sample.clone());
+        }
+        self.newest = Some(sample.clone());
         sample
     }
 
     /// The run's metrics so far.
     pub fn summary(&self) -> Summary {
-        let s = &self.samples;
-        let horizontal = |a: [f64; 3], b: [f64; 3]| (b[0] - a[0]).hypot(b[1] - a[1]);
-        let l_ref_m = match (s.first(), s.last()) {
-            (Some(a), Some(b)) => horizontal(a.drone_enu_m, b.drone_enu_m),
+        let t = &self.totals;
+        let l_ref_m = match (t.first, t.last) {
+            (Some((_, a)), Some((_, b))) => (b[0] - a[0]).hypot(b[1] - a[1]),
             _ => 0.0,
         };
-        let path_length_m = s.windows(2).map(|w| horizontal(w[0].drone_enu_m, w[1].drone_enu_m)).sum();
-        let dm: Vec<f64> = s.iter().filter_map(|x| x.d_m_m).collect();
-        let dc: Vec<f64> = s.iter().filter(|x| x.plume_visible && !x.inside).filter_map(|x| x.d_c_m).collect();
-        let inside = s.iter().filter(|x| x.inside).count();
-        let visible = s.iter().filter(|x| x.plume_visible).count();
-        let mean = |v: &[f64]| (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64);
-        let max = |v: &[f64]| v.iter().copied().reduce(f64::max);
+        let mean = |a: (f64, usize, Option<f64>)| (a.1 > 0).then(|| a.0 / a.1 as f64);
         // never outside with a plume in view: no excursion, both d_c metrics 0
-        let (mean_dc_m, max_dc_m) = if dc.is_empty() && visible > 0 { (Some(0.0), Some(0.0)) } else { (mean(&dc), max(&dc)) };
+        let (mean_dc_m, max_dc_m) = if t.dc.1 == 0 && t.visible > 0 { (Some(0.0), Some(0.0)) } else { (mean(t.dc), t.dc.2) };
         let pct = |v: Option<f64>| if l_ref_m >= MIN_L_REF_M { v.map(|v| 100.0 * v / l_ref_m) } else { None };
-        let (mean_dm_m, max_dm_m) = (mean(&dm), max(&dm));
+        let (mean_dm_m, max_dm_m) = (mean(t.dm), t.dm.2);
         Summary {
             scenario: self.scenario.clone(),
             controller: self.controller.clone(),
-            samples: s.len(),
-            samples_inside: inside,
-            samples_outside: visible - inside,
-            samples_without_plume: s.len() - visible,
-            duration_s: match (s.first(), s.last()) {
-                (Some(a), Some(b)) => b.t_s - a.t_s,
+            samples: t.samples,
+            samples_inside: t.inside,
+            samples_outside: t.visible - t.inside,
+            samples_without_plume: t.samples - t.visible,
+            duration_s: match (t.first, t.last) {
+                (Some((a, _)), Some((b, _))) => b - a,
                 _ => 0.0,
             },
             l_ref_m,
-            path_length_m,
+            path_length_m: t.path_length_m,
             mean_dm_m,
             max_dm_m,
             mean_dc_m,
@@ -344,13 +390,13 @@ impl MetricsRun {
             max_dm_pct: pct(max_dm_m),
             mean_dc_pct: pct(mean_dc_m),
             max_dc_pct: pct(max_dc_m),
-            t_r_pct: (!s.is_empty()).then(|| 100.0 * inside as f64 / s.len() as f64),
+            t_r_pct: (t.samples > 0).then(|| 100.0 * t.inside as f64 / t.samples as f64),
         }
     }
 
     /// `plume_msgs/TrackingMetrics` for the run so far, with the last sample as the current one.
     pub fn to_msg(&self, header: Header) -> TrackingMetrics {
-        self.summary().to_msg(header, self.samples.last())
+        self.summary().to_msg(header, self.newest.as_ref())
     }
 
     /// The run report: scenario, controller, the observer's parameters, the summary (metrics,
@@ -385,7 +431,7 @@ impl MetricsRun {
                 "description": PHOTO_METHOD,
                 "otsu_threshold_grey_mean": ph.mean_threshold(),
                 "rate_hz": ph.run.params.rate_hz,
-                "samples": ph.run.samples.len(),
+                "samples": ph.run.totals.samples,
                 "metrics": metrics(&ph.run.summary()),
             }));
         }
@@ -426,7 +472,7 @@ impl MetricsRun {
         let mut out = String::from(CSV_HEADER);
         out.push('\n');
         let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.3}"));
-        for s in &self.samples {
+        for s in self.samples() {
             let p = s.drone_enu_m;
             out.push_str(&format!(
                 "{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{},{},{},{},{},{},{}\n",
@@ -701,6 +747,27 @@ mod tests {
         assert_eq!(run.samples().len(), 50);
         assert!(run.samples().windows(2).all(|w| ((w[1].t_s - w[0].t_s) - 0.2).abs() < 1e-6));
         assert!(MetricsRun::with_params("S", "PID", ObserverParams { rate_hz: 0.0, ..ObserverParams::default() }).is_err());
+    }
+
+    #[test]
+    fn an_observer_without_its_samples_has_the_same_totals() {
+        let shape = band();
+        let mut run = MetricsRun::new("S", "PID");
+        let mut totals_only = MetricsRun { samples: None, ..MetricsRun::new("S", "PID") };
+        for k in 0..40 {
+            // up the band, every fourth sample 8 m to the side (outside, 3 m from the edge)
+            let x = if k % 4 == 3 { 8.0 } else { 0.0 };
+            for r in [&mut run, &mut totals_only] {
+                r.sample_shape(k as f64 * 0.2, [x, 80.0 - k as f64, 3.0], Some(&shape), frame());
+            }
+        }
+        assert_eq!((run.samples().len(), totals_only.samples().len()), (40, 0));
+        let s = run.summary();
+        assert_eq!(totals_only.summary(), s);
+        assert_eq!(totals_only.to_msg(Header::default()), run.to_msg(Header::default()));
+        assert_eq!((s.samples, s.samples_inside, s.samples_outside), (40, 30, 10));
+        assert!(close(s.mean_dc_m, 3.0, 0.5) && close(s.max_dc_m, 3.0, 0.5), "{:?} {:?}", s.mean_dc_m, s.max_dc_m);
+        assert!((s.duration_s - 7.8).abs() < 1e-9 && (s.l_ref_m - 8f64.hypot(39.0)).abs() < 1e-9);
     }
 
     fn fly(meander: bool, x_m: f64) -> MetricsRun {
