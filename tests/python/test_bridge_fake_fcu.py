@@ -652,6 +652,47 @@ def test_serial_link_over_a_pty(pty_pair, make_rig):
     rig.state(lambda s: s.armed, 3, "armed")
 
 
+def test_a_serial_device_that_goes_away_is_opened_again(make_rig, tmp_path):
+    """The flight controller's USB cable pulled and plugged back: the device (a pty here, under a
+    stable name as /dev/serial/by-id/ gives) vanishes and comes back under the same name, with a
+    new device behind it. The bridge reports the link lost and opens the name again by itself."""
+    name = tmp_path / "ttyFCU"
+    ptys = []
+
+    def plug_in(mode):
+        master, slave = pty.openpty()
+        tty.setraw(slave)
+        ptys.append((master, slave))
+        name.symlink_to(os.ttyname(slave))
+        fcu = FakeFCU("ardupilot", serial_fd=master).start()
+        fcu.set_mode_local(mode)
+        return fcu
+
+    fcu = plug_in("STABILIZE")
+    rig = make_rig(None, fcu_url=f"serial://{name}:115200")
+    rig.fcu = fcu
+    try:
+        assert rig.connected().mode == "STABILIZE"
+        fcu.stop()
+        master, slave = ptys.pop()
+        os.close(master)
+        os.close(slave)
+        name.unlink()
+        assert rig.proc.wait_for(f"serial device {name} lost", 5), rig.proc.text()[-2000:]
+        rig.state(lambda s: not s.connected, 5, "connected = false after conn.timeout (3 s)")
+        time.sleep(1.5)  # gone across at least one attempt to open it again
+        rig.fcu = fcu = plug_in("GUIDED")
+        assert rig.proc.wait_for(f"serial device {name} open again", 3), rig.proc.text()[-2000:]
+        rig.state(lambda s: s.connected and s.mode == "GUIDED", 5, "connected to the device plugged back in")
+        assert rig.call_arm(True) == (True, mav.MAV_RESULT_ACCEPTED)
+        assert fcu.armed
+    finally:
+        fcu.stop()
+        for master, slave in ptys:
+            os.close(master)
+            os.close(slave)
+
+
 def test_gcs_forward(make_rig):
     gcs = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     gcs.bind(("127.0.0.1", 0))

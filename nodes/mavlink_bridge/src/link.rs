@@ -8,7 +8,7 @@
 //! | `udp-b://`, `udp-pb://` | as UDP, sending to 255.255.255.255:port until a peer is heard (`udp-pb`: always) |
 //! | `tcp://host:port` | client; reconnects every [`RECONNECT_EVERY`] after a failure or a close |
 //! | `tcp-l://bind:port` | server; any number of clients, each with its own stream scanner; sends to all |
-//! | `serial://dev:baud`, bare `/dev/...:baud` | raw 8N1 at the baud rate (RTS/CTS with `serial-hwfc`) |
+//! | `serial://dev:baud`, bare `/dev/...:baud` | raw 8N1 at the baud rate (RTS/CTS with `serial-hwfc`); a device that fails (a USB adapter unplugged, a pty whose other end closed) is closed and opened again by its path every [`RECONNECT_EVERY`] until it is back |
 //!
 //! Streams (TCP, serial) are scanned with [`StreamScanner`], which skips a bogus start byte as
 //! soon as a complete valid frame follows it. Nothing here blocks: [`Link::recv`] takes what has
@@ -31,7 +31,8 @@ use crate::url::{Endpoint, HostPort};
 const MAX_DATAGRAM: usize = 65_536;
 /// Reads per [`Link::recv`] at most, so one flood cannot starve the node's loop.
 const MAX_READS_PER_RECV: usize = 1000;
-/// How long to wait after a failed or closed TCP client connection before trying again.
+/// How long to wait after a failed or closed TCP client connection, or a lost serial device,
+/// before trying again.
 pub const RECONNECT_EVERY: Duration = Duration::from_secs(1);
 /// Connect timeout of the TCP client.
 const CONNECT_TIMEOUT: Duration = Duration::from_secs(1);
@@ -74,7 +75,7 @@ pub struct LinkCounters {
     /// Messages not sent because MAVLink 1 cannot carry them (id > 255) or sign them.
     pub tx_not_encodable: u64,
     pub tx_errors: u64,
-    /// TCP connections made / accepted, and lost.
+    /// TCP connections made / accepted and lost; serial devices opened again and lost.
     pub connects: u64,
     pub disconnects: u64,
 }
@@ -83,7 +84,14 @@ enum Transport {
     Udp { sock: UdpSocket, remote: Option<SocketAddr>, learn: bool, broadcast: Option<(SocketAddr, bool)> },
     TcpClient { server: Vec<SocketAddr>, stream: Option<(TcpStream, StreamScanner)>, next_try: Instant },
     TcpServer { listener: TcpListener, clients: Vec<(TcpStream, SocketAddr, StreamScanner)> },
-    Serial { file: std::fs::File, scanner: StreamScanner },
+    Serial { device: SerialDevice, port: Option<(std::fs::File, StreamScanner)>, next_try: Instant },
+}
+
+/// What a serial link opens, and opens again after a loss.
+struct SerialDevice {
+    path: String,
+    baud: u32,
+    flow_control: bool,
 }
 
 #[derive(Debug, Default)]
@@ -149,8 +157,11 @@ impl Link {
                 Transport::TcpServer { listener, clients: Vec::new() }
             }
             Endpoint::Serial { path, baud, flow_control } => {
+                // At start a missing device is an error (a mistyped path fails at once); later
+                // losses are reopened.
                 let file = serial::open(path, *baud, *flow_control).map_err(|e| LinkError::Serial(path.clone(), e))?;
-                Transport::Serial { file, scanner: StreamScanner::new() }
+                let device = SerialDevice { path: path.clone(), baud: *baud, flow_control: *flow_control };
+                Transport::Serial { device, port: Some((file, StreamScanner::new())), next_try: Instant::now() }
             }
         };
         Ok(Link {
@@ -203,13 +214,14 @@ impl Link {
     }
 
     /// The descriptors to wait on for [`Link::recv`]: the socket, the TCP listener and its
-    /// clients, the serial port (none while a TCP client is not connected).
+    /// clients, the serial port (none while a TCP client is not connected or a serial device is
+    /// lost).
     pub fn fds(&self) -> Vec<RawFd> {
         match &self.transport {
             Transport::Udp { sock, .. } => vec![sock.as_raw_fd()],
             Transport::TcpClient { stream, .. } => stream.iter().map(|(s, _)| s.as_raw_fd()).collect(),
             Transport::TcpServer { listener, clients } => std::iter::once(listener.as_raw_fd()).chain(clients.iter().map(|(s, _, _)| s.as_raw_fd())).collect(),
-            Transport::Serial { file, .. } => vec![file.as_raw_fd()],
+            Transport::Serial { port, .. } => port.iter().map(|(f, _)| f.as_raw_fd()).collect(),
         }
     }
 
@@ -380,17 +392,38 @@ impl Link {
                 }
                 None
             }
-            // A tty opened with VMIN = 0 reads 0 bytes when nothing is waiting: not a close.
-            Transport::Serial { file, scanner } => match read_stream(file, &mut self.buf, scanner, &mut self.counters) {
-                StreamRead::Data(d) => Some((d, None)),
-                StreamRead::Idle | StreamRead::Closed => None,
-                StreamRead::Failed(e) => {
-                    if let Some(k) = self.logs.io.ready() {
-                        log::warn!("{name}: serial read failed: {e} ({k} more)");
+            Transport::Serial { device, port, next_try } => {
+                if port.is_none() {
+                    if Instant::now() < *next_try {
+                        return None;
                     }
-                    None
+                    *next_try = Instant::now() + RECONNECT_EVERY;
+                    match serial::open(&device.path, device.baud, device.flow_control) {
+                        Ok(f) => {
+                            log::info!("{name}: serial device {} open again", device.path);
+                            self.counters.connects += 1;
+                            *port = Some((f, StreamScanner::new()));
+                        }
+                        Err(e) => {
+                            if let Some(k) = self.logs.io.ready() {
+                                log::warn!("{name}: cannot open serial device {}: {e} (retrying every {:?}; {k} more)", device.path, RECONNECT_EVERY);
+                            }
+                            return None;
+                        }
+                    }
                 }
-            },
+                let (file, scanner) = port.as_mut()?;
+                // A tty opened with VMIN = 0 reads 0 bytes when nothing is waiting (and when hung
+                // up: then the next write fails, see `send_raw`): not a loss by itself.
+                match read_stream(file, &mut self.buf, scanner, &mut self.counters) {
+                    StreamRead::Data(d) => Some((d, None)),
+                    StreamRead::Idle | StreamRead::Closed => None,
+                    StreamRead::Failed(e) => {
+                        serial_lost(name, device, port, next_try, &mut self.counters, &format!("read failed: {e}"));
+                        None
+                    }
+                }
+            }
         }
     }
 
@@ -447,14 +480,25 @@ impl Link {
                 self.counters.disconnects += (before - clients.len()) as u64;
                 !clients.is_empty()
             }
-            Transport::Serial { file, .. } => match file.write_all(bytes) {
-                Ok(()) => true,
-                Err(e) => {
-                    if let Some(k) = self.logs.tx.ready() {
-                        log::warn!("{name}: serial write failed: {e} ({k} more)");
-                    }
-                    false
+            Transport::Serial { device, port, next_try } => match port {
+                None => {
+                    self.counters.tx_no_peer += 1;
+                    return false;
                 }
+                Some((file, _)) => match file.write_all(bytes) {
+                    Ok(()) => true,
+                    // output buffer full (a slow link, or flow control holding it): drop this frame
+                    Err(e) if matches!(e.kind(), ErrorKind::WouldBlock | ErrorKind::Interrupted) => {
+                        if let Some(k) = self.logs.tx.ready() {
+                            log::warn!("{name}: serial write failed: {e} ({k} more)");
+                        }
+                        false
+                    }
+                    Err(e) => {
+                        serial_lost(name, device, port, next_try, &mut self.counters, &format!("write failed: {e}"));
+                        false
+                    }
+                },
             },
         };
         if ok {
@@ -512,6 +556,14 @@ impl Link {
         let r = encode_command_ack(v, h, command, result, signer);
         self.send_encoded(r)
     }
+}
+
+/// A serial device that failed: closed, to be opened again by its path after [`RECONNECT_EVERY`].
+fn serial_lost(name: &str, device: &SerialDevice, port: &mut Option<(std::fs::File, StreamScanner)>, next_try: &mut Instant, c: &mut LinkCounters, why: &str) {
+    log::warn!("{name}: serial device {} lost ({why}); opening it again every {:?}", device.path, RECONNECT_EVERY);
+    c.disconnects += 1;
+    *port = None;
+    *next_try = Instant::now() + RECONNECT_EVERY;
 }
 
 enum StreamRead {
@@ -715,6 +767,62 @@ mod tests {
         assert_eq!(parse_frame(&got[0]).unwrap(), heartbeat());
         assert!(server.send(1, 1, &heartbeat()));
         assert_eq!(wait_frames(&mut client, 1).len(), 1);
+    }
+
+    /// A pty pair, the slave's path, and a symlink to it at `link` (as udev's /dev/serial/by-id/
+    /// names): the master end stands for the flight controller.
+    fn pty_at(link: &std::path::Path) -> std::fs::File {
+        // SAFETY: openpty writes the two descriptors and the slave's name into the buffers given.
+        let (m, path) = unsafe {
+            let (mut m, mut s) = (0, 0);
+            let mut name = [0 as libc::c_char; 128];
+            assert_eq!(libc::openpty(&mut m, &mut s, name.as_mut_ptr(), std::ptr::null(), std::ptr::null()), 0);
+            libc::close(s);
+            (std::fs::File::from_raw_fd(m), std::ffi::CStr::from_ptr(name.as_ptr()).to_string_lossy().into_owned())
+        };
+        let _ = std::fs::remove_file(link);
+        std::os::unix::fs::symlink(path, link).unwrap();
+        m
+    }
+
+    #[test]
+    fn a_serial_device_that_goes_away_is_opened_again_when_it_is_back() {
+        let dir = std::env::temp_dir().join(format!("plume-serial-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let link = dir.join("ttyFCU");
+        let mut fcu = pty_at(&link);
+        let mut l = open(&format!("serial://{}:57600", link.display()), VersionPolicy::V2);
+        fcu.write_all(&frame(MavlinkVersion::V2, &heartbeat())).unwrap();
+        assert_eq!(wait_frames(&mut l, 1).len(), 1);
+        // the device goes away: its other end closed, its name removed
+        drop(fcu);
+        std::fs::remove_file(&link).unwrap();
+        let end = Instant::now() + Duration::from_secs(2);
+        while l.counters().disconnects == 0 && Instant::now() < end {
+            l.recv();
+            l.send(1, 191, &heartbeat());
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert_eq!(l.counters().disconnects, 1, "the loss is seen");
+        assert!(l.fds().is_empty());
+        assert!(!l.send(1, 191, &heartbeat()), "nothing to send on while it is gone");
+        // it stays gone past a retry, then comes back under the same name
+        std::thread::sleep(RECONNECT_EVERY + Duration::from_millis(100));
+        assert!(l.recv().is_empty());
+        let mut fcu = pty_at(&link);
+        let end = Instant::now() + RECONNECT_EVERY * 3;
+        while l.counters().connects == 0 && Instant::now() < end {
+            l.recv();
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        assert_eq!(l.counters().connects, 1, "opened again");
+        fcu.write_all(&frame(MavlinkVersion::V2, &heartbeat())).unwrap();
+        assert_eq!(wait_frames(&mut l, 1).len(), 1);
+        assert!(l.send(1, 191, &heartbeat()));
+        let mut buf = [0u8; 64];
+        let n = fcu.read(&mut buf).unwrap();
+        assert_eq!(decode_datagram(&buf[..n]).frames.len(), 1);
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
