@@ -1,11 +1,23 @@
 """Faults in the real closed loop, in the private network namespace: plume_sim (airborne in
 LOITER, camera on) + mavlink_bridge + smoke_perception (the shipped model) + plume_controller +
-mission_supervisor, each a process with its params/ file; this test is the pilot (it switches
-to GUIDED over /mavros/set_mode) and watches supervisor/state, the setpoints on
-/mavros/setpoint_velocity/cmd_vel and the simulator's ground truth.
+mission_supervisor (+ smoke_flow for the full mission), each a process with its params/ file;
+this test is the pilot (it switches to GUIDED over /mavros/set_mode) and watches
+supervisor/state, the setpoints on /mavros/setpoint_velocity/cmd_vel and the simulator's ground
+truth.
 
+The kill matrix (every node but the simulator killed with SIGKILL mid-mission, then started
+again; scripts/kill_matrix.sh runs it several times and writes the reaction times into
+docs/results.md):
 - perception killed mid-run → HOLD within its 0.5 s staleness limit, zero-velocity setpoints,
   tracking again when it is back;
+- the controller killed → HOLD within the same limit (its commands are judged by age too),
+  zero-velocity setpoints, tracking again when it is back;
+- the supervisor killed → the bridge's setpoint watchdog sends the vehicle zero velocity within
+  its 0.5 s and the vehicle stops; a new supervisor takes the vehicle (still in GUIDED) back
+  into tracking;
+- the flow node killed in the flow survey → the survey holds (the supervisor goes on commanding,
+  no transition: without flow it would descend with the heading kept after survey.max_time_s);
+  with the node back the survey ends on a stable flow and the drone turns upwind;
 - the vehicle switched out of GUIDED → the setpoints stop; back in GUIDED → they resume;
 - the speed limit lowered in flight (set_parameters from Cyclone) → the next setpoints obey it; raising
   it past its start-up value is refused, and read-only parameters stay so;
@@ -13,6 +25,9 @@ to GUIDED over /mavros/set_mode) and watches supervisor/state, the setpoints on
   FAILSAFE when the hold lasts; with the link back the failsafe holds it at zero velocity
   (climbing if it sank below the minimum height).
 (Malformed masks and segments: tests/python/test_controller_node.py.) 127.0.0.1 only."""
+import json
+import os
+import re
 import signal
 import time
 
@@ -29,22 +44,43 @@ CYCLONE = {"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}
 P = ROOT / "params"
 
 
+def figures(node, **values):
+    """One row of the kill matrix: printed, and appended (JSON lines) to $PLUME_KILL_MATRIX_OUT
+    when set (scripts/kill_matrix.sh)."""
+    row = {"node": node, **values}
+    print("kill matrix:", json.dumps(row))
+    out = os.environ.get("PLUME_KILL_MATRIX_OUT")
+    if out:
+        with open(out, "a") as f:
+            f.write(json.dumps(row) + "\n")
+
+
+def speed_of(m):
+    v = m["velocity"]
+    return (v["x"] ** 2 + v["y"] ** 2 + v["z"] ** 2) ** 0.5
+
+
 class Graph:
-    def __init__(self, tmp_path):
+    def __init__(self, tmp_path, mission="tracking"):
         self.tmp = tmp_path
+        self.mission = mission
         self.sim_port, self.bridge_port = free_udp_port(), free_udp_port()
         self.procs = {}
         self.phase = None
 
     def launch(self):
+        # the full mission: launch_sim.sh --mission full's simulator settings (seed 1: drawn 38 m
+        # above the plume, as test_launch_sim.py's full mission)
+        full = ["-p", "seed:=1", "-p", "start.random:=true", "-p", "start.mode:=above", "-p", "render.smoke_texture:=0.5",
+                "-p", "render.smoke_texture_max_pitch_deg:=-45.0"] if self.mission == "full" else []
         self.start("plume_sim", "autopilot ready", "--params-file", P / "sim.yaml", "--params-file", P / "scenarios" / "S.yaml",
-                   "-p", "autopilot.airborne_mode:=LOITER", "-p", f"mavlink.bind:=127.0.0.1:{self.sim_port}")
+                   "-p", "autopilot.airborne_mode:=LOITER", "-p", f"mavlink.bind:=127.0.0.1:{self.sim_port}", *full)
         self.start_bridge()
         self.start_perception()
-        self.start("plume_controller", "commands at", "--params-file", P / "plume_controller.yaml")
-        # No end of the run by smoke lost or by a long hold, unless a test asks: faults only.
-        self.start("mission_supervisor", "setpoints at", "--params-file", P / "mission_supervisor.yaml", "-p", "autostart:=true",
-                   "-p", "smoke_lost_timeout_s:=600.0", "-p", "hold_timeout_s:=8.0")
+        if self.mission == "full":
+            self.start_flow()
+        self.start_controller()
+        self.start_supervisor()
         self.part = RosParticipant()
         self.state = self.part.subscriber("/supervisor/state", "plume_msgs/msg/MissionState", LATCHED)
         self.setpoints = self.part.subscriber("/mavros/setpoint_velocity/cmd_vel", "geometry_msgs/msg/TwistStamped", SENSOR)
@@ -64,13 +100,28 @@ class Graph:
                    "-p", f"fcu_url:=udp://127.0.0.1:{self.bridge_port}@127.0.0.1:{self.sim_port}")
 
     def start_perception(self):
-        self.start("smoke_perception", "mode Segment", "--params-file", P / "smoke_perception.yaml", "-p", "mode:=segment")
+        mode = "detect" if self.mission == "full" else "segment"
+        self.start("smoke_perception", f"mode {mode.title()}", "--params-file", P / "smoke_perception.yaml", "-p", f"mode:={mode}")
+
+    def start_flow(self):
+        self.start("smoke_flow", "pairs", "--params-file", P / "smoke_flow.yaml")
+
+    def start_controller(self):
+        self.start("plume_controller", "commands at", "--params-file", P / "plume_controller.yaml")
+
+    def start_supervisor(self):
+        # No end of the run by smoke lost or by a long hold, unless a test asks: faults only.
+        self.start("mission_supervisor", "setpoints at", "--params-file", P / "mission_supervisor.yaml", "-p", "autostart:=true",
+                   "-p", "smoke_lost_timeout_s:=600.0", "-p", "hold_timeout_s:=8.0", "-p", f"mission:={self.mission}")
 
     def kill(self, name):
+        """SIGKILL; returns the monotonic time it was sent."""
         p = self.procs.pop(name)
+        t = time.monotonic()
         p.p.send_signal(signal.SIGKILL)
         p.p.wait()
         p.out.close()
+        return t
 
     def set_mode(self, mode):
         assert wait_connected(15), self.logs()
@@ -91,6 +142,15 @@ class Graph:
             time.sleep(0.01)
         raise AssertionError(f"not {names} within {timeout_s} s (last {self.phase})\n{self.logs()}")
 
+    def phases_since_last_look(self):
+        """Every supervisor/state phase that arrived since the last look, without waiting."""
+        out = []
+        for s in self.state.take(N=64):
+            m = to_json("plume_msgs/msg/MissionState", s)
+            self.phase = (m["phase_name"], m["reason"])
+            out.append(m["phase_name"])
+        return out
+
     def collect(self, reader, type_name, seconds):
         out, end = [], time.monotonic() + seconds
         while time.monotonic() < end:
@@ -104,7 +164,7 @@ class Graph:
     def stop(self):
         """Stops every process (even when one misbehaves), then checks how each ended."""
         ended = []
-        for name in ["mission_supervisor", "plume_controller", "smoke_perception", "mavlink_bridge", "plume_sim"]:
+        for name in ["mission_supervisor", "plume_controller", "smoke_flow", "smoke_perception", "mavlink_bridge", "plume_sim"]:
             p = self.procs.pop(name, None)
             if p is not None:
                 ended.append((name, p.stop(), p.text()))
@@ -129,8 +189,7 @@ def graph(isolated_net, tmp_path):
 def test_perception_killed_holds_within_its_limit_and_resumes(graph):
     g = graph
     time.sleep(2.0)
-    killed = time.monotonic()
-    g.kill("smoke_perception")
+    killed = g.kill("smoke_perception")
     phase, reason, seen, _ = g.wait_phase(["HOLD"], 5)
     assert "perception stale" in reason, reason
     # Staleness is judged on the last frame's stamp (0.5 s); it was already some tens of ms old
@@ -140,9 +199,66 @@ def test_perception_killed_holds_within_its_limit_and_resumes(graph):
     held = g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 1.0)
     assert len(held) >= 15, len(held)
     assert all(m["twist"]["linear"] == {"x": 0.0, "y": 0.0, "z": 0.0} for _, m in held), held[-1]
+    restarted = time.monotonic()
     g.start_perception()
-    phase, reason, _, _ = g.wait_phase(["TRACKING", "SMOKE_LOST"], 10)
-    print(f"HOLD {seen - killed:.3f} s after the kill; back in {phase}: {reason}")
+    phase, reason, back, _ = g.wait_phase(["TRACKING", "SMOKE_LOST"], 10)
+    figures("smoke_perception", reaction="HOLD (perception stale)", reaction_s=round(seen - killed, 3),
+            after_restart=phase, recovered_s=round(back - restarted, 2))
+
+
+def test_controller_killed_holds_within_its_limit_and_resumes(graph):
+    g = graph
+    time.sleep(2.0)
+    killed = g.kill("plume_controller")
+    phase, reason, seen, _ = g.wait_phase(["HOLD"], 5)
+    # its commands are judged by age as the segments are: the segment fresh, the command not
+    m = re.search(r"smoke/segment stamp ([0-9.]+) s ago, last controller/cmd_vel ([0-9.]+) s ago", reason)
+    assert m and float(m.group(1)) < 0.5 <= float(m.group(2)), reason
+    assert seen - killed < 0.65, f"HOLD {seen - killed:.3f} s after the controller died"
+    g.setpoints.take(N=256)
+    held = g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 1.0)
+    assert len(held) >= 15, len(held)
+    assert all(m["twist"]["linear"] == {"x": 0.0, "y": 0.0, "z": 0.0} for _, m in held), held[-1]
+    restarted = time.monotonic()
+    g.start_controller()
+    phase, reason, back, _ = g.wait_phase(["TRACKING", "SMOKE_LOST"], 10)
+    assert len(g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 1.0)) >= 15
+    figures("plume_controller", reaction="HOLD (controller/cmd_vel stale)", reaction_s=round(seen - killed, 3),
+            after_restart=phase, recovered_s=round(back - restarted, 2))
+
+
+def test_supervisor_killed_the_bridge_stops_the_vehicle_and_a_new_one_takes_over(graph):
+    g = graph
+    time.sleep(2.0)
+    g.truth.take(N=256)
+    bridge = g.procs["mavlink_bridge"]
+    before = bridge.text().count("watchdog: no setpoint")
+    killed = g.kill("mission_supervisor")
+    # The bridge's setpoint watchdog (safety.timeout_s 0.5): one zero-velocity setpoint to the
+    # vehicle when the newest setpoint is 0.5 s old; the log line gives that age, the test sees the
+    # line within its 50 ms polling.
+    end = time.monotonic() + 3.0
+    while bridge.text().count("watchdog: no setpoint") == before and time.monotonic() < end:
+        time.sleep(0.005)
+    seen = time.monotonic()
+    lines = [ln for ln in bridge.text().splitlines() if "watchdog: no setpoint" in ln]
+    assert len(lines) > before, f"no watchdog trip within 3 s of the supervisor's death\n{bridge.text()[-2000:]}"
+    age_s = float(re.search(r"no setpoint for ([0-9.]+) s", lines[-1]).group(1))
+    assert age_s < 0.56, lines[-1]
+    assert seen - killed < 0.6, f"the watchdog tripped {seen - killed:.3f} s after the supervisor died"
+    # The vehicle stops: the autopilot holds the zero target (and zeroes it at GUID_TIMEOUT anyway).
+    truth = g.collect(g.truth, "plume_msgs/msg/SimGroundTruth", 4.0)
+    v = [speed_of(m) for _, m in truth]
+    assert len(v) > 20 and max(v[-5:]) < max(0.05, 0.1 * v[0]), f"still moving 4 s after the trip at {v[0]:.2f} m/s: {v[-5:]}"
+    # a new supervisor: the vehicle is still in GUIDED, so it tracks again
+    restarted = time.monotonic()
+    g.start_supervisor()
+    phase, _, back, _ = g.wait_phase(["TRACKING", "SMOKE_LOST"], 10)
+    g.setpoints.take(N=256)
+    moving = [m for _, m in g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 1.0) if m["twist"]["linear"]["y"] != 0.0]
+    assert len(moving) >= 15, f"{len(moving)} tracking setpoints in 1 s after the restart"
+    figures("mission_supervisor", reaction="bridge watchdog: zero velocity to the vehicle", reaction_s=round(seen - killed, 3),
+            last_setpoint_age_s=age_s, after_restart=phase, recovered_s=round(back - restarted, 2))
 
 
 def test_switched_out_of_guided_stops_the_commands(graph):
@@ -183,8 +299,8 @@ def test_link_cut_holds_the_vehicle_stops_then_failsafe(graph):
     g = graph
     time.sleep(2.0)
     g.truth.take(N=256)
-    cut, cut_wall = time.monotonic(), time.time()
-    g.kill("mavlink_bridge")
+    cut_wall = time.time()
+    cut = g.kill("mavlink_bridge")
     # No runaway: with no setpoints the autopilot zeroes a GUIDED velocity target after
     # GUID_TIMEOUT (3 s of simulated time); the vehicle then stops. Its velocity PID still holds
     # the I term that balanced the drag while tracking, so the speed overshoots through zero and
@@ -211,3 +327,42 @@ def test_link_cut_holds_the_vehicle_stops_then_failsafe(graph):
     # Zero velocity — or, below the minimum height, a climb at climb_mps and nothing else.
     assert len(back) >= 20 and all(m["twist"]["linear"] in ({"x": 0.0, "y": 0.0, "z": 0.0}, {"x": 0.0, "y": 0.0, "z": 0.5})
                                    for _, m in back[-10:]), back[-3:]
+    stopped = next((t for (t, m), v in zip(truth, speed) if v < max(0.05, 0.1 * speed[0])), None)
+    figures("mavlink_bridge", reaction="HOLD (link lost); the autopilot's GUID_TIMEOUT stops the vehicle",
+            reaction_s=round(held - cut_wall, 2), vehicle_stopped_s=stopped and round(stopped - cut, 2),
+            after_restart="FAILSAFE (held at zero velocity)")
+
+
+@pytest.fixture
+def full_graph(isolated_net, tmp_path):
+    g = Graph(tmp_path, mission="full")
+    try:
+        g.launch()
+        g.wait_phase(["WAIT_FOR_GUIDED"], 20)
+        g.set_mode("GUIDED")
+        g.wait_phase(["SEARCH", "FLOW_SURVEY"], 10)
+        yield g
+    finally:
+        g.stop()
+
+
+def test_flow_killed_in_the_survey_holds_it_and_the_survey_ends_when_the_node_is_back(full_graph):
+    g = full_graph
+    _, _, _, began = g.wait_phase(["FLOW_SURVEY"], 60)
+    time.sleep(1.0)
+    killed = g.kill("smoke_flow")
+    # without flow the survey cannot end on a stable direction: it holds (the supervisor keeps
+    # commanding, at 20 Hz) and makes no transition
+    g.setpoints.take(N=256)
+    g.phases_since_last_look()
+    during = g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 4.0)
+    assert len(during) >= 60, f"{len(during)} setpoints in 4 s of the survey without flow"
+    phases = g.phases_since_last_look()
+    assert phases and set(phases) == {"FLOW_SURVEY"}, f"{phases} while the flow node was dead (last {g.phase})"
+    restarted = time.monotonic()
+    g.start_flow()
+    # survey.max_time_s is 30 s from the survey's start: ending before that, on a stable flow
+    phase, reason, aligned, _ = g.wait_phase(["ALIGN_UPWIND", "DESCEND"], 29 - (time.time() - began))
+    assert phase == "ALIGN_UPWIND" and "turning upwind" in reason, (phase, reason)
+    figures("smoke_flow", reaction="FLOW_SURVEY holds (no transition; without flow: DESCEND with the heading kept after 30 s)",
+            reaction_s=None, held_s=round(restarted - killed, 1), after_restart=phase, recovered_s=round(aligned - restarted, 2))
