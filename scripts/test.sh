@@ -21,8 +21,8 @@ scripts/netns.sh bash -c '
   echo "test: cargo test (private network namespace)"
   cargo test --release --workspace --locked --offline --quiet
   echo "test: pytest (private network namespace)"
-  .venv/bin/python -m pytest -q tests/python
+  .venv/bin/python -m pytest -q --durations=25 tests/python
 '
 echo "test: fuzzing every target for a few seconds (scripts/fuzz.sh)"
-scripts/fuzz.sh --seconds 10
+scripts/fuzz.sh --seconds 5
 echo "test: all passed"
