@@ -43,13 +43,16 @@
       fine_yaw_rate_radps: 0.04  # within fine_within_rad of upwind
       fine_within_rad: 0.5
       tolerance_rad: 0.05
-    descend:                     # DESIGN §4, the authors' simulation values
-      guided_above_m: 15.0       # above: forward (ev - box_ev) * gain, left -eh * gain, and a lost box means REACQUIRE
+    descend:                     # DESIGN §4, the authors' simulation values, steering in metres (gain_per_m)
+      guided_above_m: 15.0       # above: the box steers, and a lost box means REACQUIRE
       steer_when_low: true       # below: the same while a box is seen (false: straight down, the authors' law)
       tracking_height_m: 6.5     # gimbal forward, perception segmenting, TRACKING
       descent_mps: 3.0
-      box_ev: 0.10               # box centre held at cy = 0.40
-      gain: 5.0
+      box_ev: 0.10               # box centre held at cy = 0.40 (not with gain_per_m while the box spans the image's height)
+      gain: 5.0                  # the authors' law: forward (ev - box_ev) * gain, left -eh * gain (m/s per image fraction)
+      gain_per_m: 1.0            # > 0: the box's offset on the ground (image error x footprint at the height) at this m/s per m, instead of gain
+      camera_hfov_deg: 75.0      # the gimbal camera's fields of view (the simulator's: 640x480, fx = fy = 417 px)
+      camera_vfov_deg: 59.8
       box_lost_s: 1.0            # REACQUIRE when no box this long (above guided_above_m)
     reacquire:
       climb_mps: 1.5

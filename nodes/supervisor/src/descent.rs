@@ -162,12 +162,29 @@ pub fn centre_on_box(b: &PlumeBox, gain: f64) -> [f64; 3] {
 /// the newest fresh box: above `guided_above_m` the box steers (forward = (ev − box_ev)·gain,
 /// left = −eh·gain: the box is held near the top-centre of the frame); below it the box steers
 /// too with `steer_when_low`, else the vehicle goes straight down; without a box, straight down.
+/// With `gain_per_m` > 0 the image errors are first turned into metres on the ground at
+/// `height_m` (the footprint of the camera looking straight down) and steer at `gain_per_m`.
 pub fn descent_velocity(b: Option<&PlumeBox>, height_m: f64, p: &DescendParams) -> [f64; 3] {
+    let (kf, kl) = if p.gain_per_m > 0.0 {
+        let across = |fov_deg: f64| 2.0 * height_m.max(0.0) * (fov_deg.to_radians() / 2.0).tan();
+        (p.gain_per_m * across(p.camera_vfov_deg), p.gain_per_m * across(p.camera_hfov_deg))
+    } else {
+        (p.gain, p.gain)
+    };
     match b {
-        Some(b) if height_m > p.guided_above_m || p.steer_when_low => [(b.ev() - p.box_ev) * p.gain, -b.eh() * p.gain, -p.descent_mps],
+        Some(b) if height_m > p.guided_above_m || p.steer_when_low => {
+            // A box from the top of the image to its bottom (the plume crosses the whole view)
+            // has no along-wind place to hold: the metric law then does not move forward.
+            let spans = b.cy - b.h / 2.0 <= SPAN_EDGE && b.cy + b.h / 2.0 >= 1.0 - SPAN_EDGE;
+            let forward = if p.gain_per_m > 0.0 && spans { 0.0 } else { (b.ev() - p.box_ev) * kf };
+            [forward, -b.eh() * kl, -p.descent_mps]
+        }
         _ => [0.0, 0.0, -p.descent_mps],
     }
 }
+
+/// A box edge within this fraction of the image's edge touches it.
+const SPAN_EDGE: f64 = 0.02;
 
 #[cfg(test)]
 mod tests {
@@ -285,8 +302,17 @@ mod tests {
 
     #[test]
     fn the_descent_steers_by_the_box_above_its_height_and_goes_straight_down_below() {
-        let mut p =
-            DescendParams { guided_above_m: 15.0, steer_when_low: false, tracking_height_m: 6.5, descent_mps: 3.0, box_ev: 0.10, gain: 5.0, box_lost_s: 1.0 };
+        let mut p = DescendParams {
+            guided_above_m: 15.0,
+            steer_when_low: false,
+            tracking_height_m: 6.5,
+            descent_mps: 3.0,
+            box_ev: 0.10,
+            gain: 5.0,
+            gain_per_m: 0.0,
+            box_lost_s: 1.0,
+            ..DescendParams::default()
+        };
         let held = PlumeBox { cx: 0.5, cy: 0.4, w: 0.3, h: 0.3, score: 0.9, stamp_ns: 0 };
         let v = descent_velocity(Some(&held), 30.0, &p);
         assert!(v[0].abs() < 1e-12 && v[1].abs() < 1e-12 && v[2] == -3.0, "the box where it is held: down only, {v:?}");
@@ -301,5 +327,29 @@ mod tests {
         let c = centre_on_box(&ahead_right, 5.0);
         assert!((c[0] - 1.5).abs() < 1e-9 && (c[1] + 1.0).abs() < 1e-9 && c[2] == 0.0, "toward the box, height kept: {c:?}");
         assert_eq!(centre_on_box(&PlumeBox { cx: 0.5, cy: 0.5, ..held }, 5.0), [0.0, 0.0, 0.0]);
+    }
+
+    #[test]
+    fn in_metres_the_same_offset_on_the_ground_steers_the_same_at_any_height() {
+        let p = DescendParams { gain_per_m: 0.5, camera_hfov_deg: 90.0, camera_vfov_deg: 90.0, ..DescendParams::default() };
+        // 90° fields of view: the footprint is 2·h across, so eh = 0.1 is 0.2·h metres off
+        let right = PlumeBox { cx: 0.6, cy: 0.4, w: 0.2, h: 0.3, score: 0.9, stamp_ns: 0 };
+        for (h, metres) in [(40.0, 8.0), (10.0, 2.0)] {
+            let v = descent_velocity(Some(&right), h, &p);
+            assert!((v[1] + 0.5 * metres).abs() < 1e-9 && v[0].abs() < 1e-9 && v[2] == -3.0, "{h} m up: {v:?}");
+            let off = PlumeBox { cx: 0.5 + metres / (2.0 * h), ..right };
+            assert!((descent_velocity(Some(&off), h, &p)[1] + 0.5 * metres).abs() < 1e-9, "{metres} m off at {h} m up");
+        }
+        // ahead: forward by the ground distance from where the box is held (cy 0.40)
+        let ahead = PlumeBox { cx: 0.5, cy: 0.2, ..right };
+        assert!((descent_velocity(Some(&ahead), 20.0, &p)[0] - 0.5 * 0.2 * 40.0).abs() < 1e-9);
+        // a box from the top of the image to its bottom: no along-wind place to hold, no forward
+        let across = PlumeBox { cx: 0.6, cy: 0.5, w: 0.2, h: 1.0, ..right };
+        let v = descent_velocity(Some(&across), 20.0, &p);
+        assert!(v[0] == 0.0 && (v[1] + 0.5 * 0.1 * 40.0).abs() < 1e-9, "{v:?}");
+        // the authors' law holds it at cy 0.40 even then (backward at 0.1·gain)
+        let authors = DescendParams { gain_per_m: 0.0, ..p };
+        assert!((descent_velocity(Some(&across), 20.0, &authors)[0] + 0.5).abs() < 1e-9);
+        assert_eq!(descent_velocity(None, 20.0, &p), [0.0, 0.0, -3.0]);
     }
 }

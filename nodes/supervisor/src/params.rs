@@ -153,15 +153,36 @@ pub struct DescendParams {
     pub descent_mps: f64,
     /// The box's centre is held at this vertical error (ev = 0.5 − cy; 0.10: cy = 0.40).
     pub box_ev: f64,
-    /// m/s per unit of image error, forward and lateral.
+    /// m/s per unit of image error, forward and lateral (the authors' law; used while
+    /// `gain_per_m` is 0).
     pub gain: f64,
+    /// When > 0, the box steers by its offset on the ground instead (1/s: m/s per metre): the
+    /// image error times the camera's footprint at the height (`camera_hfov_deg`,
+    /// `camera_vfov_deg`, looking straight down), so the same metres off give the same speed
+    /// at 50 m as at 10 m. Measured in docs/results.md ("Full mission").
+    pub gain_per_m: f64,
+    /// The gimbal camera's fields of view, degrees (the simulator's and the authors' camera:
+    /// 640x480 at fx = fy = 417 px).
+    pub camera_hfov_deg: f64,
+    pub camera_vfov_deg: f64,
     /// REACQUIRE when no box was seen for this long above `guided_above_m`, s.
     pub box_lost_s: f64,
 }
 
 impl Default for DescendParams {
     fn default() -> Self {
-        DescendParams { guided_above_m: 15.0, steer_when_low: true, tracking_height_m: 6.5, descent_mps: 3.0, box_ev: 0.10, gain: 5.0, box_lost_s: 1.0 }
+        DescendParams {
+            guided_above_m: 15.0,
+            steer_when_low: true,
+            tracking_height_m: 6.5,
+            descent_mps: 3.0,
+            box_ev: 0.10,
+            gain: 5.0,
+            gain_per_m: 1.0,
+            camera_hfov_deg: 75.0,
+            camera_vfov_deg: 59.8,
+            box_lost_s: 1.0,
+        }
     }
 }
 
@@ -271,6 +292,9 @@ impl NodeParams for SupervisorParams {
             ParamSpec::new("descend.descent_mps", "descent speed").double_range(0.0, 10.0),
             ParamSpec::new("descend.box_ev", "vertical image error the box is held at").double_range(-0.5, 0.5),
             ParamSpec::new("descend.gain", "m/s per unit image error").double_range(0.0, 50.0),
+            ParamSpec::new("descend.gain_per_m", "when > 0: m/s per metre of the box's offset on the ground, instead of gain").double_range(0.0, 10.0),
+            ParamSpec::new("descend.camera_hfov_deg", "the gimbal camera's horizontal field of view").double_range(1.0, 179.0),
+            ParamSpec::new("descend.camera_vfov_deg", "the gimbal camera's vertical field of view").double_range(1.0, 179.0),
             time("descend.box_lost_s", "reacquire when no box was seen for this long"),
             ParamSpec::new("reacquire.climb_mps", "climb rate while reacquiring").double_range(0.0, 10.0),
             ParamSpec::new("reacquire.max_climb_m", "hold when this much climbing did not bring the box back").double_range(0.0, 500.0),
