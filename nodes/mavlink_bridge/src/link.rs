@@ -413,11 +413,17 @@ impl Link {
                     }
                 }
                 let (file, scanner) = port.as_mut()?;
-                // A tty opened with VMIN = 0 reads 0 bytes when nothing is waiting (and when hung
-                // up: then the next write fails, see `send_raw`): not a loss by itself.
+                // A tty opened with VMIN = 0 reads 0 bytes when nothing is waiting, and also when
+                // it was hung up (a USB adapter unplugged): poll tells the two apart.
                 match read_stream(file, &mut self.buf, scanner, &mut self.counters) {
                     StreamRead::Data(d) => Some((d, None)),
-                    StreamRead::Idle | StreamRead::Closed => None,
+                    StreamRead::Idle => None,
+                    StreamRead::Closed => {
+                        if serial::hung_up(file) {
+                            serial_lost(name, device, port, next_try, &mut self.counters, "hung up");
+                        }
+                        None
+                    }
                     StreamRead::Failed(e) => {
                         serial_lost(name, device, port, next_try, &mut self.counters, &format!("read failed: {e}"));
                         None
@@ -619,6 +625,14 @@ mod serial {
         })
     }
 
+    /// Whether the tty reports a hang-up or an error (POLLHUP / POLLERR), without waiting.
+    pub fn hung_up(file: &File) -> bool {
+        let mut p = libc::pollfd { fd: file.as_raw_fd(), events: libc::POLLIN, revents: 0 };
+        // SAFETY: one valid pollfd for an open descriptor, a zero timeout.
+        let n = unsafe { libc::poll(&mut p, 1, 0) };
+        n > 0 && p.revents & (libc::POLLHUP | libc::POLLERR | libc::POLLNVAL) != 0
+    }
+
     pub fn open(path: &str, baud: u32, flow_control: bool) -> Result<File, String> {
         let sp = speed(baud).ok_or_else(|| format!("baud rate {baud} is not one termios supports (e.g. 57600, 115200, 921600)"))?;
         let file = OpenOptions::new().read(true).write(true).custom_flags(libc::O_NOCTTY | libc::O_NONBLOCK).open(path).map_err(|e| e.to_string())?;
@@ -800,10 +814,9 @@ mod tests {
         let end = Instant::now() + Duration::from_secs(2);
         while l.counters().disconnects == 0 && Instant::now() < end {
             l.recv();
-            l.send(1, 191, &heartbeat());
             std::thread::sleep(Duration::from_millis(20));
         }
-        assert_eq!(l.counters().disconnects, 1, "the loss is seen");
+        assert_eq!(l.counters().disconnects, 1, "the loss is seen on reading alone");
         assert!(l.fds().is_empty());
         assert!(!l.send(1, 191, &heartbeat()), "nothing to send on while it is gone");
         // it stays gone past a retry, then comes back under the same name

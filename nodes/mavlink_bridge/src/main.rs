@@ -334,6 +334,8 @@ fn diagnostics_status(a: &mut App, fqn: &str, name: &str, now: Time) -> Vec<Diag
                 diagnostics::kv("not sent: no peer", c.tx_no_peer.to_string()),
                 diagnostics::kv("not sent: not encodable", c.tx_not_encodable.to_string()),
                 diagnostics::kv("send errors", c.tx_errors.to_string()),
+                diagnostics::kv("connects", c.connects.to_string()),
+                diagnostics::kv("disconnects", c.disconnects.to_string()),
                 diagnostics::kv("signing", l.signing().to_string()),
                 diagnostics::kv("sending MAVLink 2", (l.tx_version() == mavlink::MavlinkVersion::V2).to_string()),
             ],
