@@ -69,15 +69,12 @@ proptest! {
     }
 
     /// Every strict prefix of a valid message is refused with an error (never a panic, never a
-    /// value), except where the cut falls in trailing padding that decoding does not need.
+    /// value: the encoding has no end padding, so every byte is needed).
     #[test]
     fn truncated_bytes_are_an_error_not_a_panic((t, v) in typed_value(), cut in any::<prop::sample::Index>()) {
         let bytes = cdr_from_json(t, &v).map_err(|e| TestCaseError::fail(format!("{t}: {e}")))?;
         let n = cut.index(bytes.len());
-        if let Ok(back) = json_from_cdr(t, &bytes[..n]) {
-            // only a cut after the last field's bytes (CDR pads the end to 4) can decode, and then to the same value
-            prop_assert!(bytes.len() - n < 4, "{}: {} of {} bytes decoded to {}", t, n, bytes.len(), back);
-            prop_assert_eq!(back, v);
-        }
+        let r = json_from_cdr(t, &bytes[..n]);
+        prop_assert!(r.is_err(), "{}: {} of {} bytes decoded to {:?}", t, n, bytes.len(), r.ok());
     }
 }

@@ -73,6 +73,8 @@ proptest! {
         // newest accepted or rejected setpoint time (on the good clock), and whether it was rejected
         let mut last_sp: Option<(f64, bool)> = None;
         let mut tripped_since_sp = false;
+        // a setpoint came and its stream has not yet timed out (the model of the guard's stream)
+        let mut live = false;
         for ev in events {
             match ev {
                 Ev::Setpoint { dt_s, linear, wz } => {
@@ -84,6 +86,7 @@ proptest! {
                     }
                     last_sp = Some((now, r.is_err()));
                     tripped_since_sp = false;
+                    live = true;
                 }
                 Ev::BadTime { t_s, tick } => {
                     if tick {
@@ -94,7 +97,17 @@ proptest! {
                 }
                 Ev::Tick { dt_s, guided } => {
                     now += dt_s;
-                    let Some(out) = g.tick(now, guided) else { continue };
+                    let out = g.tick(now, guided);
+                    // a stream past its timeout ends now: with the one zero in GUIDED, silently outside
+                    let timed_out = live && last_sp.is_some_and(|(t, _)| now - t >= p.timeout_s);
+                    if timed_out {
+                        live = false;
+                        prop_assert_eq!(out.map(|o| o.kind), guided.then_some(OutputKind::WatchdogZero), "a stream timing out (guided {})", guided);
+                    }
+                    if !live && !timed_out {
+                        prop_assert!(out.is_none(), "output without a live stream: {:?}", out);
+                    }
+                    let Some(out) = out else { continue };
                     let s = out.setpoint;
                     prop_assert!([s.vx, s.vy, s.vz, s.yaw_rate].iter().all(|x| x.is_finite()), "non-finite output {:?}", s);
                     prop_assert!(s.vx.hypot(s.vy) <= p.max_horizontal_mps + eps, "horizontal {} > {}", s.vx.hypot(s.vy), p.max_horizontal_mps);
