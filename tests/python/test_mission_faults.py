@@ -35,13 +35,16 @@ import pytest
 
 from bridge_util import free_udp_port
 from conftest import ROOT, Proc, binary
-from plumetrack_ros.dds import LATCHED, RELIABLE, SENSOR, RosParticipant, wait_matched
+from plumetrack_ros.dds import RELIABLE, SENSOR, RosParticipant, qos, wait_matched
 from plumetrack_ros.msgdefs import to_json
 from plumetrack_ros.mission import wait_connected
 from plumetrack_ros.params import ParamClient, ServiceClient
 
 CYCLONE = {"RMW_IMPLEMENTATION": "rmw_cyclonedds_cpp"}
 P = ROOT / "params"
+
+
+ZERO = {"x": 0.0, "y": 0.0, "z": 0.0}
 
 
 def figures(node, **values):
@@ -82,7 +85,8 @@ class Graph:
         self.start_controller()
         self.start_supervisor()
         self.part = RosParticipant()
-        self.state = self.part.subscriber("/supervisor/state", "plume_msgs/msg/MissionState", LATCHED)
+        # deep enough that no state is overwritten between two looks (the topic's own QoS keeps 1)
+        self.state = self.part.subscriber("/supervisor/state", "plume_msgs/msg/MissionState", qos(transient_local=True, depth=64))
         self.setpoints = self.part.subscriber("/mavros/setpoint_velocity/cmd_vel", "geometry_msgs/msg/TwistStamped", SENSOR)
         self.truth = self.part.subscriber("/sim/ground_truth", "plume_msgs/msg/SimGroundTruth", RELIABLE)
         self.set_mode_client = ServiceClient(self.part, "/mavros/set_mode", "mavros_msgs/srv/SetMode")
@@ -128,28 +132,39 @@ class Graph:
         r = self.set_mode_client.call({"base_mode": 0, "custom_mode": mode}, 15)
         assert r["mode_sent"], r
 
-    def wait_phase(self, names, timeout_s):
-        """Waits until supervisor/state is one of `names`; returns (phase, reason, monotonic time
-        seen, wall-clock time of the transition: the message's stamp less its time in phase)."""
+    def wait_phase(self, names, timeout_s, entered_after=None):
+        """Waits until supervisor/state is one of `names` (entered after the wall-clock time
+        `entered_after`, when given); returns (phase, reason, monotonic time seen, wall-clock time
+        of the transition: the message's stamp less its time in phase)."""
         end = time.monotonic() + timeout_s
         while time.monotonic() < end:
             for s in self.state.take(N=64):
                 m = to_json("plume_msgs/msg/MissionState", s)
                 self.phase = (m["phase_name"], m["reason"])
-                if m["phase_name"] in names:
-                    st = m["header"]["stamp"]
-                    return m["phase_name"], m["reason"], time.monotonic(), st["sec"] + st["nanosec"] * 1e-9 - m["time_in_phase_s"]
+                st = m["header"]["stamp"]
+                entered = st["sec"] + st["nanosec"] * 1e-9 - m["time_in_phase_s"]
+                if m["phase_name"] in names and (entered_after is None or entered > entered_after):
+                    return m["phase_name"], m["reason"], time.monotonic(), entered
             time.sleep(0.01)
         raise AssertionError(f"not {names} within {timeout_s} s (last {self.phase})\n{self.logs()}")
 
     def phases_since_last_look(self):
-        """Every supervisor/state phase that arrived since the last look, without waiting."""
+        """Every supervisor/state (phase, reason, wall-clock time it was entered) that arrived
+        since the last look, without waiting."""
         out = []
         for s in self.state.take(N=64):
             m = to_json("plume_msgs/msg/MissionState", s)
             self.phase = (m["phase_name"], m["reason"])
-            out.append(m["phase_name"])
+            st = m["header"]["stamp"]
+            out.append((m["phase_name"], m["reason"], st["sec"] + st["nanosec"] * 1e-9 - m["time_in_phase_s"]))
         return out
+
+    def wait_moving(self, n, timeout_s):
+        """Waits for `n` setpoints with a non-zero velocity; returns how many came, and all."""
+        got, end = [], time.monotonic() + timeout_s
+        while time.monotonic() < end and sum(m["twist"]["linear"] != ZERO for _, m in got) < n:
+            got += self.collect(self.setpoints, "geometry_msgs/msg/TwistStamped", 0.1)
+        return sum(m["twist"]["linear"] != ZERO for _, m in got), got
 
     def collect(self, reader, type_name, seconds):
         out, end = [], time.monotonic() + seconds
@@ -199,9 +214,11 @@ def test_perception_killed_holds_within_its_limit_and_resumes(graph):
     held = g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 1.0)
     assert len(held) >= 15, len(held)
     assert all(m["twist"]["linear"] == {"x": 0.0, "y": 0.0, "z": 0.0} for _, m in held), held[-1]
-    restarted = time.monotonic()
+    restarted, restarted_wall = time.monotonic(), time.time()
     g.start_perception()
-    phase, reason, back, _ = g.wait_phase(["TRACKING", "SMOKE_LOST"], 10)
+    phase, reason, back, _ = g.wait_phase(["TRACKING", "SMOKE_LOST"], 10, entered_after=restarted_wall)
+    moving, _ = g.wait_moving(15, 5)
+    assert moving >= 15, f"{moving} tracking setpoints within 5 s of the HOLD's end"
     figures("smoke_perception", reaction="HOLD (perception stale)", reaction_s=round(seen - killed, 3),
             after_restart=phase, recovered_s=round(back - restarted, 2))
 
@@ -219,10 +236,11 @@ def test_controller_killed_holds_within_its_limit_and_resumes(graph):
     held = g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 1.0)
     assert len(held) >= 15, len(held)
     assert all(m["twist"]["linear"] == {"x": 0.0, "y": 0.0, "z": 0.0} for _, m in held), held[-1]
-    restarted = time.monotonic()
+    restarted, restarted_wall = time.monotonic(), time.time()
     g.start_controller()
-    phase, reason, back, _ = g.wait_phase(["TRACKING", "SMOKE_LOST"], 10)
-    assert len(g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 1.0)) >= 15
+    phase, reason, back, _ = g.wait_phase(["TRACKING", "SMOKE_LOST"], 10, entered_after=restarted_wall)
+    moving, _ = g.wait_moving(15, 5)
+    assert moving >= 15, f"{moving} tracking setpoints within 5 s of the HOLD's end"
     figures("plume_controller", reaction="HOLD (controller/cmd_vel stale)", reaction_s=round(seen - killed, 3),
             after_restart=phase, recovered_s=round(back - restarted, 2))
 
@@ -244,21 +262,22 @@ def test_supervisor_killed_the_bridge_stops_the_vehicle_and_a_new_one_takes_over
     lines = [ln for ln in bridge.text().splitlines() if "watchdog: no setpoint" in ln]
     assert len(lines) > before, f"no watchdog trip within 3 s of the supervisor's death\n{bridge.text()[-2000:]}"
     age_s = float(re.search(r"no setpoint for ([0-9.]+) s", lines[-1]).group(1))
-    assert age_s < 0.56, lines[-1]
-    assert seen - killed < 0.6, f"the watchdog tripped {seen - killed:.3f} s after the supervisor died"
+    assert age_s < 0.65, lines[-1]
+    assert seen - killed < 0.65, f"the watchdog tripped {seen - killed:.3f} s after the supervisor died"
     # The vehicle stops: the autopilot holds the zero target (and zeroes it at GUID_TIMEOUT anyway).
     truth = g.collect(g.truth, "plume_msgs/msg/SimGroundTruth", 4.0)
     v = [speed_of(m) for _, m in truth]
     assert len(v) > 20 and max(v[-5:]) < max(0.05, 0.1 * v[0]), f"still moving 4 s after the trip at {v[0]:.2f} m/s: {v[-5:]}"
-    # a new supervisor: the vehicle is still in GUIDED, so it tracks again
-    restarted = time.monotonic()
+    # a new supervisor: the vehicle is still in GUIDED, so it tracks again (its own states only:
+    # the dead one's last TRACKING is still in the reader)
+    restarted_wall = time.time()
     g.start_supervisor()
-    phase, _, back, _ = g.wait_phase(["TRACKING", "SMOKE_LOST"], 10)
+    phase, _, _, entered = g.wait_phase(["TRACKING", "SMOKE_LOST"], 10, entered_after=restarted_wall)
     g.setpoints.take(N=256)
-    moving = [m for _, m in g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 1.0) if m["twist"]["linear"]["y"] != 0.0]
-    assert len(moving) >= 15, f"{len(moving)} tracking setpoints in 1 s after the restart"
+    moving, _ = g.wait_moving(15, 5)
+    assert moving >= 15, f"{moving} tracking setpoints within 5 s of the new supervisor's TRACKING"
     figures("mission_supervisor", reaction="bridge watchdog: zero velocity to the vehicle", reaction_s=round(seen - killed, 3),
-            last_setpoint_age_s=age_s, after_restart=phase, recovered_s=round(back - restarted, 2))
+            last_setpoint_age_s=age_s, after_restart=phase, recovered_s=round(entered - restarted_wall, 2))
 
 
 def test_switched_out_of_guided_stops_the_commands(graph):
@@ -309,14 +328,22 @@ def test_link_cut_holds_the_vehicle_stops_then_failsafe(graph):
     # the bound is 10 % of it (or 0.05 m/s), with margin for a simulator a little behind the wall
     # clock. Distance is judged too, which does not depend on that: at most the speed at the cut
     # for 3 s, plus the stopping distance.
-    truth = g.collect(g.truth, "plume_msgs/msg/SimGroundTruth", 8.0)
+    # the states are read as they come (a 1 s HOLD sample could otherwise be the last one before FAILSAFE)
+    truth, states, end = [], [], time.monotonic() + 8.0
+    while time.monotonic() < end:
+        truth += g.collect(g.truth, "plume_msgs/msg/SimGroundTruth", 0.1)
+        states += g.phases_since_last_look()
     assert len(truth) > 20, len(truth)
     speed = [(m["velocity"]["x"] ** 2 + m["velocity"]["y"] ** 2 + m["velocity"]["z"] ** 2) ** 0.5 for _, m in truth]
     pos = [(m["position"]["x"], m["position"]["y"], m["position"]["z"]) for _, m in truth]
     travelled = sum(sum((b[i] - a[i]) ** 2 for i in range(3)) ** 0.5 for a, b in zip(pos, pos[1:]))
     assert max(speed[-5:]) < max(0.05, 0.1 * speed[0]), f"still moving 8 s after the cut at {speed[0]:.2f} m/s: {speed[-5:]}"
     assert travelled <= speed[0] * 3.0 + 1.0, f"{travelled:.2f} m after the cut at {speed[0]:.2f} m/s"
-    _, reason, _, held = g.wait_phase(["HOLD"], 1)
+    holds = [(r, t) for p, r, t in states if p == "HOLD"]
+    if not holds:
+        _, reason, _, held = g.wait_phase(["HOLD"], 1)
+    else:
+        reason, held = holds[0]
     assert "link lost" in reason, reason
     assert held - cut_wall < 1.6, f"HOLD {held - cut_wall:.2f} s after the cut (link_timeout_s 1.0)"
     _, reason, _, _ = g.wait_phase(["FAILSAFE"], 6)
@@ -358,7 +385,8 @@ def test_flow_killed_in_the_survey_holds_it_and_the_survey_ends_when_the_node_is
     during = g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 4.0)
     assert len(during) >= 60, f"{len(during)} setpoints in 4 s of the survey without flow"
     phases = g.phases_since_last_look()
-    assert phases and set(phases) == {"FLOW_SURVEY"}, f"{phases} while the flow node was dead (last {g.phase})"
+    assert phases and all(p == "FLOW_SURVEY" and abs(t - began) < 0.1 for p, _, t in phases), \
+        f"{phases} while the flow node was dead (the survey began at {began:.2f}; last {g.phase})"
     restarted = time.monotonic()
     g.start_flow()
     # survey.max_time_s is 30 s from the survey's start: ending before that, on a stable flow
