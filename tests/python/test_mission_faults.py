@@ -159,6 +159,24 @@ class Graph:
             out.append((m["phase_name"], m["reason"], st["sec"] + st["nanosec"] * 1e-9 - m["time_in_phase_s"]))
         return out
 
+    def assert_holding(self):
+        """A second of HOLD's zero-velocity setpoints at the stream rate."""
+        self.setpoints.take(N=256)
+        held = self.collect(self.setpoints, "geometry_msgs/msg/TwistStamped", 1.0)
+        assert len(held) >= 15, len(held)
+        assert all(m["twist"]["linear"] == ZERO for _, m in held), held[-1]
+
+    def restart_and_track(self, start):
+        """Starts a node again (`start`), waits for tracking entered after that and for tracking
+        setpoints; returns (phase, monotonic time it was seen, monotonic time of the restart,
+        seconds from the restart to the transition by the state's own stamp)."""
+        restarted, restarted_wall = time.monotonic(), time.time()
+        start()
+        phase, _, back, entered = self.wait_phase(["TRACKING", "SMOKE_LOST"], 10, entered_after=restarted_wall)
+        moving, _ = self.wait_moving(15, 5)
+        assert moving >= 15, f"{moving} tracking setpoints within 5 s of tracking again"
+        return phase, back, restarted, entered - restarted_wall
+
     def wait_moving(self, n, timeout_s):
         """Waits for `n` setpoints with a non-zero velocity; returns how many came, and all."""
         got, end = [], time.monotonic() + timeout_s
@@ -210,15 +228,8 @@ def test_perception_killed_holds_within_its_limit_and_resumes(graph):
     # Staleness is judged on the last frame's stamp (0.5 s); it was already some tens of ms old
     # when the process died. Add one 50 ms step and the delivery of supervisor/state.
     assert seen - killed < 0.65, f"HOLD {seen - killed:.3f} s after perception died"
-    g.setpoints.take(N=256)
-    held = g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 1.0)
-    assert len(held) >= 15, len(held)
-    assert all(m["twist"]["linear"] == {"x": 0.0, "y": 0.0, "z": 0.0} for _, m in held), held[-1]
-    restarted, restarted_wall = time.monotonic(), time.time()
-    g.start_perception()
-    phase, reason, back, _ = g.wait_phase(["TRACKING", "SMOKE_LOST"], 10, entered_after=restarted_wall)
-    moving, _ = g.wait_moving(15, 5)
-    assert moving >= 15, f"{moving} tracking setpoints within 5 s of the HOLD's end"
+    g.assert_holding()
+    phase, back, restarted, _ = g.restart_and_track(g.start_perception)
     figures("smoke_perception", reaction="HOLD (perception stale)", reaction_s=round(seen - killed, 3),
             after_restart=phase, recovered_s=round(back - restarted, 2))
 
@@ -232,15 +243,8 @@ def test_controller_killed_holds_within_its_limit_and_resumes(graph):
     m = re.search(r"smoke/segment stamp ([0-9.]+) s ago, last controller/cmd_vel ([0-9.]+) s ago", reason)
     assert m and float(m.group(1)) < 0.5 <= float(m.group(2)), reason
     assert seen - killed < 0.65, f"HOLD {seen - killed:.3f} s after the controller died"
-    g.setpoints.take(N=256)
-    held = g.collect(g.setpoints, "geometry_msgs/msg/TwistStamped", 1.0)
-    assert len(held) >= 15, len(held)
-    assert all(m["twist"]["linear"] == {"x": 0.0, "y": 0.0, "z": 0.0} for _, m in held), held[-1]
-    restarted, restarted_wall = time.monotonic(), time.time()
-    g.start_controller()
-    phase, reason, back, _ = g.wait_phase(["TRACKING", "SMOKE_LOST"], 10, entered_after=restarted_wall)
-    moving, _ = g.wait_moving(15, 5)
-    assert moving >= 15, f"{moving} tracking setpoints within 5 s of the HOLD's end"
+    g.assert_holding()
+    phase, back, restarted, _ = g.restart_and_track(g.start_controller)
     figures("plume_controller", reaction="HOLD (controller/cmd_vel stale)", reaction_s=round(seen - killed, 3),
             after_restart=phase, recovered_s=round(back - restarted, 2))
 
@@ -270,14 +274,9 @@ def test_supervisor_killed_the_bridge_stops_the_vehicle_and_a_new_one_takes_over
     assert len(v) > 20 and max(v[-5:]) < max(0.05, 0.1 * v[0]), f"still moving 4 s after the trip at {v[0]:.2f} m/s: {v[-5:]}"
     # a new supervisor: the vehicle is still in GUIDED, so it tracks again (its own states only:
     # the dead one's last TRACKING is still in the reader)
-    restarted_wall = time.time()
-    g.start_supervisor()
-    phase, _, _, entered = g.wait_phase(["TRACKING", "SMOKE_LOST"], 10, entered_after=restarted_wall)
-    g.setpoints.take(N=256)
-    moving, _ = g.wait_moving(15, 5)
-    assert moving >= 15, f"{moving} tracking setpoints within 5 s of the new supervisor's TRACKING"
+    phase, _, _, recovered_s = g.restart_and_track(g.start_supervisor)
     figures("mission_supervisor", reaction="bridge watchdog: zero velocity to the vehicle", reaction_s=round(seen - killed, 3),
-            last_setpoint_age_s=age_s, after_restart=phase, recovered_s=round(entered - restarted_wall, 2))
+            last_setpoint_age_s=age_s, after_restart=phase, recovered_s=round(recovered_s, 2))
 
 
 def test_switched_out_of_guided_stops_the_commands(graph):
