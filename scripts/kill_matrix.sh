@@ -65,7 +65,7 @@ for n, t in table.items():
     print(f"  {n:<20} {t['kills']} kills: {t['reaction']}: {t['reaction_s']} s; back: {', '.join(t['after_restart'])} in {t['recovered_s']} s; {t['extra']}")
 if results:
     limits = {"smoke_perception": "≤ 0.65 s (perception_timeout_s 0.5)", "plume_controller": "≤ 0.65 s (perception_timeout_s 0.5)",
-              "mission_supervisor": "≤ 0.6 s (safety.timeout_s 0.5)", "mavlink_bridge": "≤ 1.6 s (link_timeout_s 1.0)",
+              "mission_supervisor": "≤ 0.65 s (safety.timeout_s 0.5)", "mavlink_bridge": "≤ 1.6 s (link_timeout_s 1.0)",
               "smoke_flow": "no transition while it is dead"}
     notes = {"mission_supervisor": "last setpoint's age at the trip {last_setpoint_age_s} s; ",
              "mavlink_bridge": "the vehicle below 10 % of its speed {vehicle_stopped_s} s after the kill; ",
