@@ -164,7 +164,8 @@ impl Supervisor {
     /// `smoke/segment` (the controller checks its contents; here only its stamp and `valid` count).
     pub fn on_segment(&mut self, s: &SmokeSegment) {
         let stamp_ns = s.header.stamp.as_nanos();
-        if self.segment.is_some_and(|(t, _)| stamp_ns < t) {
+        // older than the newest, or than the handover to segmentation (of the top-down view)
+        if self.segment.is_some_and(|(t, _)| stamp_ns < t) || stamp_ns < self.segments_from_ns {
             return;
         }
         self.segment = Some((stamp_ns, s.valid));
@@ -447,6 +448,10 @@ impl Supervisor {
                 if self.full() {
                     self.want_mode("segment");
                     self.segments_from_ns = now_ns;
+                    // a segment from before the descent (perception segmenting until it took
+                    // the detect mode) is of another view: the smoke-lost clock starts afresh
+                    self.segment = None;
+                    self.lost_since_ns = None;
                 }
                 if self.run_started_ns.is_none() {
                     self.run_started_ns = Some(now_ns);
@@ -761,6 +766,29 @@ mod tests {
         assert_eq!(o.mount.as_ref().map(|m| m.pitch), Some(0.0));
         assert_eq!(o.perception_mode, Some("segment"));
         assert!(f.pos[2] <= 6.5 && f.pos[2] > 6.0, "{:?}", f.pos);
+    }
+
+    #[test]
+    fn a_segment_from_before_the_descent_does_not_end_the_tracking() {
+        let mut f = Flight::new(40.0);
+        // perception still segmenting the top-down view before it takes the detect mode
+        f.s.on_segment(&SmokeSegment { header: Header::new(Time::from_nanos(f.t), "camera"), valid: false, ..Default::default() });
+        f.fly(200, |f| f.detect(320.0, 240.0));
+        f.fly(11_000, |f| {
+            f.detect(320.0, 192.0);
+            f.flow(std::f64::consts::FRAC_PI_2);
+        });
+        while f.s.state() != S::Tracking && f.t < 60 * 1000 * MS {
+            f.fly(50, |f| f.detect(320.0, 192.0));
+        }
+        // the controller commanding, no segment yet: still tracking
+        let command = |f: &mut Flight| f.s.on_command(&TwistStamped { header: Header::new(Time::from_nanos(f.t), "base_link"), ..Default::default() }, f.t).unwrap();
+        f.fly(100, command);
+        assert_eq!(f.s.state(), S::Tracking, "{:?}", f.edges());
+        // the first segment after the handover counts as usual
+        f.s.on_segment(&SmokeSegment { header: Header::new(Time::from_nanos(f.t), "camera"), valid: false, ..Default::default() });
+        f.fly(50, command);
+        assert!(f.has(S::Tracking, Event::SmokeLost, S::SmokeLost), "{:?}", f.edges());
     }
 
     #[test]
