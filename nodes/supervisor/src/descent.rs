@@ -7,7 +7,7 @@ use std::collections::VecDeque;
 use plume_frames::wrap_pi;
 use plume_interfaces::vision_msgs::Detection2DArray;
 
-use crate::params::{AlignParams, DescendParams, SurveyParams};
+use crate::params::{AlignParams, DescendParams, ReacquireParams, SurveyParams};
 
 /// The plume's box in the image: centre and size as fractions of the image (x right, y down).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -164,6 +164,10 @@ pub fn centre_on_box(b: &PlumeBox, gain: f64) -> [f64; 3] {
 /// too with `steer_when_low`, else the vehicle goes straight down; without a box, straight down.
 /// With `gain_per_m` > 0 the image errors are first turned into metres on the ground at
 /// `height_m` (the footprint of the camera looking straight down) and steer at `gain_per_m`.
+/// With `over_box_within` < 1 the descent slows to a hover while the point straight below is
+/// off the box's middle (the plume swings across faster than the vehicle follows), and while it
+/// is slowed and the box spans the image's height the vehicle moves upwind at up to
+/// `chase_upwind_mps`, where the plume swings less.
 pub fn descent_velocity(b: Option<&PlumeBox>, height_m: f64, p: &DescendParams) -> [f64; 3] {
     let (kf, kl) = if p.gain_per_m > 0.0 {
         let across = |fov_deg: f64| 2.0 * height_m.max(0.0) * (fov_deg.to_radians() / 2.0).tan();
@@ -176,11 +180,42 @@ pub fn descent_velocity(b: Option<&PlumeBox>, height_m: f64, p: &DescendParams) 
             // A box from the top of the image to its bottom (the plume crosses the whole view)
             // has no along-wind place to hold: the metric law then does not move forward.
             let spans = b.cy - b.h / 2.0 <= SPAN_EDGE && b.cy + b.h / 2.0 >= 1.0 - SPAN_EDGE;
-            let forward = if p.gain_per_m > 0.0 && spans { 0.0 } else { (b.ev() - p.box_ev) * kf };
-            [forward, -b.eh() * kl, -p.descent_mps]
+            let over = over_box(b, p.over_box_within);
+            let forward = if p.gain_per_m > 0.0 && spans { p.chase_upwind_mps * (1.0 - over) } else { (b.ev() - p.box_ev) * kf };
+            [forward, -b.eh() * kl, -p.descent_mps * over]
         }
         _ => [0.0, 0.0, -p.descent_mps],
     }
+}
+
+/// REACQUIRE's body-frame velocity (forward, left, up): climbing at `climb_mps`, and toward the
+/// side of the image where the box was last seen at `toward_last_mps` (the plume left the view
+/// there; the heading is held in the descent, so that side is still the body's).
+pub fn reacquire_velocity(last: Option<&PlumeBox>, p: &ReacquireParams, upwind_mps: f64) -> [f64; 3] {
+    let (f, l) = last.map_or((0.0, 0.0), |b| (b.ev(), -b.eh()));
+    let n = f.hypot(l);
+    if n > 0.0 && n.is_finite() {
+        [f / n * p.toward_last_mps + upwind_mps, l / n * p.toward_last_mps, p.climb_mps]
+    } else {
+        [upwind_mps, 0.0, p.climb_mps]
+    }
+}
+
+/// The box lies under the vehicle: the image's centre is within its width.
+pub fn under(b: &PlumeBox) -> bool {
+    b.eh().abs() <= b.w / 2.0
+}
+
+/// The share of the descent speed to fly with the box at `b`: 1 while the point straight below
+/// (the image's centre) lies within the middle `within` of the box's width, falling linearly
+/// to 0 at the box's side and beyond it; 1 everywhere when `within` is 1 or more.
+fn over_box(b: &PlumeBox, within: f64) -> f64 {
+    let half = b.w / 2.0;
+    let inner = half * within;
+    if within >= 1.0 || half <= inner {
+        return 1.0;
+    }
+    ((half - b.eh().abs()) / (half - inner)).clamp(0.0, 1.0)
 }
 
 /// A box edge within this fraction of the image's edge touches it.
@@ -331,7 +366,7 @@ mod tests {
 
     #[test]
     fn in_metres_the_same_offset_on_the_ground_steers_the_same_at_any_height() {
-        let p = DescendParams { gain_per_m: 0.5, camera_hfov_deg: 90.0, camera_vfov_deg: 90.0, ..DescendParams::default() };
+        let p = DescendParams { gain_per_m: 0.5, camera_hfov_deg: 90.0, camera_vfov_deg: 90.0, over_box_within: 1.0, ..DescendParams::default() };
         // 90° fields of view: the footprint is 2·h across, so eh = 0.1 is 0.2·h metres off
         let right = PlumeBox { cx: 0.6, cy: 0.4, w: 0.2, h: 0.3, score: 0.9, stamp_ns: 0 };
         for (h, metres) in [(40.0, 8.0), (10.0, 2.0)] {
@@ -351,5 +386,50 @@ mod tests {
         let authors = DescendParams { gain_per_m: 0.0, ..p };
         assert!((descent_velocity(Some(&across), 20.0, &authors)[0] + 0.5).abs() < 1e-9);
         assert_eq!(descent_velocity(None, 20.0, &p), [0.0, 0.0, -3.0]);
+    }
+
+    #[test]
+    fn the_descent_hovers_off_the_box_and_then_moves_upwind() {
+        let p = DescendParams::default();
+        assert_eq!((p.over_box_within, p.chase_upwind_mps), (0.5, 1.0));
+        // a box 0.4 wide spanning the image's height: its middle half is |eh| <= 0.1
+        let at = |cx: f64| descent_velocity(Some(&PlumeBox { cx, cy: 0.5, w: 0.4, h: 1.0, score: 0.9, stamp_ns: 0 }), 30.0, &p);
+        for cx in [0.5, 0.45, 0.6] {
+            assert_eq!((at(cx)[0], at(cx)[2]), (0.0, -3.0), "over the box's middle: full descent, not forward ({cx})");
+        }
+        let v = at(0.65);
+        assert!((v[2] + 1.5).abs() < 1e-9 && (v[0] - 0.5).abs() < 1e-9, "halfway to its side: half the descent, half the chase: {v:?}");
+        for cx in [0.7, 0.9, 0.05] {
+            let v = at(cx);
+            assert!(v[2].abs() < 1e-9 && (v[0] - 1.0).abs() < 1e-9, "at or past its side: hover and move upwind ({cx}): {v:?}");
+            assert!(v[1] * (cx - 0.5) < 0.0, "still steering toward it: {v:?}");
+        }
+        // a box whose top edge is in view holds its place along the wind as before: no chase
+        let short = PlumeBox { cx: 0.8, cy: 0.6, w: 0.2, h: 0.6, score: 0.9, stamp_ns: 0 };
+        let plain = DescendParams { over_box_within: 1.0, ..p.clone() };
+        let v = descent_velocity(Some(&short), 30.0, &p);
+        assert!(v[0] == descent_velocity(Some(&short), 30.0, &plain)[0] && v[2].abs() < 1e-9, "{v:?}");
+        // within 1: descend wherever the box is
+        assert_eq!(descent_velocity(Some(&PlumeBox { cx: 0.95, ..short }), 30.0, &plain)[2], -3.0);
+    }
+
+    #[test]
+    fn a_box_is_under_the_vehicle_while_the_image_centre_is_within_its_width() {
+        let b = PlumeBox { cx: 0.7, cy: 0.5, w: 0.4, h: 1.0, score: 0.9, stamp_ns: 0 };
+        assert!(under(&b) && under(&PlumeBox { cx: 0.3, ..b }));
+        assert!(!under(&PlumeBox { cx: 0.71, ..b }) && !under(&PlumeBox { cx: 0.98, w: 0.04, ..b }));
+    }
+
+    #[test]
+    fn reacquiring_climbs_toward_where_the_box_was_last_and_upwind() {
+        let p = ReacquireParams::default();
+        let left = PlumeBox { cx: 0.02, cy: 0.5, w: 0.04, h: 0.5, score: 0.9, stamp_ns: 0 };
+        let v = reacquire_velocity(Some(&left), &p, 1.0);
+        assert!((v[0] - 1.0).abs() < 1e-9 && (v[1] - 2.5).abs() < 1e-9 && v[2] == 1.5, "left at full speed, upwind, climbing: {v:?}");
+        let ahead_right = PlumeBox { cx: 0.9, cy: 0.1, ..left };
+        let v = reacquire_velocity(Some(&ahead_right), &p, 0.0);
+        assert!((v[0].hypot(v[1]) - 2.5).abs() < 1e-9 && v[0] > 0.0 && v[1] < 0.0 && (v[0] - v[1].abs()).abs() < 1e-9, "{v:?}");
+        assert_eq!(reacquire_velocity(None, &p, 1.0), [1.0, 0.0, 1.5]);
+        assert_eq!(reacquire_velocity(Some(&PlumeBox { cx: 0.5, cy: 0.5, ..left }), &p, 0.0), [0.0, 0.0, 1.5], "a centred box gives no side");
     }
 }

@@ -7,8 +7,9 @@
 //! for the handover it streams zero-velocity setpoints, without which PX4 refuses OFFBOARD.
 //! With `mission: full` a handover high above the plume starts the descending phase first:
 //! SEARCH (gimbal down, an outward spiral until a box), FLOW_SURVEY (hover, `smoke/flow` until
-//! its mean direction is stable), ALIGN_UPWIND (yaw against the flow), DESCEND (the box held near
-//! the top of the frame), REACQUIRE (climb when the box is lost), then TRACKING with the gimbal
+//! its mean direction is stable), ALIGN_UPWIND (yaw against the flow), DESCEND (steering over the
+//! box, waiting above it while the point below is off its middle), REACQUIRE (climb toward where
+//! the box was last seen when it is lost), then TRACKING with the gimbal
 //! forward; perception's mode is switched through its `set_parameters` (docs/mission_states.md).
 //!
 //! | | name | type | QoS |

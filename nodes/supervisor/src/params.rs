@@ -142,11 +142,12 @@ impl Default for AlignParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DescendParams {
-    /// Above this height the box steers the descent and a lost box means REACQUIRE; below it a
-    /// lost box does not stop the descent, m.
+    /// Above this height the box steers the descent and a lost box means REACQUIRE; below it
+    /// the same with `steer_when_low` for a box lost off to the side, else a lost box does not
+    /// stop the descent, m.
     pub guided_above_m: f64,
-    /// Below `guided_above_m`: steer by the box while one is seen (true), or go straight down
-    /// (false: the authors' law). Measured in docs/results.md ("Full mission").
+    /// Below `guided_above_m`: steer by the box while one is seen and REACQUIRE one lost off to
+    /// the side (true), or go straight down (false: the authors' law). Measured in docs/results.md ("Full mission").
     pub steer_when_low: bool,
     /// TRACKING at this height: gimbal forward, perception to segment, m.
     pub tracking_height_m: f64,
@@ -165,7 +166,15 @@ pub struct DescendParams {
     /// 640x480 at fx = fy = 417 px).
     pub camera_hfov_deg: f64,
     pub camera_vfov_deg: f64,
-    /// REACQUIRE when no box was seen for this long above `guided_above_m`, s.
+    /// Descend at full speed only while the point straight below lies within this middle share
+    /// of the box's width, slowing to a hover at the box's side (1: descend wherever the box
+    /// is). Measured in docs/results.md ("Full mission").
+    pub over_box_within: f64,
+    /// Upwind speed while the descent is slowed off the box and the box spans the image's
+    /// height (with `gain_per_m`), and in REACQUIRE: the plume outruns the vehicle where it
+    /// swings fastest, far downwind, m/s.
+    pub chase_upwind_mps: f64,
+    /// REACQUIRE when no box was seen for this long (see `guided_above_m`), s.
     pub box_lost_s: f64,
 }
 
@@ -181,6 +190,8 @@ impl Default for DescendParams {
             gain_per_m: 1.0,
             camera_hfov_deg: 75.0,
             camera_vfov_deg: 59.8,
+            over_box_within: 0.5,
+            chase_upwind_mps: 1.0,
             box_lost_s: 1.0,
         }
     }
@@ -191,6 +202,8 @@ impl Default for DescendParams {
 #[serde(deny_unknown_fields, default)]
 pub struct ReacquireParams {
     pub climb_mps: f64,
+    /// Horizontal speed toward the side of the image where the box was last seen, m/s.
+    pub toward_last_mps: f64,
     /// HOLD when this much climbing did not bring the box back, m.
     pub max_climb_m: f64,
     /// HOLD at the loss after this many returns to DESCEND.
@@ -199,7 +212,7 @@ pub struct ReacquireParams {
 
 impl Default for ReacquireParams {
     fn default() -> Self {
-        ReacquireParams { climb_mps: 1.5, max_climb_m: 15.0, max_retries: 3 }
+        ReacquireParams { climb_mps: 1.5, toward_last_mps: 2.5, max_climb_m: 25.0, max_retries: 8 }
     }
 }
 
@@ -286,8 +299,12 @@ impl NodeParams for SupervisorParams {
             ParamSpec::new("align.fine_yaw_rate_radps", "yaw rate near the upwind heading").double_range(0.0, 1.0),
             ParamSpec::new("align.fine_within_rad", "the fine rate within this of the heading").double_range(0.0, 3.2),
             ParamSpec::new("align.tolerance_rad", "aligned within this").double_range(0.001, 1.0),
-            ParamSpec::new("descend.guided_above_m", "above this height the box steers and a lost box means reacquire").double_range(0.0, 500.0),
-            ParamSpec::new("descend.steer_when_low", "below guided_above_m steer by the box while seen (false: straight down, the authors' law)"),
+            ParamSpec::new("descend.guided_above_m", "above this height the box steers and a lost box means reacquire (below too with steer_when_low)")
+                .double_range(0.0, 500.0),
+            ParamSpec::new(
+                "descend.steer_when_low",
+                "below guided_above_m steer by the box while seen and reacquire one lost off to the side (false: straight down, the authors' law)",
+            ),
             ParamSpec::new("descend.tracking_height_m", "tracking begins at this height").double_range(0.0, 500.0),
             ParamSpec::new("descend.descent_mps", "descent speed").double_range(0.0, 10.0),
             ParamSpec::new("descend.box_ev", "vertical image error the box is held at").double_range(-0.5, 0.5),
@@ -295,8 +312,12 @@ impl NodeParams for SupervisorParams {
             ParamSpec::new("descend.gain_per_m", "when > 0: m/s per metre of the box's offset on the ground, instead of gain").double_range(0.0, 10.0),
             ParamSpec::new("descend.camera_hfov_deg", "the gimbal camera's horizontal field of view").double_range(1.0, 179.0),
             ParamSpec::new("descend.camera_vfov_deg", "the gimbal camera's vertical field of view").double_range(1.0, 179.0),
+            ParamSpec::new("descend.over_box_within", "full descent speed while straight below is within this middle share of the box's width (1: anywhere)")
+                .double_range(0.0, 1.0),
+            ParamSpec::new("descend.chase_upwind_mps", "upwind speed while the plume outruns the descent").double_range(0.0, 5.0),
             time("descend.box_lost_s", "reacquire when no box was seen for this long"),
             ParamSpec::new("reacquire.climb_mps", "climb rate while reacquiring").double_range(0.0, 10.0),
+            ParamSpec::new("reacquire.toward_last_mps", "horizontal speed toward where the box was last seen").double_range(0.0, 10.0),
             ParamSpec::new("reacquire.max_climb_m", "hold when this much climbing did not bring the box back").double_range(0.0, 500.0),
             ParamSpec::new("reacquire.max_retries", "hold at the loss after this many returns to the descent").integer_range(0, 1000),
         ]

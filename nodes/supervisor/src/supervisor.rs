@@ -328,7 +328,10 @@ impl Supervisor {
         add(link && self.guided(), Event::Guided);
         add(link && self.guided() && !self.stale(now_ns), Event::AllClear);
         add(height <= self.p.descend.tracking_height_m, Event::AtTrackingHeight);
-        add(height > self.p.descend.guided_above_m && self.fresh_box(now_ns, self.p.descend.box_lost_s).is_none(), Event::BoxLost);
+        // Low, a box lost while it lay under the vehicle is the plume filling the view (the
+        // detector then finds no box), not the plume gone: the descent goes on straight down.
+        let low_loss = self.p.descend.steer_when_low && !self.plume_box.is_some_and(|b| descent::under(&b));
+        add((height > self.p.descend.guided_above_m || low_loss) && self.fresh_box(now_ns, self.p.descend.box_lost_s).is_none(), Event::BoxLost);
         add(self.state == State::FlowSurvey && self.survey.elapsed_s(now_ns) > self.p.survey.max_time_s, Event::SurveyTooLong);
         add(self.state == State::FlowSurvey && self.survey.stable(&self.p.survey).is_some(), Event::FlowStable);
         add(self.upwind.zip(self.pose).is_some_and(|(u, p)| descent::aligned(p.yaw, u, &self.p.align)), Event::Aligned);
@@ -518,7 +521,7 @@ impl Supervisor {
                 (hold, wz)
             }
             State::Descend => (descent::descent_velocity(self.fresh_box(now_ns, d.descend.box_lost_s).as_ref(), pose.z, &d.descend), 0.0),
-            State::Reacquire => ([0.0, 0.0, d.reacquire.climb_mps], 0.0),
+            State::Reacquire => (descent::reacquire_velocity(self.plume_box.as_ref(), &d.reacquire, d.descend.chase_upwind_mps), 0.0),
             _ => ([0.0; 3], 0.0),
         };
         (vector_level_flu_to_enu(body.0, pose.yaw), body.1)
@@ -757,9 +760,14 @@ mod tests {
     fn the_descent_follows_the_box_then_tracks_with_the_gimbal_forward_and_segmentation() {
         let mut f = descending();
         // the box ahead and to the right: forward and rightward (facing −90°: south; right is west)
-        f.fly(100, |f| f.detect(448.0, 96.0));
+        f.fly(100, |f| f.detect(360.0, 96.0));
         let sp = f.outputs.last().and_then(|o| o.setpoint).unwrap();
         assert!(sp.linear.z == -3.0 && sp.linear.y < 0.0 && sp.linear.x < 0.0, "{sp:?}");
+        // further right, past the middle of the box: steering on at the same height
+        let z = f.pos[2];
+        f.fly(100, |f| f.detect(448.0, 96.0));
+        let sp = f.outputs.last().and_then(|o| o.setpoint).unwrap();
+        assert!(sp.linear.z == 0.0 && sp.linear.x < 0.0 && f.pos[2] == z, "{sp:?}");
         f.fly(20_000, |f| f.detect(320.0, 192.0));
         assert!(f.has(S::Descend, Event::AtTrackingHeight, S::Tracking), "{:?}", f.edges());
         let o = f.outputs.iter().find(|o| o.transition.as_ref().is_some_and(|t| t.to == S::Tracking)).unwrap();
@@ -782,7 +790,8 @@ mod tests {
             f.fly(50, |f| f.detect(320.0, 192.0));
         }
         // the controller commanding, no segment yet: still tracking
-        let command = |f: &mut Flight| f.s.on_command(&TwistStamped { header: Header::new(Time::from_nanos(f.t), "base_link"), ..Default::default() }, f.t).unwrap();
+        let command =
+            |f: &mut Flight| f.s.on_command(&TwistStamped { header: Header::new(Time::from_nanos(f.t), "base_link"), ..Default::default() }, f.t).unwrap();
         f.fly(100, command);
         assert_eq!(f.s.state(), S::Tracking, "{:?}", f.edges());
         // the first segment after the handover counts as usual
@@ -801,8 +810,10 @@ mod tests {
         f.fly(200, |f| f.detect(320.0, 192.0));
         assert!(f.has(S::Reacquire, Event::BoxSeen, S::Descend), "{:?}", f.edges());
         assert_eq!(f.s.retries, 1);
-        // climbing 15 m without the box: HOLD, and perception is left detecting (no AllClear)
-        f.fly(14_000, |_| {});
+        // climbing max_climb_m (25 m) without the box: HOLD, and perception is left detecting (no AllClear)
+        f.fly(16_000, |_| {});
+        assert_eq!(f.s.state(), S::Reacquire, "{:?}", f.edges());
+        f.fly(2_500, |_| {});
         assert!(f.has(S::Reacquire, Event::ReacquireFailed, S::Hold), "{:?}", f.edges());
         assert_eq!(f.s.perception_mode().0, Some("detect"));
         let mut g = descending();
@@ -810,6 +821,36 @@ mod tests {
         g.fly(2000, |_| {});
         assert!(g.has(S::Reacquire, Event::ReacquireFailed, S::Hold), "{:?}", g.edges());
         assert!(g.s.reason().contains("returns to the descent"), "{}", g.s.reason());
+    }
+
+    #[test]
+    fn below_the_guided_height_a_box_lost_off_to_the_side_is_reacquired_unless_the_descent_goes_straight_down() {
+        for steer_when_low in [true, false] {
+            let mut f = descending();
+            f.s.p.descend.steer_when_low = steer_when_low;
+            while f.pos[2] > 10.0 {
+                f.fly(50, |f| f.detect(320.0, 192.0));
+            }
+            // the plume leaving the view on the right
+            f.fly(50, |f| f.detect(630.0, 240.0));
+            f.fly(3000, |_| {});
+            let reacquired = f.has(S::Descend, Event::BoxLost, S::Reacquire);
+            assert_eq!(reacquired, steer_when_low, "{:?}", f.edges());
+            if !steer_when_low {
+                assert!(f.has(S::Descend, Event::AtTrackingHeight, S::Tracking), "straight down to the tracking height: {:?}", f.edges());
+            }
+        }
+    }
+
+    #[test]
+    fn below_the_guided_height_a_box_lost_under_the_vehicle_is_the_plume_filling_the_view() {
+        let mut f = descending();
+        while f.pos[2] > 10.0 {
+            f.fly(50, |f| f.detect(320.0, 192.0));
+        }
+        f.fly(3000, |_| {});
+        assert!(!f.edges().iter().any(|e| e.1 == Event::BoxLost), "{:?}", f.edges());
+        assert!(f.has(S::Descend, Event::AtTrackingHeight, S::Tracking), "straight down to the tracking height: {:?}", f.edges());
     }
 
     #[test]
