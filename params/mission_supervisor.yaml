@@ -45,7 +45,7 @@
       tolerance_rad: 0.05
     descend:                     # DESIGN §4, the authors' simulation values, steering in metres (gain_per_m)
       guided_above_m: 15.0       # above: the box steers, and a lost box means REACQUIRE
-      steer_when_low: true       # below: the same, a lost box too (false: straight down, the authors' law)
+      steer_when_low: true       # below: the same, and a box lost off to the side too (false: straight down, the authors' law)
       tracking_height_m: 6.5     # gimbal forward, perception segmenting, TRACKING
       descent_mps: 3.0
       box_ev: 0.10               # box centre held at cy = 0.40 (not with gain_per_m while the box spans the image's height)
@@ -54,7 +54,7 @@
       camera_hfov_deg: 75.0      # the gimbal camera's fields of view (the simulator's: 640x480, fx = fy = 417 px)
       camera_vfov_deg: 59.8
       over_box_within: 0.5       # full descent speed while straight below is within this middle share of the box's width, a hover at its side (1: anywhere)
-      chase_upwind_mps: 1.0      # upwind while slowed off a full-height box, and in REACQUIRE (the plume swings less upwind)
+      chase_upwind_mps: 1.0      # upwind while slowed off a full-height box (gain_per_m > 0), and in REACQUIRE; once facing upwind
       box_lost_s: 1.0            # REACQUIRE when no box this long (low: only one lost off to the side)
     reacquire:
       climb_mps: 1.5

@@ -166,9 +166,10 @@ pub fn centre_on_box(b: &PlumeBox, gain: f64) -> [f64; 3] {
 /// `height_m` (the footprint of the camera looking straight down) and steer at `gain_per_m`.
 /// With `over_box_within` < 1 the descent slows to a hover while the point straight below is
 /// off the box's middle (the plume swings across faster than the vehicle follows), and while it
-/// is slowed and the box spans the image's height the vehicle moves upwind at up to
-/// `chase_upwind_mps`, where the plume swings less.
-pub fn descent_velocity(b: Option<&PlumeBox>, height_m: f64, p: &DescendParams) -> [f64; 3] {
+/// is slowed and the box spans the image's height the vehicle moves forward at up to
+/// `chase_mps` (the supervisor's `chase_upwind_mps` once it faces upwind, where the plume
+/// swings less; 0 when the survey gave up and the heading is not upwind).
+pub fn descent_velocity(b: Option<&PlumeBox>, height_m: f64, p: &DescendParams, chase_mps: f64) -> [f64; 3] {
     let (kf, kl) = if p.gain_per_m > 0.0 {
         let across = |fov_deg: f64| 2.0 * height_m.max(0.0) * (fov_deg.to_radians() / 2.0).tan();
         (p.gain_per_m * across(p.camera_vfov_deg), p.gain_per_m * across(p.camera_hfov_deg))
@@ -181,24 +182,27 @@ pub fn descent_velocity(b: Option<&PlumeBox>, height_m: f64, p: &DescendParams) 
             // has no along-wind place to hold: the metric law then does not move forward.
             let spans = b.cy - b.h / 2.0 <= SPAN_EDGE && b.cy + b.h / 2.0 >= 1.0 - SPAN_EDGE;
             let over = over_box(b, p.over_box_within);
-            let forward = if p.gain_per_m > 0.0 && spans { p.chase_upwind_mps * (1.0 - over) } else { (b.ev() - p.box_ev) * kf };
+            let forward = if p.gain_per_m > 0.0 && spans { chase_mps * (1.0 - over) } else { (b.ev() - p.box_ev) * kf };
             [forward, -b.eh() * kl, -p.descent_mps * over]
         }
         _ => [0.0, 0.0, -p.descent_mps],
     }
 }
 
-/// REACQUIRE's body-frame velocity (forward, left, up): climbing at `climb_mps`, and toward the
-/// side of the image where the box was last seen at `toward_last_mps` (the plume left the view
-/// there; the heading is held in the descent, so that side is still the body's).
-pub fn reacquire_velocity(last: Option<&PlumeBox>, p: &ReacquireParams, upwind_mps: f64) -> [f64; 3] {
-    let (f, l) = last.map_or((0.0, 0.0), |b| (b.ev(), -b.eh()));
+/// REACQUIRE's body-frame velocity (forward, left, up): climbing at `climb_mps`, forward at
+/// `upwind_mps`, and, when the last box did not lie under the vehicle, toward the side of the
+/// image it was last seen on at `toward_last_mps` (the plume left the view there). `turned_rad`:
+/// how far the vehicle has yawed since that box was seen (left positive), so the side is turned
+/// into today's body axes.
+pub fn reacquire_velocity(last: Option<&PlumeBox>, turned_rad: f64, p: &ReacquireParams, upwind_mps: f64) -> [f64; 3] {
+    let Some(b) = last.filter(|b| !under(b) && turned_rad.is_finite()) else {
+        return [upwind_mps, 0.0, p.climb_mps];
+    };
+    let (f, l) = (b.ev(), -b.eh());
     let n = f.hypot(l);
-    if n > 0.0 && n.is_finite() {
-        [f / n * p.toward_last_mps + upwind_mps, l / n * p.toward_last_mps, p.climb_mps]
-    } else {
-        [upwind_mps, 0.0, p.climb_mps]
-    }
+    let (sin, cos) = (-turned_rad).sin_cos();
+    let (f, l) = ((f * cos - l * sin) / n, (f * sin + l * cos) / n);
+    [f * p.toward_last_mps + upwind_mps, l * p.toward_last_mps, p.climb_mps]
 }
 
 /// The box lies under the vehicle: the image's centre is within its width.
@@ -349,16 +353,16 @@ mod tests {
             ..DescendParams::default()
         };
         let held = PlumeBox { cx: 0.5, cy: 0.4, w: 0.3, h: 0.3, score: 0.9, stamp_ns: 0 };
-        let v = descent_velocity(Some(&held), 30.0, &p);
+        let v = descent_velocity(Some(&held), 30.0, &p, 0.0);
         assert!(v[0].abs() < 1e-12 && v[1].abs() < 1e-12 && v[2] == -3.0, "the box where it is held: down only, {v:?}");
         let ahead_right = PlumeBox { cx: 0.7, cy: 0.2, ..held };
-        let v = descent_velocity(Some(&ahead_right), 30.0, &p);
+        let v = descent_velocity(Some(&ahead_right), 30.0, &p, 0.0);
         assert!((v[0] - 1.0).abs() < 1e-9 && (v[1] + 1.0).abs() < 1e-9, "forward 1, right 1: {v:?}");
-        assert_eq!(descent_velocity(Some(&ahead_right), 10.0, &p), [0.0, 0.0, -3.0], "the authors' law: straight down when low");
-        assert_eq!(descent_velocity(None, 30.0, &p), [0.0, 0.0, -3.0]);
+        assert_eq!(descent_velocity(Some(&ahead_right), 10.0, &p, 0.0), [0.0, 0.0, -3.0], "the authors' law: straight down when low");
+        assert_eq!(descent_velocity(None, 30.0, &p, 0.0), [0.0, 0.0, -3.0]);
         p.steer_when_low = true;
-        assert_eq!(descent_velocity(Some(&ahead_right), 10.0, &p), descent_velocity(Some(&ahead_right), 30.0, &p));
-        assert_eq!(descent_velocity(None, 10.0, &p), [0.0, 0.0, -3.0], "no box when low: straight down");
+        assert_eq!(descent_velocity(Some(&ahead_right), 10.0, &p, 0.0), descent_velocity(Some(&ahead_right), 30.0, &p, 0.0));
+        assert_eq!(descent_velocity(None, 10.0, &p, 0.0), [0.0, 0.0, -3.0], "no box when low: straight down");
         let c = centre_on_box(&ahead_right, 5.0);
         assert!((c[0] - 1.5).abs() < 1e-9 && (c[1] + 1.0).abs() < 1e-9 && c[2] == 0.0, "toward the box, height kept: {c:?}");
         assert_eq!(centre_on_box(&PlumeBox { cx: 0.5, cy: 0.5, ..held }, 5.0), [0.0, 0.0, 0.0]);
@@ -370,22 +374,22 @@ mod tests {
         // 90° fields of view: the footprint is 2·h across, so eh = 0.1 is 0.2·h metres off
         let right = PlumeBox { cx: 0.6, cy: 0.4, w: 0.2, h: 0.3, score: 0.9, stamp_ns: 0 };
         for (h, metres) in [(40.0, 8.0), (10.0, 2.0)] {
-            let v = descent_velocity(Some(&right), h, &p);
+            let v = descent_velocity(Some(&right), h, &p, 0.0);
             assert!((v[1] + 0.5 * metres).abs() < 1e-9 && v[0].abs() < 1e-9 && v[2] == -3.0, "{h} m up: {v:?}");
             let off = PlumeBox { cx: 0.5 + metres / (2.0 * h), ..right };
-            assert!((descent_velocity(Some(&off), h, &p)[1] + 0.5 * metres).abs() < 1e-9, "{metres} m off at {h} m up");
+            assert!((descent_velocity(Some(&off), h, &p, 0.0)[1] + 0.5 * metres).abs() < 1e-9, "{metres} m off at {h} m up");
         }
         // ahead: forward by the ground distance from where the box is held (cy 0.40)
         let ahead = PlumeBox { cx: 0.5, cy: 0.2, ..right };
-        assert!((descent_velocity(Some(&ahead), 20.0, &p)[0] - 0.5 * 0.2 * 40.0).abs() < 1e-9);
+        assert!((descent_velocity(Some(&ahead), 20.0, &p, 0.0)[0] - 0.5 * 0.2 * 40.0).abs() < 1e-9);
         // a box from the top of the image to its bottom: no along-wind place to hold, no forward
         let across = PlumeBox { cx: 0.6, cy: 0.5, w: 0.2, h: 1.0, ..right };
-        let v = descent_velocity(Some(&across), 20.0, &p);
+        let v = descent_velocity(Some(&across), 20.0, &p, 0.0);
         assert!(v[0] == 0.0 && (v[1] + 0.5 * 0.1 * 40.0).abs() < 1e-9, "{v:?}");
         // the authors' law holds it at cy 0.40 even then (backward at 0.1·gain)
         let authors = DescendParams { gain_per_m: 0.0, ..p };
-        assert!((descent_velocity(Some(&across), 20.0, &authors)[0] + 0.5).abs() < 1e-9);
-        assert_eq!(descent_velocity(None, 20.0, &p), [0.0, 0.0, -3.0]);
+        assert!((descent_velocity(Some(&across), 20.0, &authors, 0.0)[0] + 0.5).abs() < 1e-9);
+        assert_eq!(descent_velocity(None, 20.0, &p, 0.0), [0.0, 0.0, -3.0]);
     }
 
     #[test]
@@ -393,7 +397,7 @@ mod tests {
         let p = DescendParams::default();
         assert_eq!((p.over_box_within, p.chase_upwind_mps), (0.5, 1.0));
         // a box 0.4 wide spanning the image's height: its middle half is |eh| <= 0.1
-        let at = |cx: f64| descent_velocity(Some(&PlumeBox { cx, cy: 0.5, w: 0.4, h: 1.0, score: 0.9, stamp_ns: 0 }), 30.0, &p);
+        let at = |cx: f64| descent_velocity(Some(&PlumeBox { cx, cy: 0.5, w: 0.4, h: 1.0, score: 0.9, stamp_ns: 0 }), 30.0, &p, p.chase_upwind_mps);
         for cx in [0.5, 0.45, 0.6] {
             assert_eq!((at(cx)[0], at(cx)[2]), (0.0, -3.0), "over the box's middle: full descent, not forward ({cx})");
         }
@@ -404,32 +408,39 @@ mod tests {
             assert!(v[2].abs() < 1e-9 && (v[0] - 1.0).abs() < 1e-9, "at or past its side: hover and move upwind ({cx}): {v:?}");
             assert!(v[1] * (cx - 0.5) < 0.0, "still steering toward it: {v:?}");
         }
+        let b = PlumeBox { cx: 0.9, cy: 0.5, w: 0.4, h: 1.0, score: 0.9, stamp_ns: 0 };
+        assert_eq!(descent_velocity(Some(&b), 30.0, &p, 0.0)[0], 0.0, "no chase when the heading is not upwind");
         // a box whose top edge is in view holds its place along the wind as before: no chase
         let short = PlumeBox { cx: 0.8, cy: 0.6, w: 0.2, h: 0.6, score: 0.9, stamp_ns: 0 };
         let plain = DescendParams { over_box_within: 1.0, ..p.clone() };
-        let v = descent_velocity(Some(&short), 30.0, &p);
-        assert!(v[0] == descent_velocity(Some(&short), 30.0, &plain)[0] && v[2].abs() < 1e-9, "{v:?}");
+        let v = descent_velocity(Some(&short), 30.0, &p, 0.0);
+        assert!(v[0] == descent_velocity(Some(&short), 30.0, &plain, 0.0)[0] && v[2].abs() < 1e-9, "{v:?}");
         // within 1: descend wherever the box is
-        assert_eq!(descent_velocity(Some(&PlumeBox { cx: 0.95, ..short }), 30.0, &plain)[2], -3.0);
+        assert_eq!(descent_velocity(Some(&PlumeBox { cx: 0.95, ..short }), 30.0, &plain, 0.0)[2], -3.0);
     }
 
     #[test]
     fn a_box_is_under_the_vehicle_while_the_image_centre_is_within_its_width() {
-        let b = PlumeBox { cx: 0.7, cy: 0.5, w: 0.4, h: 1.0, score: 0.9, stamp_ns: 0 };
-        assert!(under(&b) && under(&PlumeBox { cx: 0.3, ..b }));
-        assert!(!under(&PlumeBox { cx: 0.71, ..b }) && !under(&PlumeBox { cx: 0.98, w: 0.04, ..b }));
+        let b = PlumeBox { cx: 0.69, cy: 0.5, w: 0.4, h: 1.0, score: 0.9, stamp_ns: 0 };
+        assert!(under(&b) && under(&PlumeBox { cx: 0.31, ..b }));
+        assert!(!under(&PlumeBox { cx: 0.71, ..b }) && !under(&PlumeBox { cx: 0.29, ..b }) && !under(&PlumeBox { cx: 0.98, w: 0.04, ..b }));
     }
 
     #[test]
     fn reacquiring_climbs_toward_where_the_box_was_last_and_upwind() {
         let p = ReacquireParams::default();
+        let close = |a: [f64; 3], b: [f64; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-9);
         let left = PlumeBox { cx: 0.02, cy: 0.5, w: 0.04, h: 0.5, score: 0.9, stamp_ns: 0 };
-        let v = reacquire_velocity(Some(&left), &p, 1.0);
-        assert!((v[0] - 1.0).abs() < 1e-9 && (v[1] - 2.5).abs() < 1e-9 && v[2] == 1.5, "left at full speed, upwind, climbing: {v:?}");
+        let v = reacquire_velocity(Some(&left), 0.0, &p, 1.0);
+        assert!(close(v, [1.0, 2.5, 1.5]), "left at full speed, upwind, climbing: {v:?}");
         let ahead_right = PlumeBox { cx: 0.9, cy: 0.1, ..left };
-        let v = reacquire_velocity(Some(&ahead_right), &p, 0.0);
-        assert!((v[0].hypot(v[1]) - 2.5).abs() < 1e-9 && v[0] > 0.0 && v[1] < 0.0 && (v[0] - v[1].abs()).abs() < 1e-9, "{v:?}");
-        assert_eq!(reacquire_velocity(None, &p, 1.0), [1.0, 0.0, 1.5]);
-        assert_eq!(reacquire_velocity(Some(&PlumeBox { cx: 0.5, cy: 0.5, ..left }), &p, 0.0), [0.0, 0.0, 1.5], "a centred box gives no side");
+        let d = 2.5 / 2f64.sqrt();
+        assert!(close(reacquire_velocity(Some(&ahead_right), 0.0, &p, 0.0), [d, -d, 1.5]));
+        // seen on the left, then turned left a quarter: that side is ahead now
+        assert!(close(reacquire_velocity(Some(&left), std::f64::consts::FRAC_PI_2, &p, 0.0), [2.5, 0.0, 1.5]));
+        // no side: no box, a box under the vehicle, an unknown turn
+        assert_eq!(reacquire_velocity(None, 0.0, &p, 1.0), [1.0, 0.0, 1.5]);
+        assert_eq!(reacquire_velocity(Some(&PlumeBox { cx: 0.55, cy: 0.4, w: 0.3, ..left }), 0.0, &p, 1.0), [1.0, 0.0, 1.5]);
+        assert_eq!(reacquire_velocity(Some(&left), f64::NAN, &p, 0.0), [0.0, 0.0, 1.5]);
     }
 }

@@ -19,9 +19,9 @@ pub enum State {
     FlowSurvey,
     /// Yaw to face against the flow (upwind, toward the source), rate-limited.
     AlignUpwind,
-    /// Descend with the box held in the upper part of the frame, then straight down.
+    /// Descend steering over the box (waiting above it while the point below is off its middle).
     Descend,
-    /// The box was lost in the descent: climb until it is seen again.
+    /// The box was lost in the descent: climb toward where it was last seen until it is seen again.
     Reacquire,
     /// In the plume: forwards the controller's command, rotated to ENU.
     Tracking,
@@ -138,7 +138,7 @@ pub enum Event {
     AllClear,
     /// At or below `descend.tracking_height_m`.
     AtTrackingHeight,
-    /// No box for `descend.box_lost_s` while the box steers the descent.
+    /// No box for `descend.box_lost_s` while the box steers the descent (low: one lost off to the side).
     BoxLost,
     /// FLOW_SURVEY for `survey.max_time_s` without a stable mean.
     SurveyTooLong,

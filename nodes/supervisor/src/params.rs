@@ -171,8 +171,8 @@ pub struct DescendParams {
     /// is). Measured in docs/results.md ("Full mission").
     pub over_box_within: f64,
     /// Upwind speed while the descent is slowed off the box and the box spans the image's
-    /// height (with `gain_per_m`), and in REACQUIRE: the plume outruns the vehicle where it
-    /// swings fastest, far downwind, m/s.
+    /// height (with `gain_per_m`), and in REACQUIRE, once ALIGN_UPWIND turned the vehicle
+    /// upwind: the plume outruns the vehicle where it swings fastest, far downwind, m/s.
     pub chase_upwind_mps: f64,
     /// REACQUIRE when no box was seen for this long (see `guided_above_m`), s.
     pub box_lost_s: f64,

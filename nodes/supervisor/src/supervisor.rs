@@ -90,6 +90,8 @@ pub struct Supervisor {
     /// the survey, the upwind heading, the height REACQUIRE began at and its returns so far.
     image_size: Option<(u32, u32)>,
     plume_box: Option<PlumeBox>,
+    /// The vehicle's yaw when `plume_box` arrived (NaN without a pose then), rad.
+    plume_box_yaw: f64,
     search_centre: [f64; 2],
     survey: Survey,
     upwind: Option<f64>,
@@ -119,6 +121,7 @@ impl Supervisor {
             controller_reason: String::new(),
             image_size: None,
             plume_box: None,
+            plume_box_yaw: f64::NAN,
             search_centre: [0.0; 2],
             survey: Survey::default(),
             upwind: None,
@@ -193,6 +196,7 @@ impl Supervisor {
         if let Some(b) = descent::best_box(d, w, h, self.p.search.min_box_score) {
             if self.plume_box.is_none_or(|o| b.stamp_ns >= o.stamp_ns) {
                 self.plume_box = Some(b);
+                self.plume_box_yaw = self.pose.map_or(f64::NAN, |p| p.yaw);
             }
         }
     }
@@ -451,6 +455,8 @@ impl Supervisor {
                 if self.full() {
                     self.want_mode("segment");
                     self.segments_from_ns = now_ns;
+                }
+                if from == State::Descend {
                     // a segment from before the descent (perception segmenting until it took
                     // the detect mode) is of another view: the smoke-lost clock starts afresh
                     self.segment = None;
@@ -507,6 +513,8 @@ impl Supervisor {
     /// flown in ENU, the rest is set in the body frame (FLU) and turned by the pose's yaw.
     fn descent_command(&self, now_ns: i64, pose: &Pose) -> ([f64; 3], f64) {
         let d = &self.p;
+        // forward is upwind only once the survey found the wind and the vehicle turned into it
+        let chase = if self.upwind.is_some() { d.descend.chase_upwind_mps } else { 0.0 };
         let body = match self.state {
             State::Search => {
                 let v = descent::spiral_velocity([pose.x, pose.y], self.search_centre, d.search.speed_mps, d.search.spacing_m);
@@ -520,8 +528,11 @@ impl Supervisor {
                 let wz = if self.state == State::AlignUpwind { self.upwind.map_or(0.0, |u| descent::yaw_rate(pose.yaw, u, &d.align)) } else { 0.0 };
                 (hold, wz)
             }
-            State::Descend => (descent::descent_velocity(self.fresh_box(now_ns, d.descend.box_lost_s).as_ref(), pose.z, &d.descend), 0.0),
-            State::Reacquire => (descent::reacquire_velocity(self.plume_box.as_ref(), &d.reacquire, d.descend.chase_upwind_mps), 0.0),
+            State::Descend => (descent::descent_velocity(self.fresh_box(now_ns, d.descend.box_lost_s).as_ref(), pose.z, &d.descend, chase), 0.0),
+            State::Reacquire => {
+                let turned = plume_frames::wrap_pi(pose.yaw - self.plume_box_yaw);
+                (descent::reacquire_velocity(self.plume_box.as_ref(), turned, &d.reacquire, chase), 0.0)
+            }
             _ => ([0.0; 3], 0.0),
         };
         (vector_level_flu_to_enu(body.0, pose.yaw), body.1)
@@ -793,11 +804,15 @@ mod tests {
         let command =
             |f: &mut Flight| f.s.on_command(&TwistStamped { header: Header::new(Time::from_nanos(f.t), "base_link"), ..Default::default() }, f.t).unwrap();
         f.fly(100, command);
+        // one stamped before the handover, arriving late, is of the old view too
+        f.s.on_segment(&SmokeSegment { header: Header::new(Time::from_nanos(f.t - 200 * MS), "camera"), valid: false, ..Default::default() });
+        f.fly(100, command);
         assert_eq!(f.s.state(), S::Tracking, "{:?}", f.edges());
-        // the first segment after the handover counts as usual
+        // the first segment after the handover counts as usual, its smoke-lost clock from its stamp
         f.s.on_segment(&SmokeSegment { header: Header::new(Time::from_nanos(f.t), "camera"), valid: false, ..Default::default() });
-        f.fly(50, command);
+        f.fly(500, command);
         assert!(f.has(S::Tracking, Event::SmokeLost, S::SmokeLost), "{:?}", f.edges());
+        assert_eq!(f.s.state(), S::SmokeLost, "not ended by the old segment's clock: {:?}", f.edges());
     }
 
     #[test]
@@ -806,7 +821,8 @@ mod tests {
         f.fly(3000, |_| {});
         assert!(f.has(S::Descend, Event::BoxLost, S::Reacquire), "{:?}", f.edges());
         let climbing = f.outputs.last().and_then(|o| o.setpoint).unwrap();
-        assert_eq!(climbing.linear.z, 1.5);
+        // the box was under the vehicle: straight up, and upwind (facing −90° within the alignment's 0.05 rad: south)
+        assert!(climbing.linear.z == 1.5 && climbing.linear.x.abs() < 0.06 && (climbing.linear.y + 1.0).abs() < 0.01, "{climbing:?}");
         f.fly(200, |f| f.detect(320.0, 192.0));
         assert!(f.has(S::Reacquire, Event::BoxSeen, S::Descend), "{:?}", f.edges());
         assert_eq!(f.s.retries, 1);
@@ -836,6 +852,12 @@ mod tests {
             f.fly(3000, |_| {});
             let reacquired = f.has(S::Descend, Event::BoxLost, S::Reacquire);
             assert_eq!(reacquired, steer_when_low, "{:?}", f.edges());
+            if reacquired {
+                assert_eq!(f.s.state(), S::Reacquire);
+                let sp = f.outputs.last().and_then(|o| o.setpoint).unwrap();
+                // toward the right (facing south: west) at 2.5 m/s and upwind at 1, within the 2.5 m/s limit
+                assert!(sp.linear.z == 1.5 && sp.linear.x < -2.0 && sp.linear.y < -0.5 && (sp.linear.x.hypot(sp.linear.y) - 2.5).abs() < 1e-9, "{sp:?}");
+            }
             if !steer_when_low {
                 assert!(f.has(S::Descend, Event::AtTrackingHeight, S::Tracking), "straight down to the tracking height: {:?}", f.edges());
             }
@@ -845,7 +867,8 @@ mod tests {
     #[test]
     fn below_the_guided_height_a_box_lost_under_the_vehicle_is_the_plume_filling_the_view() {
         let mut f = descending();
-        while f.pos[2] > 10.0 {
+        // lost at 12 m: box_lost_s (1 s) later the vehicle is still 2.5 m above the tracking height
+        while f.pos[2] > 12.0 {
             f.fly(50, |f| f.detect(320.0, 192.0));
         }
         f.fly(3000, |_| {});
