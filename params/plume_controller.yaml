@@ -41,6 +41,8 @@
       drl_above: 0.22            # pid active: hand over to the policy above this (UH's median under the pid: 0.25)
       pid_below: 0.12            # policy active: hand back to the pid below this (S's: 0.06-0.10)
       min_dwell_s: 5.0           # least time between two switches
+      lateral_window_s: 15.0     # lateral motion: RMS of the lateral command (smoothed over 1 s) over this window
+      pid_below_lateral_mps: 0.4 # the hand-back also needs this below 0.4 m/s (UH under the policy: 0.73 m/s and up)
     switch_blend_s: 0.5          # a switch ramps the command from the old controller's over this long
     onnxruntime:
       library: ""                # libonnxruntime.so; "" reads ORT_DYLIB_PATH (.local/env.sh sets it)

@@ -191,7 +191,8 @@ def fly(e, seconds: float, cx: float, smoke_x) -> list:
     return got
 
 
-@pytest.mark.parametrize("graph", [["-p", f"drl.model:={TINY_POLICY}", "-p", "auto.window_s:=2.0", "-p", "auto.min_dwell_s:=2.0"]], indirect=True)
+@pytest.mark.parametrize("graph", [["-p", f"drl.model:={TINY_POLICY}", "-p", "auto.window_s:=2.0", "-p", "auto.min_dwell_s:=2.0",
+                                    "-p", "auto.lateral_window_s:=2.0"]], indirect=True)
 def test_select_pid_drl_auto_pid_switches_bumplessly_over_dds(graph):
     node, part, e = graph
     assert node.wait_for("policy " + str(TINY_POLICY) + ": 2 masks of 16x16", 5), node.text()
@@ -214,13 +215,18 @@ def test_select_pid_drl_auto_pid_switches_bumplessly_over_dds(graph):
     assert biggest < 0.5, (biggest, lefts)
     rates = feed(e["seg"], lambda: segment(0.8, 0.5), 1.0, e["cmd"])
     assert len(rates) >= 18, f"{len(rates)} commands in 1 s: 20 Hz kept by the repeats between the policy's 10 Hz"
-    # auto from the policy; the segments hold the plume in the centre (eh 0): back to the PID
-    # after the dwell
+    # auto from the policy; the segments hold the plume in the centre (eh 0) while the masks show
+    # smoke on the left, where the policy keeps steering: the drone moves sideways, the policy stays
     r = client.call({"controller": "auto"})
     assert r["success"] and r["active"] == "auto(drl)", r
-    actions = fly(e, 4.0, 0.5, range(0, 100))
+    following = fly(e, 3.0, 0.5, range(0, 100))
+    assert following and all(a["controller"] == "drl" for a in following), following[-1]
+    # the masks' smoke centred too: the policy holds still ("none"), and once the lateral motion
+    # has died down auto hands back to the PID
+    actions = fly(e, 6.0, 0.5, range(110, 210))
     assert actions[-1]["controller"] == "pid" and actions[-1]["mode"] == "auto", actions[-1]
     assert actions[-1]["switch_reason"].startswith("auto: plume steady"), actions[-1]
+    assert "lateral" in actions[-1]["switch_reason"], actions[-1]
     assert node.wait_for("auto(drl) -> auto(pid): auto: plume steady", 2), node.text()
     r = client.call({"controller": "pid"})
     assert r["success"] and r["active"] == "pid", r

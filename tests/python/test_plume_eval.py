@@ -116,6 +116,7 @@ def test_one_seed_of_uh_with_each_controller(tmp_path):
     for x in runs:
         assert x["perception"] == "model" and x["observer"]["summary"]["t_r_pct"] is not None, x["controller"]
         assert x["unsteadiness"], f"{x['controller']}: auto's signal is recorded for every controller"
+        assert x["lateral_motion"], f"{x['controller']}: and its lateral motion"
     assert runs[0]["switches"] == [] and runs[1]["switches"] == []
     for t, frm, to, why in runs[2]["switches"]:
         assert frm.startswith("auto(") and to.startswith("auto(") and why.startswith("auto: "), (t, frm, to, why)

@@ -215,9 +215,12 @@ pub struct RunResult {
     pub trajectory: Vec<[f64; 4]>,
     /// Supervisor transitions: `[t_s, from, to, reason]`.
     pub transitions: Vec<(f64, String, String, String)>,
-    /// `auto`'s unsteadiness signal (the controller's sd of eh), once a second while defined:
+    /// `auto`'s unsteadiness signal (the controller's RMS of eh), once a second while defined:
     /// `[t_s, signal]`.
     pub unsteadiness: Vec<[f64; 2]>,
+    /// `auto`'s lateral motion (the RMS of the smoothed lateral command, m/s), once a second
+    /// while defined: `[t_s, m/s]`.
+    pub lateral_motion: Vec<[f64; 2]>,
     /// The controller's switches: `[t_s, from, to, reason]`.
     pub switches: Vec<(f64, String, String, String)>,
     /// The full mission's descending phase (`None` in a tracking run).
@@ -460,6 +463,7 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
     let mut pending: VecDeque<(i64, SmokeSegment, Option<Image>)> = VecDeque::new();
     let (mut frames, mut valid) = (0u64, 0u64);
     let mut unsteadiness = Vec::new();
+    let mut lateral_motion = Vec::new();
     let mut next_signal_s = 1.0;
     let mut switches = Vec::new();
     let mut label = g.ctrl.label();
@@ -633,6 +637,9 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
             if let Some(v) = g.ctrl.unsteadiness() {
                 unsteadiness.push([t_s, v]);
             }
+            if let Some(v) = g.ctrl.lateral_motion() {
+                lateral_motion.push([t_s, v]);
+            }
         }
         if g.ctrl.label() != label {
             let now_label = g.ctrl.label();
@@ -687,6 +694,7 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
         trajectory: metrics.samples().iter().map(|s| [s.t_s, s.drone_enu_m[0], s.drone_enu_m[1], f64::from(u8::from(s.inside))]).collect(),
         transitions: g.transitions,
         unsteadiness,
+        lateral_motion,
         switches,
         mission: full.then_some(descent),
         timing,

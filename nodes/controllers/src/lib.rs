@@ -3,7 +3,8 @@
 //! vertical = Kv·ev, constant forward speed. The DRL controller runs the PPO policy
 //! (`models/ppo_policy.onnx`, ONNX Runtime) on the last few `smoke/mask`s, reduced to its input by
 //! the training environment's own function, at 10 Hz, and flies the chosen action's velocity.
-//! `auto` switches between them by how unsteady the plume looks. Both go slow forward while the
+//! `auto` switches between them by how unsteady the plume looks (the error eh, and how fast the
+//! drone must move sideways to stay in it). Both go slow forward while the
 //! smoke is lost (the mission supervisor alone decides when it has been lost too long, and ends
 //! the run) and hover when perception goes quiet.
 //!
@@ -20,7 +21,7 @@
 //! `rate_hz`, `max_input_age_s`, `mask_side`, `pid.{kh,kv,ki_h,ki_v,kd_h,kd_v,integral_limit,forward_mps}`,
 //! `lost.{forward_mps,keep_last_estimate}`, `limits.{forward_mps,lateral_mps,vertical_mps}`,
 //! `drl.{model,rate_hz,sample,seed,forward_mps,lateral_mps,hard_factor,lateral_max_mps,vertical_mps,min_area_fraction}`,
-//! `auto.{window_s,drl_above,pid_below,min_dwell_s}`, `switch_blend_s`, `onnxruntime.library`,
+//! `auto.{window_s,drl_above,pid_below,min_dwell_s,lateral_window_s,pid_below_lateral_mps}`, `switch_blend_s`, `onnxruntime.library`,
 //! `diagnostics_period_s`.
 //!
 //! | module | what |
@@ -29,7 +30,7 @@
 //! | [`tracker`] | input checks, the PID's smoke-lost and no-input behaviour, its decision at a time |
 //! | [`drl`] | the policy's observation (reduced masks, frame stack), its action choice and velocity |
 //! | [`policy`] | the PPO policy file on ONNX Runtime |
-//! | [`switching`] | `pid`/`drl`/`auto`, the unsteadiness signal and its hysteresis, the bumpless ramp |
+//! | [`switching`] | `pid`/`drl`/`auto`, the unsteadiness signal, the lateral motion, the hysteresis, the bumpless ramp |
 //! | [`node`] | the node's handlers: commands per segment or decision, the timers' repeats, `controller/select`, diagnostics |
 //! | [`params`] | the node's parameters |
 //! | [`replay`] | recorded segments and masks (a rosbag2 MCAP file) replayed into the tracker on their own clock |

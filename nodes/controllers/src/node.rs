@@ -20,7 +20,7 @@ use crate::drl::{Decision, Drl};
 use crate::params::ControllerParams;
 use crate::pid::BodyVelocity;
 use crate::policy::{Policy, PolicyError};
-use crate::switching::{auto_choice, Blend, Kind, Mode, Unsteadiness};
+use crate::switching::{auto_choice, Blend, Kind, LateralMotion, Mode, Unsteadiness};
 use crate::tracker::{InputError, Status, Tracker};
 
 /// A repeat is due when the last command is older than this fraction of a period (a command
@@ -63,6 +63,7 @@ pub struct ControllerNode {
     blend: Option<Blend>,
     last_command: BodyVelocity,
     unsteadiness: Unsteadiness,
+    lateral: LateralMotion,
     period_ns: i64,
     last_sent_ns: Option<i64>,
     last_status: Option<&'static str>,
@@ -96,7 +97,9 @@ impl ControllerNode {
         if mode != Mode::Fixed(Kind::Pid) && drl.is_none() {
             return Err(format!("controller {}: no policy ({drl_unavailable})", params.controller));
         }
-        let active = if mode == Mode::Fixed(Kind::Drl) { Kind::Drl } else { Kind::Pid };
+        // `auto` from the start flies the policy until the plume has shown itself steady: on the
+        // calibration seeds a PID start cost 1.6 points of t_R in UH (docs/results.md)
+        let active = if mode == Mode::Fixed(Kind::Pid) { Kind::Pid } else { Kind::Drl };
         let rate_hz = params.rate_hz;
         Ok(ControllerNode {
             tracker: Tracker::new(params.clone()),
@@ -109,6 +112,7 @@ impl ControllerNode {
             blend: None,
             last_command: BodyVelocity::default(),
             unsteadiness: Unsteadiness::default(),
+            lateral: LateralMotion::default(),
             period_ns: (1e9 / rate_hz) as i64,
             last_sent_ns: None,
             last_status: None,
@@ -173,6 +177,12 @@ impl ControllerNode {
         self.unsteadiness.value()
     }
 
+    /// `auto`'s lateral motion now (the RMS of the smoothed lateral command over
+    /// `auto.lateral_window_s`), m/s, once defined.
+    pub fn lateral_motion(&self) -> Option<f64> {
+        self.lateral.value(self.params.auto.lateral_window_s)
+    }
+
     /// The policy's input, `(frame_stack, side)`, when a policy is loaded.
     pub fn policy_input(&self) -> Option<(usize, usize)> {
         self.drl.as_ref().map(|d| d.policy.input())
@@ -224,6 +234,7 @@ impl ControllerNode {
         }
         self.last_sent_ns = Some(now_ns);
         self.last_command = step.command;
+        self.lateral.add(now_ns, step.command.left_mps, self.params.auto.lateral_window_s);
         self.rate.tick(now_ns);
         step
     }
@@ -287,7 +298,7 @@ impl ControllerNode {
         self.tracker.on_segment(s).map_err(|e| self.refuse(e))?;
         self.unsteadiness.add(s.header.stamp.as_nanos(), s.valid.then_some(f64::from(s.eh)), self.params.auto.window_s);
         if self.mode == Mode::Auto {
-            if let Some(sw) = auto_choice(&self.params.auto, self.active, self.unsteadiness.value(), self.since_switch_s(now_ns)) {
+            if let Some(sw) = auto_choice(&self.params.auto, self.active, self.unsteadiness.value(), self.lateral_motion(), self.since_switch_s(now_ns)) {
                 self.switch(sw.to, sw.reason, now_ns);
             }
         }
@@ -403,6 +414,7 @@ impl ControllerNode {
                 kv("switch reason", self.reason.clone()),
                 kv("status", step.status.name()),
                 kv("unsteadiness (RMS of eh)", self.unsteadiness.value().map_or("—".into(), |v| format!("{v:.3}"))),
+                kv("lateral motion m/s", self.lateral_motion().map_or("—".into(), |v| format!("{v:.2}"))),
                 kv("policy", if self.drl.is_some() { self.params.drl.model.clone() } else { format!("none ({})", self.drl_unavailable) }),
                 kv("policy decisions", self.decisions.to_string()),
                 kv("policy inference ms p50", pct(0.5)),
@@ -580,6 +592,16 @@ mod tests {
     const RIGHT: [f32; 7] = [0.1, 0.0, 0.0, 0.0, 0.8, 0.1, 0.0];
 
     #[test]
+    fn auto_from_the_parameter_starts_on_the_policy_and_selected_later_keeps_the_active_one() {
+        let p = ControllerParams { controller: "auto".into(), ..ControllerParams::default() };
+        let (n, _) = with_policy(p, RIGHT);
+        assert_eq!((n.label().as_str(), n.reason()), ("auto(drl)", "controller parameter: auto"));
+        let (mut n, _) = with_policy(ControllerParams::default(), RIGHT);
+        assert!(n.select("auto", 0).success);
+        assert_eq!(n.label(), "auto(pid)", "auto selected at run time starts from what is active");
+    }
+
+    #[test]
     fn without_a_policy_drl_and_auto_are_refused_with_the_reason() {
         let mut n = ControllerNode::new(ControllerParams::default(), "c", Err("policy file models/x.onnx does not exist".into())).unwrap();
         for name in ["drl", "auto"] {
@@ -662,20 +684,26 @@ mod tests {
         // 2.4 m/s over 0.5 s in commands 50 ms apart or less: at most a tenth of it per command
         assert!(biggest <= 0.241, "a step of {biggest} m/s in {steps:?}");
         assert_eq!(n.action(&cmds.last().unwrap().1).switch_reason, "operator selected drl");
-        // auto from the policy, on a plume held in the centre (eh 0): back to the PID after the dwell
+        // auto from the policy, on a plume held in the centre (eh 0) while the policy moves the
+        // drone right at 1.5 m/s: a plume it follows, so the policy keeps it
         assert!(n.select("auto", t).success);
         assert_eq!(n.label(), "auto(drl)");
-        fly(&mut n, 7900 * MS, 0.5, &mut t, &mut cmds);
-        assert_eq!(n.label(), "auto(drl)", "within the 5 s dwell");
-        fly(&mut n, 8200 * MS, 0.5, &mut t, &mut cmds);
-        assert_eq!(n.label(), "auto(pid)");
-        assert!(n.reason().starts_with("auto: plume steady"), "{}", n.reason());
+        fly(&mut n, 12_000 * MS, 0.5, &mut t, &mut cmds);
+        assert_eq!(n.label(), "auto(drl)", "eh small but the drone moving sideways: {:?}", n.lateral_motion());
+        // the policy then holds still ("none"): back to the PID once the lateral motion has died down
+        *probs.lock().unwrap() = Some([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        fly(&mut n, 20_000 * MS, 0.5, &mut t, &mut cmds);
+        assert_eq!(n.label(), "auto(drl)", "the 15 s window still holds the motion: {:?}", n.lateral_motion());
+        fly(&mut n, 30_000 * MS, 0.5, &mut t, &mut cmds);
+        assert_eq!(n.label(), "auto(pid)", "lateral motion {:?}", n.lateral_motion());
+        assert!(n.reason().starts_with("auto: plume steady") && n.reason().contains("lateral"), "{}", n.reason());
         let a = n.action(&cmds.last().unwrap().1);
         assert_eq!((a.controller.as_str(), a.mode.as_str()), ("pid", "auto"));
         assert!(a.probabilities.is_empty());
         // a plume swinging ±0.25 of the image: auto hands over to the policy again
         let mut k = 0;
-        while t < 14_000 * MS {
+        let until = t + 8000 * MS;
+        while t < until {
             let cx = if (k / 15) % 2 == 0 { 0.25 } else { 0.75 };
             fly(&mut n, t + 34 * MS, cx, &mut t, &mut cmds);
             k += 1;

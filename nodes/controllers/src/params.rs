@@ -71,14 +71,20 @@ pub struct AutoParams {
     pub pid_below: f64,
     /// Least time between two switches, s.
     pub min_dwell_s: f64,
+    /// Window of the lateral motion (the RMS of the smoothed lateral command), s.
+    pub lateral_window_s: f64,
+    /// With the policy active, the hand-back to the PID also needs the lateral motion below
+    /// this, m/s: a policy that keeps eh small by following a swinging plume keeps it.
+    pub pid_below_lateral_mps: f64,
 }
 
 impl Default for AutoParams {
-    /// The thresholds from the signal's spread under the PID with ideal masks, seeds 101–103
-    /// (outside the evaluation's): median 0.06–0.10 in S, 0.11–0.17 in UL, 0.23–0.26 in UH and
-    /// U3D (docs/results.md).
+    /// The thresholds from the signals' spread with ideal masks, seeds 101–103 (outside the
+    /// evaluation's; docs/results.md): the RMS of eh under the PID, median 0.06–0.10 in S,
+    /// 0.11–0.17 in UL, 0.23–0.26 in UH and U3D; the lateral motion under the policy, at least
+    /// 0.73 m/s in nine of ten seconds in UH and U3D, median 0.25–0.60 m/s in S and UL.
     fn default() -> Self {
-        AutoParams { window_s: 5.0, drl_above: 0.22, pid_below: 0.12, min_dwell_s: 5.0 }
+        AutoParams { window_s: 5.0, drl_above: 0.22, pid_below: 0.12, min_dwell_s: 5.0, lateral_window_s: 15.0, pid_below_lateral_mps: 0.4 }
     }
 }
 
@@ -222,6 +228,9 @@ impl NodeParams for ControllerParams {
             ParamSpec::new("auto.drl_above", "PID active: switch to the policy above this signal").double_range(0.0, 1.0),
             ParamSpec::new("auto.pid_below", "policy active: switch to the PID below this signal").double_range(0.0, 1.0),
             ParamSpec::new("auto.min_dwell_s", "least time between two switches, s").double_range(0.0, 600.0),
+            ParamSpec::new("auto.lateral_window_s", "window of the lateral motion (RMS of the smoothed lateral command), s").double_range(1.0, 120.0),
+            ParamSpec::new("auto.pid_below_lateral_mps", "policy active: switching back to the PID also needs the lateral motion below this, m/s")
+                .double_range(0.0, 20.0),
             ParamSpec::new("switch_blend_s", "a switch ramps the command over this long, s").double_range(0.0, 10.0),
             ParamSpec::new("onnxruntime.library", "libonnxruntime.so path (\"\": ORT_DYLIB_PATH)").read_only(),
             ParamSpec::new("diagnostics_period_s", "/diagnostics period").double_range(0.1, 60.0).read_only(),

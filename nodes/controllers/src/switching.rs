@@ -10,6 +10,16 @@
 //! `auto.drl_above`, and takes back when it falls below `auto.pid_below`; the gap between them
 //! (hysteresis) and a least time between switches (`auto.min_dwell_s`) keep it from chattering.
 //!
+//! A small eh under the policy does not mean a steady plume: the policy keeps a swinging plume
+//! centred by moving the drone sideways with it, and handing back to the PID then loses it again
+//! (measured: under the policy in UH the RMS of eh falls to 0.08–0.17, below `pid_below`, and
+//! `auto` switched back and forth every 5–10 s). So the hand-back also needs the drone to have
+//! stopped moving sideways: the RMS of its lateral command, smoothed over
+//! [`LATERAL_SMOOTHING_S`] (the policy's left/right dither averages out, following a plume that
+//! swings over tens of seconds does not), over `auto.lateral_window_s`, below
+//! `auto.pid_below_lateral_mps`. How fast the drone moves sideways to stay in the plume is the
+//! plume's own crosswind motion, whichever controller is flying.
+//!
 //! Measured before choosing this signal (docs/results.md): the standard deviation of the valid
 //! segments' eh under the PID does not tell S from UH (median 0.05 in S, 0.03 in UH over seeds
 //! 101–103), because in UH the smoke is out of view most of the time and the segments that remain
@@ -98,6 +108,53 @@ impl Unsteadiness {
     }
 }
 
+/// Time constant of the first-order smoothing of the lateral command, s.
+pub const LATERAL_SMOOTHING_S: f64 = 1.0;
+
+/// The RMS of the smoothed lateral command over a sliding window: how fast the drone is being
+/// moved sideways.
+#[derive(Debug, Clone, Default)]
+pub struct LateralMotion {
+    smoothed: Option<(i64, f64)>,
+    samples: VecDeque<(i64, f64)>,
+}
+
+impl LateralMotion {
+    /// A command's lateral speed (`left_mps`) sent at `t_ns`; samples older than `window_s` go.
+    /// A time that goes back (a restarted simulation) starts the signal afresh.
+    pub fn add(&mut self, t_ns: i64, left_mps: f64, window_s: f64) {
+        let y = match self.smoothed {
+            Some((t0, _)) if t_ns < t0 => {
+                self.clear();
+                left_mps
+            }
+            Some((t0, _)) if t_ns == t0 => return,
+            Some((t0, y0)) => y0 + (1.0 - (-((t_ns - t0) as f64 * 1e-9) / LATERAL_SMOOTHING_S).exp()) * (left_mps - y0),
+            None => left_mps,
+        };
+        self.smoothed = Some((t_ns, y));
+        self.samples.push_back((t_ns, y));
+        let oldest = t_ns - (window_s * 1e9) as i64;
+        while self.samples.front().is_some_and(|(t, _)| *t < oldest) {
+            self.samples.pop_front();
+        }
+    }
+
+    /// The signal, m/s, once the samples span half of `window_s`.
+    pub fn value(&self, window_s: f64) -> Option<f64> {
+        let (first, last) = (self.samples.front()?.0, self.samples.back()?.0);
+        if ((last - first) as f64 * 1e-9) < 0.5 * window_s {
+            return None;
+        }
+        Some((self.samples.iter().map(|s| s.1 * s.1).sum::<f64>() / self.samples.len() as f64).sqrt())
+    }
+
+    pub fn clear(&mut self) {
+        self.smoothed = None;
+        self.samples.clear();
+    }
+}
+
 /// The `auto` rule's verdict: switch to `to`, because `reason`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Switch {
@@ -105,15 +162,25 @@ pub struct Switch {
     pub reason: String,
 }
 
-/// `auto`: the controller the unsteadiness signal asks for, with hysteresis and a least dwell.
-pub fn auto_choice(p: &AutoParams, active: Kind, signal: Option<f64>, since_switch_s: f64) -> Option<Switch> {
+/// `auto`: the controller the signals ask for, with hysteresis and a least dwell. `signal` is the
+/// RMS of eh ([`Unsteadiness`]), `lateral_mps` the drone's sideways motion ([`LateralMotion`]);
+/// the hand-back to the PID needs both defined and low.
+pub fn auto_choice(p: &AutoParams, active: Kind, signal: Option<f64>, lateral_mps: Option<f64>, since_switch_s: f64) -> Option<Switch> {
     let s = signal?;
     if since_switch_s < p.min_dwell_s {
         return None;
     }
-    match active {
-        Kind::Pid if s > p.drl_above => Some(Switch { to: Kind::Drl, reason: format!("auto: plume unsteady (RMS of eh {s:.3} > drl_above {})", p.drl_above) }),
-        Kind::Drl if s < p.pid_below => Some(Switch { to: Kind::Pid, reason: format!("auto: plume steady (RMS of eh {s:.3} < pid_below {})", p.pid_below) }),
+    match (active, lateral_mps) {
+        (Kind::Pid, _) if s > p.drl_above => {
+            Some(Switch { to: Kind::Drl, reason: format!("auto: plume unsteady (RMS of eh {s:.3} > drl_above {})", p.drl_above) })
+        }
+        (Kind::Drl, Some(l)) if s < p.pid_below && l < p.pid_below_lateral_mps => Some(Switch {
+            to: Kind::Pid,
+            reason: format!(
+                "auto: plume steady (RMS of eh {s:.3} < pid_below {}, lateral {l:.2} m/s < pid_below_lateral_mps {})",
+                p.pid_below, p.pid_below_lateral_mps
+            ),
+        }),
         _ => None,
     }
 }
@@ -177,15 +244,46 @@ mod tests {
 
     #[test]
     fn auto_switches_with_hysteresis_and_dwell() {
-        let p = AutoParams { window_s: 5.0, drl_above: 0.1, pid_below: 0.05, min_dwell_s: 5.0 };
-        assert_eq!(auto_choice(&p, Kind::Pid, None, 100.0), None, "no signal yet");
-        assert_eq!(auto_choice(&p, Kind::Pid, Some(0.08), 100.0), None, "between the thresholds the PID stays");
-        assert_eq!(auto_choice(&p, Kind::Drl, Some(0.08), 100.0), None, "and so does the policy");
-        assert_eq!(auto_choice(&p, Kind::Pid, Some(0.2), 4.9), None, "too soon after the last switch");
-        let s = auto_choice(&p, Kind::Pid, Some(0.2), 5.0).unwrap();
-        assert_eq!(s.to, Kind::Drl);
+        let p = AutoParams { window_s: 5.0, drl_above: 0.1, pid_below: 0.05, min_dwell_s: 5.0, lateral_window_s: 15.0, pid_below_lateral_mps: 0.4 };
+        let still = Some(0.1);
+        assert_eq!(auto_choice(&p, Kind::Pid, None, still, 100.0), None, "no signal yet");
+        assert_eq!(auto_choice(&p, Kind::Pid, Some(0.08), still, 100.0), None, "between the thresholds the PID stays");
+        assert_eq!(auto_choice(&p, Kind::Drl, Some(0.08), still, 100.0), None, "and so does the policy");
+        assert_eq!(auto_choice(&p, Kind::Pid, Some(0.2), still, 4.9), None, "too soon after the last switch");
+        let s = auto_choice(&p, Kind::Pid, Some(0.2), None, 5.0).unwrap();
+        assert_eq!(s.to, Kind::Drl, "the hand-over needs only the error");
         assert!(s.reason.contains("unsteady") && s.reason.contains("0.200"), "{}", s.reason);
-        assert_eq!(auto_choice(&p, Kind::Drl, Some(0.01), 6.0).unwrap().to, Kind::Pid);
+        let back = auto_choice(&p, Kind::Drl, Some(0.01), still, 6.0).unwrap();
+        assert_eq!(back.to, Kind::Pid);
+        assert!(back.reason.contains("lateral 0.10 m/s"), "{}", back.reason);
+        // the policy holding a swinging plume centred: small eh, the drone moving sideways
+        assert_eq!(auto_choice(&p, Kind::Drl, Some(0.01), Some(0.5), 100.0), None, "still following a moving plume");
+        assert_eq!(auto_choice(&p, Kind::Drl, Some(0.01), None, 100.0), None, "no lateral signal yet");
+    }
+
+    #[test]
+    fn the_lateral_motion_is_the_rms_of_the_smoothed_lateral_command() {
+        let mut l = LateralMotion::default();
+        // 20 Hz commands alternating ±1.5 m/s (a policy dithering about a steady plume)
+        for i in 0..400 {
+            l.add(i * S / 20, if i % 2 == 0 { 1.5 } else { -1.5 }, 10.0);
+            if i < 100 {
+                assert_eq!(l.value(10.0), None, "the samples span under half the window");
+            }
+        }
+        let dither = l.value(10.0).unwrap();
+        assert!(dither < 0.1, "dither averages out: {dither}");
+        // then 1.5 m/s to the left, held for 20 s (following a plume that swings): the window fills with it
+        for i in 400..800 {
+            l.add(i * S / 20, 1.5, 10.0);
+        }
+        let follow = l.value(10.0).unwrap();
+        assert!((follow - 1.5).abs() < 0.01, "{follow}");
+        // a repeated stamp adds nothing; a time that goes back starts afresh
+        l.add(799 * S / 20, -2.5, 10.0);
+        assert_eq!(l.value(10.0), Some(follow));
+        l.add(0, 0.0, 10.0);
+        assert_eq!(l.value(10.0), None);
     }
 
     #[test]
