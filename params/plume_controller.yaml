@@ -3,7 +3,7 @@
 #   plume_controller --ros-args --params-file params/plume_controller.yaml -p pid.kh:=2.0
 /**/plume_controller:
   ros__parameters:
-    controller: "pid"            # pid, drl (the PPO policy) or auto (switches by plume unsteadiness);
+    controller: "pid"            # pid, drl (the PPO policy) or auto (switches by plume unsteadiness, from the policy);
                                  # controller/select changes it at run time
     rate_hz: 20.0                # controller/cmd_vel and controller/action
     max_input_age_s: 0.5         # hover when no smoke/segment is newer than this (by stamp)
@@ -42,7 +42,7 @@
       pid_below: 0.12            # policy active: hand back to the pid below this (S's: 0.06-0.10)
       min_dwell_s: 5.0           # least time between two switches
       lateral_window_s: 15.0     # lateral motion: RMS of the lateral command (smoothed over 1 s) over this window
-      pid_below_lateral_mps: 0.4 # the hand-back also needs this below 0.4 m/s (UH under the policy: 0.73 m/s and up)
+      pid_below_lateral_mps: 0.4 # the hand-back also needs this below 0.4 m/s (under the policy, 9 s in 10: UH 0.74, U3D 0.68 m/s and up)
     switch_blend_s: 0.5          # a switch ramps the command from the old controller's over this long
     onnxruntime:
       library: ""                # libonnxruntime.so; "" reads ORT_DYLIB_PATH (.local/env.sh sets it)

@@ -234,7 +234,11 @@ impl ControllerNode {
         }
         self.last_sent_ns = Some(now_ns);
         self.last_command = step.command;
-        self.lateral.add(now_ns, step.command.left_mps, self.params.auto.lateral_window_s);
+        // only a command made on a plume in view says how fast the plume moves: hovering without
+        // input or creeping forward with the smoke lost commands no lateral speed at all
+        if step.status == Status::Tracking {
+            self.lateral.add(now_ns, step.command.left_mps, self.params.auto.lateral_window_s);
+        }
         self.rate.tick(now_ns);
         step
     }
@@ -599,6 +603,40 @@ mod tests {
         let (mut n, _) = with_policy(ControllerParams::default(), RIGHT);
         assert!(n.select("auto", 0).success);
         assert_eq!(n.label(), "auto(pid)", "auto selected at run time starts from what is active");
+    }
+
+    #[test]
+    fn hovering_without_input_does_not_count_as_a_plume_that_stopped_moving() {
+        // auto from the parameter, on the policy; perception silent for 20 s (a full mission's
+        // descent, in detect mode): the repeats hover, with no lateral speed
+        let p = ControllerParams { controller: "auto".into(), ..ControllerParams::default() };
+        let (mut n, _) = with_policy(p, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+        let mut t = 0;
+        while t < 20_000 * MS {
+            n.on_timer(t);
+            t += 50 * MS;
+        }
+        assert_eq!(n.lateral_motion(), None, "no tracking command yet");
+        // then a steady plume in the centre, the policy holding still: the PID only once the
+        // lateral motion has a window of tracking commands
+        let start = t;
+        while t < start + 30_000 * MS {
+            if t % (100 * MS / 3) < MS {
+                n.on_mask(&mask(t, 0.5)).unwrap();
+                n.on_segment(&segment(t, 0.5, true), t).unwrap();
+            }
+            if t % (100 * MS) == 0 {
+                n.on_decision_timer(t).unwrap();
+            }
+            if t % (50 * MS) == 0 {
+                n.on_timer(t);
+            }
+            if t == start + 7_000 * MS {
+                assert_eq!(n.label(), "auto(drl)", "half a window of tracking is not enough: {:?}", n.lateral_motion());
+            }
+            t += MS;
+        }
+        assert_eq!(n.label(), "auto(pid)", "{}", n.reason());
     }
 
     #[test]

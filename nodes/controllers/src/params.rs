@@ -82,7 +82,7 @@ impl Default for AutoParams {
     /// The thresholds from the signals' spread with ideal masks, seeds 101–103 (outside the
     /// evaluation's; docs/results.md): the RMS of eh under the PID, median 0.06–0.10 in S,
     /// 0.11–0.17 in UL, 0.23–0.26 in UH and U3D; the lateral motion under the policy, at least
-    /// 0.73 m/s in nine of ten seconds in UH and U3D, median 0.25–0.60 m/s in S and UL.
+    /// 0.68 m/s in nine of ten seconds in UH and U3D, median 0.23–0.57 m/s in S and UL.
     fn default() -> Self {
         AutoParams { window_s: 5.0, drl_above: 0.22, pid_below: 0.12, min_dwell_s: 5.0, lateral_window_s: 15.0, pid_below_lateral_mps: 0.4 }
     }
@@ -197,7 +197,8 @@ impl NodeParams for ControllerParams {
         let speed = |name: &'static str, what: &'static str| ParamSpec::new(name, what).double_range(0.0, 20.0);
         let gain = |name: &'static str, what: &'static str| ParamSpec::new(name, what).double_range(-100.0, 100.0);
         vec![
-            ParamSpec::new("controller", "in-plume controller at start: pid, drl or auto (controller/select switches at run time)").read_only(),
+            ParamSpec::new("controller", "in-plume controller at start: pid, drl or auto (starts on the policy); controller/select switches at run time")
+                .read_only(),
             ParamSpec::new("rate_hz", "lowest command rate: the repeat period when no segment comes").double_range(1.0, 200.0),
             ParamSpec::new("max_input_age_s", "hover when no segment is newer than this (by stamp)").double_range(0.01, 60.0),
             ParamSpec::new("mask_side", "side of the smoke/mask images accepted, px").integer_range(8, 4096).read_only(),

@@ -14,7 +14,7 @@
 //! centred by moving the drone sideways with it, and handing back to the PID then loses it again
 //! (measured: under the policy in UH the RMS of eh falls to 0.08–0.17, below `pid_below`, and
 //! `auto` switched back and forth every 5–10 s). So the hand-back also needs the drone to have
-//! stopped moving sideways: the RMS of its lateral command, smoothed over
+//! stopped moving sideways: the RMS of its lateral command while the plume is in view, smoothed over
 //! [`LATERAL_SMOOTHING_S`] (the policy's left/right dither averages out, following a plume that
 //! swings over tens of seconds does not), over `auto.lateral_window_s`, below
 //! `auto.pid_below_lateral_mps`. How fast the drone moves sideways to stay in the plume is the
@@ -111,6 +111,10 @@ impl Unsteadiness {
 /// Time constant of the first-order smoothing of the lateral command, s.
 pub const LATERAL_SMOOTHING_S: f64 = 1.0;
 
+/// How far short of the window the samples may span and still define the signal, s (the
+/// samples are commands, 50 ms apart at 20 Hz; the oldest goes once it is older than the window).
+const SPAN_SLACK_S: f64 = 0.1;
+
 /// The RMS of the smoothed lateral command over a sliding window: how fast the drone is being
 /// moved sideways.
 #[derive(Debug, Clone, Default)]
@@ -140,10 +144,10 @@ impl LateralMotion {
         }
     }
 
-    /// The signal, m/s, once the samples span half of `window_s`.
+    /// The signal, m/s, once the samples span the window (less one command period).
     pub fn value(&self, window_s: f64) -> Option<f64> {
         let (first, last) = (self.samples.front()?.0, self.samples.back()?.0);
-        if ((last - first) as f64 * 1e-9) < 0.5 * window_s {
+        if ((last - first) as f64 * 1e-9) < window_s - SPAN_SLACK_S {
             return None;
         }
         Some((self.samples.iter().map(|s| s.1 * s.1).sum::<f64>() / self.samples.len() as f64).sqrt())
@@ -250,6 +254,7 @@ mod tests {
         assert_eq!(auto_choice(&p, Kind::Pid, Some(0.08), still, 100.0), None, "between the thresholds the PID stays");
         assert_eq!(auto_choice(&p, Kind::Drl, Some(0.08), still, 100.0), None, "and so does the policy");
         assert_eq!(auto_choice(&p, Kind::Pid, Some(0.2), still, 4.9), None, "too soon after the last switch");
+        assert_eq!(auto_choice(&p, Kind::Drl, Some(0.01), still, 4.9), None, "either way");
         let s = auto_choice(&p, Kind::Pid, Some(0.2), None, 5.0).unwrap();
         assert_eq!(s.to, Kind::Drl, "the hand-over needs only the error");
         assert!(s.reason.contains("unsteady") && s.reason.contains("0.200"), "{}", s.reason);
@@ -267,8 +272,8 @@ mod tests {
         // 20 Hz commands alternating ±1.5 m/s (a policy dithering about a steady plume)
         for i in 0..400 {
             l.add(i * S / 20, if i % 2 == 0 { 1.5 } else { -1.5 }, 10.0);
-            if i < 100 {
-                assert_eq!(l.value(10.0), None, "the samples span under half the window");
+            if i < 198 {
+                assert_eq!(l.value(10.0), None, "the samples span less than the window");
             }
         }
         let dither = l.value(10.0).unwrap();
