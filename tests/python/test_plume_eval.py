@@ -118,8 +118,9 @@ def test_one_seed_of_uh_with_each_controller(tmp_path):
         assert x["unsteadiness"], f"{x['controller']}: auto's signal is recorded for every controller"
         assert x["lateral_motion"], f"{x['controller']}: and its lateral motion"
     assert runs[0]["switches"] == [] and runs[1]["switches"] == []
-    for t, frm, to, why in runs[2]["switches"]:
-        assert frm.startswith("auto(") and to.startswith("auto(") and why.startswith("auto: "), (t, frm, to, why)
+    # auto starts on the policy and, the plume swinging, keeps it: the policy's own run
+    assert runs[2]["switches"] == [], runs[2]["switches"]
+    assert runs[2]["trajectory"] == runs[1]["trajectory"] and runs[2]["trajectory"] != runs[0]["trajectory"]
 
 
 def test_one_full_mission_seed_with_the_model(tmp_path):

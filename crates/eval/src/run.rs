@@ -637,7 +637,7 @@ pub fn run(setup: &RunSetup, mut perception: Perception<'_>, seed: u64) -> Resul
             if let Some(v) = g.ctrl.unsteadiness() {
                 unsteadiness.push([t_s, v]);
             }
-            if let Some(v) = g.ctrl.lateral_motion() {
+            if let Some(v) = g.ctrl.lateral_motion(now) {
                 lateral_motion.push([t_s, v]);
             }
         }

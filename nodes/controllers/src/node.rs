@@ -179,8 +179,8 @@ impl ControllerNode {
 
     /// `auto`'s lateral motion now (the RMS of the smoothed lateral command over
     /// `auto.lateral_window_s`), m/s, once defined.
-    pub fn lateral_motion(&self) -> Option<f64> {
-        self.lateral.value(self.params.auto.lateral_window_s)
+    pub fn lateral_motion(&self, now_ns: i64) -> Option<f64> {
+        self.lateral.value(now_ns, self.params.auto.lateral_window_s)
     }
 
     /// The policy's input, `(frame_stack, side)`, when a policy is loaded.
@@ -302,7 +302,7 @@ impl ControllerNode {
         self.tracker.on_segment(s).map_err(|e| self.refuse(e))?;
         self.unsteadiness.add(s.header.stamp.as_nanos(), s.valid.then_some(f64::from(s.eh)), self.params.auto.window_s);
         if self.mode == Mode::Auto {
-            if let Some(sw) = auto_choice(&self.params.auto, self.active, self.unsteadiness.value(), self.lateral_motion(), self.since_switch_s(now_ns)) {
+            if let Some(sw) = auto_choice(&self.params.auto, self.active, self.unsteadiness.value(), self.lateral_motion(now_ns), self.since_switch_s(now_ns)) {
                 self.switch(sw.to, sw.reason, now_ns);
             }
         }
@@ -418,7 +418,7 @@ impl ControllerNode {
                 kv("switch reason", self.reason.clone()),
                 kv("status", step.status.name()),
                 kv("unsteadiness (RMS of eh)", self.unsteadiness.value().map_or("—".into(), |v| format!("{v:.3}"))),
-                kv("lateral motion m/s", self.lateral_motion().map_or("—".into(), |v| format!("{v:.2}"))),
+                kv("lateral motion m/s", self.lateral_motion(now_ns).map_or("—".into(), |v| format!("{v:.2}"))),
                 kv("policy", if self.drl.is_some() { self.params.drl.model.clone() } else { format!("none ({})", self.drl_unavailable) }),
                 kv("policy decisions", self.decisions.to_string()),
                 kv("policy inference ms p50", pct(0.5)),
@@ -616,7 +616,7 @@ mod tests {
             n.on_timer(t);
             t += 50 * MS;
         }
-        assert_eq!(n.lateral_motion(), None, "no tracking command yet");
+        assert_eq!(n.lateral_motion(t), None, "no tracking command yet");
         // then a steady plume in the centre, the policy holding still: the PID only once the
         // lateral motion has a window of tracking commands
         let start = t;
@@ -631,8 +631,8 @@ mod tests {
             if t % (50 * MS) == 0 {
                 n.on_timer(t);
             }
-            if t == start + 7_000 * MS {
-                assert_eq!(n.label(), "auto(drl)", "half a window of tracking is not enough: {:?}", n.lateral_motion());
+            if t == start + 13_500 * MS {
+                assert_eq!(n.label(), "auto(drl)", "less than a window of tracking is not enough: {:?}", n.lateral_motion(t));
             }
             t += MS;
         }
@@ -726,14 +726,16 @@ mod tests {
         // drone right at 1.5 m/s: a plume it follows, so the policy keeps it
         assert!(n.select("auto", t).success);
         assert_eq!(n.label(), "auto(drl)");
-        fly(&mut n, 12_000 * MS, 0.5, &mut t, &mut cmds);
-        assert_eq!(n.label(), "auto(drl)", "eh small but the drone moving sideways: {:?}", n.lateral_motion());
+        fly(&mut n, 18_000 * MS, 0.5, &mut t, &mut cmds);
+        let moving = n.lateral_motion(t);
+        assert!(moving.is_some_and(|v| v > 1.0), "a full window of the policy's 1.5 m/s: {moving:?}");
+        assert_eq!(n.label(), "auto(drl)", "eh small but the drone moving sideways");
         // the policy then holds still ("none"): back to the PID once the lateral motion has died down
         *probs.lock().unwrap() = Some([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
-        fly(&mut n, 20_000 * MS, 0.5, &mut t, &mut cmds);
-        assert_eq!(n.label(), "auto(drl)", "the 15 s window still holds the motion: {:?}", n.lateral_motion());
-        fly(&mut n, 30_000 * MS, 0.5, &mut t, &mut cmds);
-        assert_eq!(n.label(), "auto(pid)", "lateral motion {:?}", n.lateral_motion());
+        fly(&mut n, 26_000 * MS, 0.5, &mut t, &mut cmds);
+        assert_eq!(n.label(), "auto(drl)", "the 15 s window still holds the motion: {:?}", n.lateral_motion(t));
+        fly(&mut n, 36_000 * MS, 0.5, &mut t, &mut cmds);
+        assert_eq!(n.label(), "auto(pid)", "lateral motion {:?}", n.lateral_motion(t));
         assert!(n.reason().starts_with("auto: plume steady") && n.reason().contains("lateral"), "{}", n.reason());
         let a = n.action(&cmds.last().unwrap().1);
         assert_eq!((a.controller.as_str(), a.mode.as_str()), ("pid", "auto"));

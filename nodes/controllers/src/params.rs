@@ -229,7 +229,7 @@ impl NodeParams for ControllerParams {
             ParamSpec::new("auto.drl_above", "PID active: switch to the policy above this signal").double_range(0.0, 1.0),
             ParamSpec::new("auto.pid_below", "policy active: switch to the PID below this signal").double_range(0.0, 1.0),
             ParamSpec::new("auto.min_dwell_s", "least time between two switches, s").double_range(0.0, 600.0),
-            ParamSpec::new("auto.lateral_window_s", "window of the lateral motion (RMS of the smoothed lateral command), s").double_range(1.0, 120.0),
+            ParamSpec::new("auto.lateral_window_s", "window of the lateral motion (RMS of the smoothed lateral command), s").double_range(2.0, 120.0),
             ParamSpec::new("auto.pid_below_lateral_mps", "policy active: switching back to the PID also needs the lateral motion below this, m/s")
                 .double_range(0.0, 20.0),
             ParamSpec::new("switch_blend_s", "a switch ramps the command over this long, s").double_range(0.0, 10.0),

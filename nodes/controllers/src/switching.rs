@@ -111,9 +111,11 @@ impl Unsteadiness {
 /// Time constant of the first-order smoothing of the lateral command, s.
 pub const LATERAL_SMOOTHING_S: f64 = 1.0;
 
-/// How far short of the window the samples may span and still define the signal, s (the
-/// samples are commands, 50 ms apart at 20 Hz; the oldest goes once it is older than the window).
-const SPAN_SLACK_S: f64 = 0.1;
+/// The longest time between two samples, s: a longer gap (smoke lost, perception silent)
+/// starts the window afresh, and the signal is undefined once its newest sample is older. It is
+/// also how far short of the window the samples may span and still define it (the oldest goes
+/// once it is older than the window; commands come at `rate_hz`, at least 1 Hz).
+pub const LATERAL_MAX_GAP_S: f64 = 1.0;
 
 /// The RMS of the smoothed lateral command over a sliding window: how fast the drone is being
 /// moved sideways.
@@ -125,10 +127,11 @@ pub struct LateralMotion {
 
 impl LateralMotion {
     /// A command's lateral speed (`left_mps`) sent at `t_ns`; samples older than `window_s` go.
-    /// A time that goes back (a restarted simulation) starts the signal afresh.
+    /// A time that goes back (a restarted simulation) or a gap longer than [`LATERAL_MAX_GAP_S`]
+    /// starts the signal afresh.
     pub fn add(&mut self, t_ns: i64, left_mps: f64, window_s: f64) {
         let y = match self.smoothed {
-            Some((t0, _)) if t_ns < t0 => {
+            Some((t0, _)) if t_ns < t0 || (t_ns - t0) as f64 * 1e-9 > LATERAL_MAX_GAP_S => {
                 self.clear();
                 left_mps
             }
@@ -144,10 +147,12 @@ impl LateralMotion {
         }
     }
 
-    /// The signal, m/s, once the samples span the window (less one command period).
-    pub fn value(&self, window_s: f64) -> Option<f64> {
+    /// The signal at `now_ns`, m/s: defined while the samples span the window (less
+    /// [`LATERAL_MAX_GAP_S`]) without a longer gap, the newest no older than that gap.
+    pub fn value(&self, now_ns: i64, window_s: f64) -> Option<f64> {
         let (first, last) = (self.samples.front()?.0, self.samples.back()?.0);
-        if ((last - first) as f64 * 1e-9) < window_s - SPAN_SLACK_S {
+        let s = |ns: i64| ns as f64 * 1e-9;
+        if s(last - first) < window_s - LATERAL_MAX_GAP_S || s(now_ns - last) > LATERAL_MAX_GAP_S {
             return None;
         }
         Some((self.samples.iter().map(|s| s.1 * s.1).sum::<f64>() / self.samples.len() as f64).sqrt())
@@ -269,26 +274,36 @@ mod tests {
     #[test]
     fn the_lateral_motion_is_the_rms_of_the_smoothed_lateral_command() {
         let mut l = LateralMotion::default();
+        let at = |i: i64| i * S / 20;
         // 20 Hz commands alternating ±1.5 m/s (a policy dithering about a steady plume)
         for i in 0..400 {
-            l.add(i * S / 20, if i % 2 == 0 { 1.5 } else { -1.5 }, 10.0);
-            if i < 198 {
-                assert_eq!(l.value(10.0), None, "the samples span less than the window");
+            l.add(at(i), if i % 2 == 0 { 1.5 } else { -1.5 }, 10.0);
+            if i < 180 {
+                assert_eq!(l.value(at(i), 10.0), None, "the samples span less than the window");
             }
         }
-        let dither = l.value(10.0).unwrap();
+        let dither = l.value(at(399), 10.0).unwrap();
         assert!(dither < 0.1, "dither averages out: {dither}");
         // then 1.5 m/s to the left, held for 20 s (following a plume that swings): the window fills with it
         for i in 400..800 {
-            l.add(i * S / 20, 1.5, 10.0);
+            l.add(at(i), 1.5, 10.0);
         }
-        let follow = l.value(10.0).unwrap();
+        let follow = l.value(at(799), 10.0).unwrap();
         assert!((follow - 1.5).abs() < 0.01, "{follow}");
-        // a repeated stamp adds nothing; a time that goes back starts afresh
-        l.add(799 * S / 20, -2.5, 10.0);
-        assert_eq!(l.value(10.0), Some(follow));
-        l.add(0, 0.0, 10.0);
-        assert_eq!(l.value(10.0), None);
+        // a repeated stamp adds nothing; a newest sample older than the longest gap is stale
+        l.add(at(799), -2.5, 10.0);
+        assert_eq!(l.value(at(799), 10.0), Some(follow));
+        assert_eq!(l.value(at(799 + 21), 10.0), None, "stale");
+        // a gap of 3 s (the smoke lost) starts the window afresh: 5 s of still commands are not a window
+        for i in 860..960 {
+            l.add(at(i), 0.0, 10.0);
+        }
+        assert_eq!(l.value(at(959), 10.0), None, "5 s since the gap");
+        // a time that goes back starts afresh too: 10 s of still commands from 0 read 0, not the old motion
+        for i in 0..=200 {
+            l.add(at(i), 0.0, 10.0);
+        }
+        assert_eq!(l.value(at(200), 10.0), Some(0.0));
     }
 
     #[test]
