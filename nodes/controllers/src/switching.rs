@@ -73,11 +73,45 @@ impl Mode {
 /// The error a segment without smoke counts as: the plume at the image's edge, |eh| = 0.5.
 pub const LOST_ERROR: f64 = 0.5;
 
+/// Timestamped samples over a sliding window, and their RMS: what both of `auto`'s signals are.
+#[derive(Debug, Clone, Default)]
+struct RmsWindow {
+    samples: VecDeque<(i64, f64)>,
+}
+
+impl RmsWindow {
+    /// `v` at `t_ns`; samples older than `window_s` go.
+    fn push(&mut self, t_ns: i64, v: f64, window_s: f64) {
+        self.samples.push_back((t_ns, v));
+        let oldest = t_ns - (window_s * 1e9) as i64;
+        while self.samples.front().is_some_and(|(t, _)| *t < oldest) {
+            self.samples.pop_front();
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// The oldest and the newest sample's times.
+    fn span(&self) -> Option<(i64, i64)> {
+        Some((self.samples.front()?.0, self.samples.back()?.0))
+    }
+
+    fn rms(&self) -> f64 {
+        (self.samples.iter().map(|s| s.1 * s.1).sum::<f64>() / self.samples.len().max(1) as f64).sqrt()
+    }
+
+    fn clear(&mut self) {
+        self.samples.clear();
+    }
+}
+
 /// The RMS of eh over a sliding window of segments, a segment without smoke counting as
 /// [`LOST_ERROR`].
 #[derive(Debug, Clone, Default)]
 pub struct Unsteadiness {
-    samples: VecDeque<(i64, f64)>,
+    window: RmsWindow,
 }
 
 /// Fewest samples in the window for the signal to be defined (a third of a second of segments at
@@ -87,24 +121,16 @@ const MIN_SAMPLES: usize = 10;
 impl Unsteadiness {
     /// A segment's eh at `t_ns` (`None`: no smoke in it); samples older than `window_s` go.
     pub fn add(&mut self, t_ns: i64, eh: Option<f64>, window_s: f64) {
-        self.samples.push_back((t_ns, eh.unwrap_or(LOST_ERROR)));
-        let oldest = t_ns - (window_s * 1e9) as i64;
-        while self.samples.front().is_some_and(|(t, _)| *t < oldest) {
-            self.samples.pop_front();
-        }
+        self.window.push(t_ns, eh.unwrap_or(LOST_ERROR), window_s);
     }
 
     /// The signal, once the window holds enough samples.
     pub fn value(&self) -> Option<f64> {
-        let n = self.samples.len();
-        if n < MIN_SAMPLES {
-            return None;
-        }
-        Some((self.samples.iter().map(|s| s.1 * s.1).sum::<f64>() / n as f64).sqrt())
+        (self.window.len() >= MIN_SAMPLES).then(|| self.window.rms())
     }
 
     pub fn clear(&mut self) {
-        self.samples.clear();
+        self.window.clear();
     }
 }
 
@@ -122,7 +148,7 @@ pub const LATERAL_MAX_GAP_S: f64 = 1.0;
 #[derive(Debug, Clone, Default)]
 pub struct LateralMotion {
     smoothed: Option<(i64, f64)>,
-    samples: VecDeque<(i64, f64)>,
+    window: RmsWindow,
 }
 
 impl LateralMotion {
@@ -140,27 +166,23 @@ impl LateralMotion {
             None => left_mps,
         };
         self.smoothed = Some((t_ns, y));
-        self.samples.push_back((t_ns, y));
-        let oldest = t_ns - (window_s * 1e9) as i64;
-        while self.samples.front().is_some_and(|(t, _)| *t < oldest) {
-            self.samples.pop_front();
-        }
+        self.window.push(t_ns, y, window_s);
     }
 
     /// The signal at `now_ns`, m/s: defined while the samples span the window (less
     /// [`LATERAL_MAX_GAP_S`]) without a longer gap, the newest no older than that gap.
     pub fn value(&self, now_ns: i64, window_s: f64) -> Option<f64> {
-        let (first, last) = (self.samples.front()?.0, self.samples.back()?.0);
+        let (first, last) = self.window.span()?;
         let s = |ns: i64| ns as f64 * 1e-9;
         if s(last - first) < window_s - LATERAL_MAX_GAP_S || s(now_ns - last) > LATERAL_MAX_GAP_S {
             return None;
         }
-        Some((self.samples.iter().map(|s| s.1 * s.1).sum::<f64>() / self.samples.len() as f64).sqrt())
+        Some(self.window.rms())
     }
 
     pub fn clear(&mut self) {
         self.smoothed = None;
-        self.samples.clear();
+        self.window.clear();
     }
 }
 
