@@ -595,6 +595,25 @@ mod tests {
     const HARD_LEFT: [f32; 7] = [0.0, 0.0, 0.9, 0.1, 0.0, 0.0, 0.0];
     const RIGHT: [f32; 7] = [0.1, 0.0, 0.0, 0.0, 0.8, 0.1, 0.0];
 
+    /// Flies `n` from `t` to `until` on a plume centred at `cx`: masks and segments at 30 Hz, the
+    /// policy's decisions at 10 Hz, the command timer at 20 Hz; the commands into `cmds`.
+    fn fly(n: &mut ControllerNode, until: i64, cx: f32, t: &mut i64, cmds: &mut Vec<(i64, Step)>) {
+        while *t < until {
+            if *t % (100 * MS / 3) < MS {
+                n.on_mask(&mask(*t, f64::from(cx))).unwrap();
+                cmds.extend(n.on_segment(&segment(*t, cx, true), *t).unwrap().map(|s| (*t, s)));
+            }
+            if *t % (100 * MS) == 0 {
+                // a failing policy's error is for the log; the PID takes over
+                cmds.extend(n.on_decision_timer(*t).ok().flatten().map(|s| (*t, s)));
+            }
+            if *t % (50 * MS) == 0 {
+                cmds.extend(n.on_timer(*t).map(|s| (*t, s)));
+            }
+            *t += MS;
+        }
+    }
+
     #[test]
     fn auto_from_the_parameter_starts_on_the_policy_and_selected_later_keeps_the_active_one() {
         let p = ControllerParams { controller: "auto".into(), ..ControllerParams::default() };
@@ -619,23 +638,10 @@ mod tests {
         assert_eq!(n.lateral_motion(t), None, "no tracking command yet");
         // then a steady plume in the centre, the policy holding still: the PID only once the
         // lateral motion has a window of tracking commands
-        let start = t;
-        while t < start + 30_000 * MS {
-            if t % (100 * MS / 3) < MS {
-                n.on_mask(&mask(t, 0.5)).unwrap();
-                n.on_segment(&segment(t, 0.5, true), t).unwrap();
-            }
-            if t % (100 * MS) == 0 {
-                n.on_decision_timer(t).unwrap();
-            }
-            if t % (50 * MS) == 0 {
-                n.on_timer(t);
-            }
-            if t == start + 13_500 * MS {
-                assert_eq!(n.label(), "auto(drl)", "less than a window of tracking is not enough: {:?}", n.lateral_motion(t));
-            }
-            t += MS;
-        }
+        let (start, mut cmds) = (t, Vec::new());
+        fly(&mut n, start + 13_500 * MS, 0.5, &mut t, &mut cmds);
+        assert_eq!(n.label(), "auto(drl)", "less than a window of tracking is not enough: {:?}", n.lateral_motion(t));
+        fly(&mut n, start + 30_000 * MS, 0.5, &mut t, &mut cmds);
         assert_eq!(n.label(), "auto(pid)", "{}", n.reason());
     }
 
@@ -688,22 +694,6 @@ mod tests {
         let (mut n, probs) = with_policy(p, RIGHT);
         let mut cmds: Vec<(i64, Step)> = Vec::new();
         let mut t = 0;
-        let fly = |n: &mut ControllerNode, until: i64, cx: f32, t: &mut i64, cmds: &mut Vec<(i64, Step)>| {
-            while *t < until {
-                if *t % (100 * MS / 3) < MS {
-                    n.on_mask(&mask(*t, f64::from(cx))).unwrap();
-                    cmds.extend(n.on_segment(&segment(*t, cx, true), *t).unwrap().map(|s| (*t, s)));
-                }
-                if *t % (100 * MS) == 0 {
-                    // a failing policy's error is for the log; the PID takes over
-                    cmds.extend(n.on_decision_timer(*t).ok().flatten().map(|s| (*t, s)));
-                }
-                if *t % (50 * MS) == 0 {
-                    cmds.extend(n.on_timer(*t).map(|s| (*t, s)));
-                }
-                *t += MS;
-            }
-        };
         // PID on a plume to the left: it commands left (eh = -0.3 -> left 0.9)
         fly(&mut n, 2000 * MS, 0.2, &mut t, &mut cmds);
         assert!(cmds.iter().all(|(_, s)| s.controller == Kind::Pid));
