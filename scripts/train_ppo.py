@@ -37,6 +37,13 @@ file's actor (the CNN and the action head) is copied into the new model; its cri
 so for the first `--critic-warmup` steps only the critic learns (the actor is frozen) and the
 policy is not pushed around by advantages from an untrained value estimate.
 
+`--end-outside-s` also ends an episode once the drone has been outside the plume (the vertical
+column density at its position under the observer's threshold: what t_R counts) for that long.
+The reward stays the paper's; what changes is what an episode costs the policy for letting the
+plume go, which the paper's reward alone does not price (it scores each action against the
+mask's errors, and in the centre region with the plume above or below the only right action is
+a vertical one, whatever the plume does sideways).
+
 `export` writes the actor (features + action head, the /255 scaling inside the graph) to ONNX:
 input `obs` uint8 [N, 3, 64, 64], outputs `logits` and `probs` float32 [N, 7]; checks it against
 torch on observations from the environment (parity), and writes
@@ -190,7 +197,8 @@ def cmd_train(a) -> int:
     init = None
     if a.init_from:
         init = {"onnx": str(a.init_from), "critic_warmup_steps": a.critic_warmup}
-    config = {"env": ENV, "ppo": PPO_ARGS, "n_envs": a.envs, "seed": a.seed, "init": init, "torch": torch.__version__}
+    env_opts = {**ENV, "outside_timeout_s": a.end_outside_s} if a.end_outside_s else ENV
+    config = {"env": env_opts, "ppo": PPO_ARGS, "n_envs": a.envs, "seed": a.seed, "init": init, "torch": torch.__version__}
     keys = ("env", "ppo", "n_envs", "seed", "init")
     cfg_path = run / "config.json"
     if cfg_path.exists():
@@ -205,7 +213,7 @@ def cmd_train(a) -> int:
     # a resumed run seeds its environments anew from the step count, so it does not replay the
     # episodes it began with
     env_seed = a.seed * 1000 + (start[1] if start else 0)
-    vec = SubprocVecEnv([make_env(i, env_seed, str(run / "monitor"), ENV) for i in range(a.envs)], start_method="forkserver")
+    vec = SubprocVecEnv([make_env(i, env_seed, str(run / "monitor"), env_opts) for i in range(a.envs)], start_method="forkserver")
     if start:
         model = PPO.load(start[0], env=vec, device="cpu")
         print(f"train_ppo: resuming {start[0]} at {model.num_timesteps} steps")
@@ -347,6 +355,13 @@ def main() -> int:
     t.add_argument("--threads", type=int, default=2, help="torch threads of the learner")
     t.add_argument("--checkpoint-every", type=int, default=50_000, help="steps between checkpoints")
     t.add_argument("--init-from", type=Path, help="a new run starts from this exported policy (ONNX) instead of random weights")
+    t.add_argument(
+        "--end-outside-s",
+        type=float,
+        default=0.0,
+        help="also end an episode when the drone has been outside the plume for more than this many seconds "
+        "(the env's outside_timeout_s: the observer's test at the drone's position; 0, the default: never)",
+    )
     t.add_argument("--critic-warmup", type=int, default=50_000, help="with --init-from: steps in which only the critic learns")
     e = sub.add_parser("export", help="export a run's actor to ONNX, check parity, write the golden outputs")
     e.add_argument("--run", type=Path, required=True)

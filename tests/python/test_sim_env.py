@@ -17,7 +17,10 @@ from plumetrack_sim import ACTION_NAMES, PlumeTrackEnv, TrackingEnv, reward  # n
 
 NONE, UP, HARD_LEFT, LEFT, RIGHT, HARD_RIGHT, DOWN = range(7)
 SMALL = dict(obs_size=32, scenarios=["S"], randomise=False)
-INFO_KEYS = {"eh", "ev", "cx", "cy", "area_px", "segment_valid", "smoke_visible", "lost_s", "time_s", "position", "scenario", "end"}
+INFO_KEYS = {
+    "eh", "ev", "cx", "cy", "area_px", "segment_valid", "smoke_visible", "lost_s", "inside_plume", "outside_s",
+    "time_s", "position", "scenario", "end",
+}
 
 
 def test_action_names_follow_controller_action_numbering():
@@ -291,6 +294,32 @@ def test_following_the_centroid_keeps_the_smoke_hard_left_loses_it():
     assert visible_f >= 0.9 * steps_f, (visible_f, steps_f)
     assert visible_f >= 3 * visible_l, (visible_f, visible_l)
     assert total_f > total_l
+
+
+def test_leaving_the_plume_ends_the_episode_when_outside_timeout_is_set():
+    # Hard left from the centre line: by default the episode runs until the smoke is out of view;
+    # with outside_timeout_s it ends once the drone has been outside the plume for longer, while
+    # the smoke is still in view.
+    def run(**opts):
+        env = PlumeTrackEnv(obs_size=64, scenarios=["S"], randomise=False, **opts)
+        _, info = env.reset(seed=1)
+        assert info["inside_plume"] and info["outside_s"] == 0.0, info
+        infos = []
+        while True:
+            _, _, terminated, truncated, info = env.step(HARD_LEFT)
+            infos.append(info)
+            if terminated or truncated:
+                return infos
+
+    default = run()
+    assert default[-1]["end"] == "smoke_lost"
+    first_out = next(i for i, info in enumerate(default) if not info["inside_plume"])
+    ended = run(outside_timeout_s=0.3)
+    assert ended[-1]["end"] == "outside_plume", ended[-1]
+    assert len(ended) == first_out + 4, (len(ended), first_out)
+    assert ended[-1]["outside_s"] == pytest.approx(0.4) and ended[-1]["smoke_visible"]
+    with pytest.raises(ValueError, match="outside_timeout_s"):
+        PlumeTrackEnv(outside_timeout_s=-1.0)
 
 
 def block_majority(mask, side):

@@ -76,6 +76,14 @@ pub struct EnvParams {
     pub randomise_wind: bool,
     /// The episode ends when the vehicle is this close (horizontally) to the source.
     pub source_reached_m: f64,
+    /// The episode also ends when the vehicle has been outside the plume for more than this, s;
+    /// 0: never (the authors' ends alone). Outside: the vertical column density at the vehicle's
+    /// horizontal position is under `outside_threshold_kgpm2` — the observer's test at one point,
+    /// without its outline of the largest region. A training signal the policy never sees.
+    pub outside_timeout_s: f64,
+    /// Vertical column density under which the vehicle is outside the plume, kg/m² (the
+    /// observer's default, optical depth 1).
+    pub outside_threshold_kgpm2: f64,
 }
 
 impl Default for EnvParams {
@@ -102,6 +110,8 @@ impl Default for EnvParams {
             randomise: true,
             randomise_wind: false,
             source_reached_m: 5.0,
+            outside_timeout_s: 0.0,
+            outside_threshold_kgpm2: crate::observer::DEFAULT_THRESHOLD_KGPM2,
         }
     }
 }
@@ -148,12 +158,18 @@ impl EnvParams {
             ("lost_timeout_s", self.lost_timeout_s),
             ("max_episode_s", self.max_episode_s),
             ("mask_threshold_kgpm2", self.mask_threshold_kgpm2),
+            ("outside_threshold_kgpm2", self.outside_threshold_kgpm2),
         ] {
             if !(v.is_finite() && v > 0.0) {
                 return bad(format!("{name} must be finite and > 0, got {v}"));
             }
         }
-        for (name, v) in [("lost_forward_mps", self.lost_forward_mps), ("min_height_m", self.min_height_m), ("source_reached_m", self.source_reached_m)] {
+        for (name, v) in [
+            ("lost_forward_mps", self.lost_forward_mps),
+            ("min_height_m", self.min_height_m),
+            ("source_reached_m", self.source_reached_m),
+            ("outside_timeout_s", self.outside_timeout_s),
+        ] {
             if !(v.is_finite() && v >= 0.0) {
                 return bad(format!("{name} must be finite and >= 0, got {v}"));
             }
@@ -179,6 +195,8 @@ impl EnvParams {
 pub enum EndReason {
     Running,
     SmokeLost,
+    /// Outside the plume for more than `outside_timeout_s`.
+    OutsidePlume,
     SourceReached,
     TimeLimit,
 }
@@ -188,6 +206,7 @@ impl EndReason {
         match self {
             EndReason::Running => "running",
             EndReason::SmokeLost => "smoke_lost",
+            EndReason::OutsidePlume => "outside_plume",
             EndReason::SourceReached => "source_reached",
             EndReason::TimeLimit => "time_limit",
         }
@@ -199,6 +218,10 @@ pub struct StepInfo {
     pub segment: Segment,
     pub smoke_visible: bool,
     pub lost_s: f64,
+    /// Whether the vehicle ended the step inside the plume (the `outside_threshold_kgpm2` test),
+    /// and for how long in a row it has been outside, s.
+    pub inside_plume: bool,
+    pub outside_s: f64,
     pub time_s: f64,
     pub position: [f64; 3],
     pub scenario: String,
@@ -213,6 +236,8 @@ pub struct StepResult {
     pub info: StepInfo,
 }
 
+/// Height of the vertical column of the inside-the-plume test, m (above any plume here).
+const VERTICAL_COLUMN_M: f64 = 1000.0;
 /// Vehicle dynamics sub-step inside one decision period, s.
 const VEHICLE_DT_S: f64 = 0.02;
 /// Downwind start distance from the source drawn at reset, m: wider on both sides than the
@@ -348,6 +373,8 @@ pub struct TrackingEnv {
     segment: Segment,
     /// Decisions in a row without smoke (the lost time is this × dt, free of summing error).
     lost_steps: u32,
+    /// Decisions in a row that ended outside the plume.
+    outside_steps: u32,
     episodes: u64,
 }
 
@@ -373,6 +400,7 @@ impl TrackingEnv {
             mask: vec![],
             segment: Segment::NONE,
             lost_steps: 0,
+            outside_steps: 0,
             episodes: 0,
         };
         env.reset(Some(seed))?;
@@ -445,6 +473,7 @@ impl TrackingEnv {
         world.set_target(Target::Hold { pos, yaw });
         self.world = world;
         self.lost_steps = 0;
+        self.outside_steps = 0;
         self.frames.clear();
         self.render();
         self.segment = self.current_segment();
@@ -472,6 +501,27 @@ impl TrackingEnv {
         let n = self.p.obs_size as usize;
         let min_area = (self.p.min_area_fraction * (n * n) as f64).ceil() as u32;
         plume_tracking::segment::largest_region(&self.mask, n, n, min_area)
+    }
+
+    /// The step info of the state right after `reset`: nothing lost yet, still running.
+    pub fn reset_info(&self) -> StepInfo {
+        let pos = self.world.vehicle().state().pos;
+        StepInfo {
+            segment: self.segment,
+            smoke_visible: self.segment.valid,
+            lost_s: 0.0,
+            inside_plume: self.inside_plume(pos),
+            outside_s: 0.0,
+            time_s: self.world.time_s(),
+            position: pos,
+            scenario: self.scenario.clone(),
+            end: EndReason::Running,
+        }
+    }
+
+    /// Whether the horizontal position of `pos` is inside the plume (`outside_threshold_kgpm2`).
+    fn inside_plume(&self, pos: [f64; 3]) -> bool {
+        self.world.plume().column_density([pos[0], pos[1], 0.0], [0.0, 0.0, 1.0], VERTICAL_COLUMN_M) >= self.p.outside_threshold_kgpm2
     }
 
     /// The stacked observation, oldest frame first.
@@ -511,9 +561,14 @@ impl TrackingEnv {
         let pos = self.world.vehicle().state().pos;
         let src = self.world.plume().source();
         let lost_s = self.lost_steps as f64 * self.p.dt_s;
+        let inside = self.inside_plume(pos);
+        self.outside_steps = if inside { 0 } else { self.outside_steps + 1 };
+        let outside_s = self.outside_steps as f64 * self.p.dt_s;
         // "more than lost_timeout_s", robust to the rounding of dt (2 s at 10 Hz: the 21st step)
         let end = if lost_s > self.p.lost_timeout_s + 1e-9 {
             EndReason::SmokeLost
+        } else if self.p.outside_timeout_s > 0.0 && outside_s > self.p.outside_timeout_s + 1e-9 {
+            EndReason::OutsidePlume
         } else if (pos[0] - src[0]).hypot(pos[1] - src[1]) < self.p.source_reached_m {
             EndReason::SourceReached
         } else if self.world.time_s() >= self.p.max_episode_s - 1e-9 {
@@ -525,13 +580,19 @@ impl TrackingEnv {
             segment: self.segment,
             smoke_visible: now.valid,
             lost_s,
+            inside_plume: inside,
+            outside_s,
             time_s: self.world.time_s(),
             position: pos,
             scenario: self.scenario.clone(),
             end,
         };
-        let result =
-            StepResult { reward, terminated: matches!(end, EndReason::SmokeLost | EndReason::SourceReached), truncated: end == EndReason::TimeLimit, info };
+        let result = StepResult {
+            reward,
+            terminated: matches!(end, EndReason::SmokeLost | EndReason::OutsidePlume | EndReason::SourceReached),
+            truncated: end == EndReason::TimeLimit,
+            info,
+        };
         Ok((self.observation(), result))
     }
 }
@@ -568,6 +629,40 @@ mod tests {
         let info = end.expect("the episode ends");
         assert_eq!(info.end, EndReason::SmokeLost);
         assert!((info.lost_s - 2.1).abs() < 1e-9, "lost for {} s", info.lost_s);
+    }
+
+    #[test]
+    fn leaving_the_plume_ends_the_episode_only_when_asked() {
+        let run = |outside_timeout_s| {
+            let p = EnvParams { scenarios: vec!["S".into()], randomise: false, outside_timeout_s, ..EnvParams::default() };
+            let mut env = TrackingEnv::new(&p, &WorldConfig::default(), 3).unwrap();
+            let start = env.reset_info();
+            assert!(start.inside_plume, "the start is on the plume's centre line");
+            let mut infos = vec![];
+            for _ in 0..600 {
+                let (_, r) = env.step(HardLeft as i64).unwrap();
+                let end = r.terminated || r.truncated;
+                infos.push(r.info);
+                if end {
+                    break;
+                }
+            }
+            infos
+        };
+        let off = run(0.0);
+        let last = off.last().unwrap();
+        assert_eq!(last.end, EndReason::SmokeLost, "0 never ends it for being outside");
+        let first_out = off.iter().position(|i| !i.inside_plume).expect("hard left leaves the plume");
+        assert!(off[first_out..].iter().all(|i| !i.inside_plume), "S's plume stays where it is");
+        assert!((last.outside_s - (off.len() - first_out) as f64 * 0.1).abs() < 1e-9, "outside for {} s", last.outside_s);
+        assert!(off[first_out + 5].smoke_visible, "smoke is still in view 0.5 s after leaving it");
+
+        let on = run(0.5);
+        let last = on.last().unwrap();
+        assert_eq!(last.end, EndReason::OutsidePlume);
+        assert_eq!(on.len(), first_out + 6, "ends on the 6th step outside (more than 0.5 s)");
+        assert!((last.outside_s - 0.6).abs() < 1e-9, "outside for {} s", last.outside_s);
+        assert_eq!(&on[..first_out], &off[..first_out], "the same episode until then");
     }
 
     #[test]

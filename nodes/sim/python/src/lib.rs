@@ -25,13 +25,14 @@
 //! | `segment_valid` | the errors come from a segment seen now (false: the last one, kept) |
 //! | `smoke_visible` | a segment over the area threshold is seen now |
 //! | `lost_s`, `time_s` | seconds without smoke; episode time |
+//! | `inside_plume`, `outside_s` | the vehicle is inside the plume (vertical column density ≥ `outside_threshold_kgpm2`); seconds in a row outside |
 //! | `position` | vehicle (x, y, z), ENU m from home |
-//! | `scenario`, `end` | wind scenario of the episode; `running`, `smoke_lost`, `source_reached`, `time_limit` |
+//! | `scenario`, `end` | wind scenario of the episode; `running`, `smoke_lost`, `outside_plume`, `source_reached`, `time_limit` |
 //!
 //! Everything that does not touch Python lives outside the `python` feature, so the plain
 //! workspace build and `cargo test` compile and test it without an interpreter or libpython.
 
-use plume_sim::env::{Action, EndReason, EnvParams, Segment, StepInfo, TrackingEnv};
+use plume_sim::env::{Action, EnvParams, StepInfo, TrackingEnv};
 use serde_json::{Map, Value};
 
 #[cfg(feature = "python")]
@@ -99,6 +100,8 @@ pub struct Info {
     pub segment_valid: bool,
     pub smoke_visible: bool,
     pub lost_s: f64,
+    pub inside_plume: bool,
+    pub outside_s: f64,
     pub time_s: f64,
     pub position: [f64; 3],
     pub scenario: String,
@@ -106,7 +109,8 @@ pub struct Info {
 }
 
 impl Info {
-    fn new(s: Segment, smoke_visible: bool, lost_s: f64, time_s: f64, position: [f64; 3], scenario: String, end: EndReason) -> Info {
+    pub fn from_step(i: &StepInfo) -> Info {
+        let s = i.segment;
         Info {
             eh: s.eh(),
             ev: s.ev(),
@@ -114,23 +118,20 @@ impl Info {
             cy: s.cy,
             area_px: s.area_px,
             segment_valid: s.valid,
-            smoke_visible,
-            lost_s,
-            time_s,
-            position,
-            scenario,
-            end: end.as_str(),
+            smoke_visible: i.smoke_visible,
+            lost_s: i.lost_s,
+            inside_plume: i.inside_plume,
+            outside_s: i.outside_s,
+            time_s: i.time_s,
+            position: i.position,
+            scenario: i.scenario.clone(),
+            end: i.end.as_str(),
         }
-    }
-
-    pub fn from_step(i: &StepInfo) -> Info {
-        Info::new(i.segment, i.smoke_visible, i.lost_s, i.time_s, i.position, i.scenario.clone(), i.end)
     }
 
     /// Right after `reset`: nothing lost yet, still running.
     pub fn at_reset(env: &TrackingEnv) -> Info {
-        let s = env.segment();
-        Info::new(s, s.valid, 0.0, env.world().time_s(), env.world().vehicle().state().pos, env.scenario().to_string(), EndReason::Running)
+        Info::from_step(&env.reset_info())
     }
 }
 

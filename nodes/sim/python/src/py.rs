@@ -99,6 +99,8 @@ fn info_dict<'py>(py: Python<'py>, i: &Info) -> PyResult<Bound<'py, PyDict>> {
     d.set_item("segment_valid", i.segment_valid)?;
     d.set_item("smoke_visible", i.smoke_visible)?;
     d.set_item("lost_s", i.lost_s)?;
+    d.set_item("inside_plume", i.inside_plume)?;
+    d.set_item("outside_s", i.outside_s)?;
     d.set_item("time_s", i.time_s)?;
     d.set_item("position", (i.position[0], i.position[1], i.position[2]))?;
     d.set_item("scenario", &i.scenario)?;
@@ -251,8 +253,9 @@ fn default_params(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
 ///     obs = env.reset(seed=1)            # bytes, frame_stack * obs_size * obs_size, 0/255
 ///     obs, reward, terminated, truncated, info = env.step(3)    # ACTION_NAMES[3] == "left"
 ///
-/// info: eh, ev, cx, cy, area_px, segment_valid, smoke_visible, lost_s, time_s, position (x, y, z
-/// ENU m), scenario, end ("running", "smoke_lost", "source_reached", "time_limit").
+/// info: eh, ev, cx, cy, area_px, segment_valid, smoke_visible, lost_s, inside_plume, outside_s,
+/// time_s, position (x, y, z ENU m), scenario, end ("running", "smoke_lost", "outside_plume",
+/// "source_reached", "time_limit").
 /// reward(eh, ev, action) is the reward table, reduce_mask(mask, width, height, side) the
 /// reduction of a mask to the policy's input; ACTION_NAMES, SCENARIOS, OPTION_NAMES and
 /// default_params() describe the rest. Errors raise ValueError; unknown options TypeError.

@@ -21,7 +21,7 @@ or ``plumetrack_sim.PlumeTrackEnv(seed=0, render_mode=None, **options)`` directl
   ``plumetrack_sim.default_params()``): obs_size, render_side, frame_stack, noise, dt_s,
   forward_mps, lateral_mps, hard_factor, lateral_max_mps, vertical_mps, lost_forward_mps,
   lost_timeout_s, max_episode_s, min_height_m, min_area_fraction, mask_threshold_kgpm2, scenarios,
-  randomise, randomise_wind, source_reached_m. ``noise`` is a dict of perception's errors given to
+  randomise, randomise_wind, source_reached_m, outside_timeout_s, outside_threshold_kgpm2. ``noise`` is a dict of perception's errors given to
   the rendered mask (miss_prob, boundary_px_mean, boundary_px_sd, shift_px_sd, latency_s; all 0 by
   default). An unknown option (or noise key) raises ``TypeError``/``ValueError`` naming it; a bad
   value ``ValueError``.
@@ -34,10 +34,13 @@ or ``plumetrack_sim.PlumeTrackEnv(seed=0, render_mode=None, **options)`` directl
   its reduction.
 - Reward: DESIGN §3's region table (``plumetrack_sim.reward(eh, ev, action)``), 0 while smoke is lost.
 - Ends: terminated when smoke has been lost longer than ``lost_timeout_s`` (``info["end"] ==
-  "smoke_lost"``) or the source is reached (``"source_reached"``); truncated at ``max_episode_s``
-  (``"time_limit"``). No TimeLimit wrapper is needed.
-- info: eh, ev, cx, cy, area_px, segment_valid, smoke_visible, lost_s, time_s, position (ENU m),
-  scenario, end.
+  "smoke_lost"``), when ``outside_timeout_s`` > 0 and the vehicle has been outside the plume
+  longer than that (``"outside_plume"``: the vertical column density at its position under
+  ``outside_threshold_kgpm2``, the observer's test at one point; 0, the default, never) or the
+  source is reached (``"source_reached"``); truncated at ``max_episode_s`` (``"time_limit"``).
+  No TimeLimit wrapper is needed.
+- info: eh, ev, cx, cy, area_px, segment_valid, smoke_visible, lost_s, inside_plume, outside_s,
+  time_s, position (ENU m), scenario, end.
 - ``render()``: the newest mask as a (obs_size, obs_size) uint8 array; with
   ``render_mode="rgb_array"`` as (obs_size, obs_size, 3).
 - ``step`` releases the GIL, so several environments can be stepped from threads.
