@@ -37,12 +37,14 @@ file's actor (the CNN and the action head) is copied into the new model; its cri
 so for the first `--critic-warmup` steps only the critic learns (the actor is frozen) and the
 policy is not pushed around by advantages from an untrained value estimate.
 
-`--end-outside-s` also ends an episode once the drone has been outside the plume (the vertical
-column density at its position under the observer's threshold: what t_R counts) for that long.
-The reward stays the paper's; what changes is what an episode costs the policy for letting the
-plume go, which the paper's reward alone does not price (it scores each action against the
-mask's errors, and in the centre region with the plume above or below the only right action is
-a vertical one, whatever the plume does sideways).
+`--end-outside-s` also ends an episode once the drone has been outside the plume for more than
+that long (the vertical column density at its position under the observer's threshold: the
+quantity t_R is scored on, tested at one point). The reward stays the paper's; what changes is
+what letting the plume go costs the policy: the rest of the episode's reward, which the paper's
+reward alone does not price (it scores each action against the mask's errors, and in the centre
+region with the plume above or below, the only right action is a vertical one, whatever the
+plume does sideways). It pushes only where going on is worth something, so it suits a policy
+that already earns a positive return, as `--init-from` gives.
 
 `export` writes the actor (features + action head, the /255 scaling inside the graph) to ONNX:
 input `obs` uint8 [N, 3, 64, 64], outputs `logits` and `probs` float32 [N, 7]; checks it against
@@ -54,6 +56,7 @@ runs the committed ONNX file in CI.
 import argparse
 import glob
 import json
+import math
 import os
 import re
 import sys
@@ -180,6 +183,14 @@ def set_actor_trainable(policy, trainable: bool) -> None:
     for module in (policy.features_extractor, policy.action_net):
         for p in module.parameters():
             p.requires_grad_(trainable)
+
+
+def seconds_at_least_zero(text: str) -> float:
+    """argparse type: a finite number of seconds >= 0."""
+    v = float(text)
+    if not (math.isfinite(v) and v >= 0.0):
+        raise argparse.ArgumentTypeError(f"must be a finite number of seconds >= 0, got {text}")
+    return v
 
 
 def cmd_train(a) -> int:
@@ -357,7 +368,7 @@ def main() -> int:
     t.add_argument("--init-from", type=Path, help="a new run starts from this exported policy (ONNX) instead of random weights")
     t.add_argument(
         "--end-outside-s",
-        type=float,
+        type=seconds_at_least_zero,
         default=0.0,
         help="also end an episode when the drone has been outside the plume for more than this many seconds "
         "(the env's outside_timeout_s: the observer's test at the drone's position; 0, the default: never)",

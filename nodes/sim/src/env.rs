@@ -20,8 +20,9 @@
 //!   crosswind step (the wind turns) and gusts (see [`randomise_wind`] for the ranges), so that a
 //!   policy meets more winds in training than the four it is scored on.
 //! - Termination: smoke lost for more than `lost_timeout_s` (the authors' end condition; in the
-//!   graph mission_supervisor's `smoke_lost_timeout_s` alone makes that call), or the
-//!   vehicle reached the source region; truncation at `max_episode_s`.
+//!   graph mission_supervisor's `smoke_lost_timeout_s` alone makes that call), the vehicle
+//!   reached the source region, or (only when `outside_timeout_s` > 0, a training option) it has
+//!   been outside the plume for more than `outside_timeout_s`; truncation at `max_episode_s`.
 //! - The segment (centroid, area) comes from the largest 4-connected region of the mask
 //!   ([`plume_tracking::segment::largest_region`], the centroid convention perception uses), counted
 //!   when its area is at least `min_area_fraction` of the image (the authors ignore segments under
@@ -78,8 +79,10 @@ pub struct EnvParams {
     pub source_reached_m: f64,
     /// The episode also ends when the vehicle has been outside the plume for more than this, s;
     /// 0: never (the authors' ends alone). Outside: the vertical column density at the vehicle's
-    /// horizontal position is under `outside_threshold_kgpm2` — the observer's test at one point,
-    /// without its outline of the largest region. A training signal the policy never sees.
+    /// horizontal position is under `outside_threshold_kgpm2` — the observer's quantity at one
+    /// point, which approximates its test (that takes the largest region with its holes filled:
+    /// a detached shred counts as inside here, a hole as outside). A training signal the policy
+    /// never sees.
     pub outside_timeout_s: f64,
     /// Vertical column density under which the vehicle is outside the plume, kg/m² (the
     /// observer's default, optical depth 1).
@@ -236,8 +239,6 @@ pub struct StepResult {
     pub info: StepInfo,
 }
 
-/// Height of the vertical column of the inside-the-plume test, m (above any plume here).
-const VERTICAL_COLUMN_M: f64 = 1000.0;
 /// Vehicle dynamics sub-step inside one decision period, s.
 const VEHICLE_DT_S: f64 = 0.02;
 /// Downwind start distance from the source drawn at reset, m: wider on both sides than the
@@ -503,7 +504,8 @@ impl TrackingEnv {
         plume_tracking::segment::largest_region(&self.mask, n, n, min_area)
     }
 
-    /// The step info of the state right after `reset`: nothing lost yet, still running.
+    /// The step info of the state right after `reset`: nothing lost yet, still running, and no
+    /// time outside counted yet (as `lost_s`) even where the start is outside the plume.
     pub fn reset_info(&self) -> StepInfo {
         let pos = self.world.vehicle().state().pos;
         StepInfo {
@@ -521,7 +523,7 @@ impl TrackingEnv {
 
     /// Whether the horizontal position of `pos` is inside the plume (`outside_threshold_kgpm2`).
     fn inside_plume(&self, pos: [f64; 3]) -> bool {
-        self.world.plume().column_density([pos[0], pos[1], 0.0], [0.0, 0.0, 1.0], VERTICAL_COLUMN_M) >= self.p.outside_threshold_kgpm2
+        self.world.plume().vertical_column_density(pos[0], pos[1]) >= self.p.outside_threshold_kgpm2
     }
 
     /// The stacked observation, oldest frame first.
@@ -567,10 +569,10 @@ impl TrackingEnv {
         // "more than lost_timeout_s", robust to the rounding of dt (2 s at 10 Hz: the 21st step)
         let end = if lost_s > self.p.lost_timeout_s + 1e-9 {
             EndReason::SmokeLost
-        } else if self.p.outside_timeout_s > 0.0 && outside_s > self.p.outside_timeout_s + 1e-9 {
-            EndReason::OutsidePlume
         } else if (pos[0] - src[0]).hypot(pos[1] - src[1]) < self.p.source_reached_m {
             EndReason::SourceReached
+        } else if self.p.outside_timeout_s > 0.0 && outside_s > self.p.outside_timeout_s + 1e-9 {
+            EndReason::OutsidePlume
         } else if self.world.time_s() >= self.p.max_episode_s - 1e-9 {
             EndReason::TimeLimit
         } else {
@@ -663,6 +665,36 @@ mod tests {
         assert_eq!(on.len(), first_out + 6, "ends on the 6th step outside (more than 0.5 s)");
         assert!((last.outside_s - 0.6).abs() < 1e-9, "outside for {} s", last.outside_s);
         assert_eq!(&on[..first_out], &off[..first_out], "the same episode until then");
+    }
+
+    #[test]
+    fn time_outside_counts_in_a_row_and_from_each_reset() {
+        let p = EnvParams { scenarios: vec!["S".into()], randomise: false, outside_timeout_s: 5.0, ..EnvParams::default() };
+        let mut env = TrackingEnv::new(&p, &WorldConfig::default(), 3).unwrap();
+        let step = |env: &mut TrackingEnv, a: Action| env.step(a as i64).unwrap().1.info;
+        // out for 3 decisions, back in, out again: the count starts afresh
+        let mut out = 0;
+        while out < 3 {
+            let i = step(&mut env, HardLeft);
+            out = if i.inside_plume { 0 } else { out + 1 };
+            assert!((i.outside_s - out as f64 * 0.1).abs() < 1e-9, "{} s after {out} outside", i.outside_s);
+        }
+        let back = (0..40).map(|_| step(&mut env, HardRight)).find(|i| i.inside_plume).expect("hard right comes back in");
+        assert_eq!(back.outside_s, 0.0);
+        let again = (0..40).map(|_| step(&mut env, HardLeft)).find(|i| !i.inside_plume).expect("and out again");
+        assert!((again.outside_s - 0.1).abs() < 1e-9, "{} s", again.outside_s);
+        // a threshold no plume reaches: outside from the first decision, after every reset
+        let p = EnvParams { outside_threshold_kgpm2: 1e9, outside_timeout_s: 0.3, ..p };
+        let mut env = TrackingEnv::new(&p, &WorldConfig::default(), 3).unwrap();
+        for _ in 0..2 {
+            assert!(!env.reset_info().inside_plume);
+            let ends: Vec<_> = (0..4).map(|_| step(&mut env, None)).map(|i| (i.end, (i.outside_s * 10.0).round() as i32)).collect();
+            let want = [(EndReason::Running, 1), (EndReason::Running, 2), (EndReason::Running, 3), (EndReason::OutsidePlume, 4)];
+            assert_eq!(ends, want);
+            env.reset(Some(4)).unwrap();
+        }
+        let bad = EnvParams { outside_threshold_kgpm2: 0.0, ..EnvParams::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("outside_threshold_kgpm2"));
     }
 
     #[test]

@@ -262,6 +262,19 @@ impl Plume {
         c
     }
 
+    /// Vertical column density ∫ c dz over z ≥ 0 at the horizontal point (x, y), kg/m²: each puff
+    /// with its ground image gives m/(2πσ²)·exp(−r_h²/(2σ²)), `r_h` its horizontal distance
+    /// (the observer's quantity; [`Plume::column_density`] along a vertical ray from the ground).
+    pub fn vertical_column_density(&self, x: f64, y: f64) -> f64 {
+        self.puffs
+            .iter()
+            .map(|p| {
+                let r2 = (p.pos[0] - x).powi(2) + (p.pos[1] - y).powi(2);
+                p.mass_kg / (std::f64::consts::TAU * p.sigma2) * (-r2 / (2.0 * p.sigma2)).exp()
+            })
+            .sum()
+    }
+
     /// Column density ∫ c ds along the ray `origin + s·dir` for s in [0, s_max], kg/m²
     /// (`dir` need not be normalised; `s` is in metres along the normalised direction).
     pub fn column_density(&self, origin: [f64; 3], dir: [f64; 3], s_max: f64) -> f64 {

@@ -88,6 +88,8 @@ fn column_matches_plume_column_density_from_the_ground() {
     let image = TopDown::from_plume(&plume, [0.0, 4.5, 0.0], &ObserverParams::default());
     for (x, y) in [(0.25, 20.25), (1.75, 60.25), (-3.25, 100.75), (0.25, 5.25)] {
         let want = plume.column_density([x, y, 0.0], [0.0, 0.0, 1.0], 1000.0);
+        let closed = plume.vertical_column_density(x, y);
+        assert!((closed - want).abs() <= 1e-9 * want.max(1e-12), "({x}, {y}): closed form {closed} vs the ray's {want}");
         let got = image.at([y, x]);
         // to 0.1 % of the column, or of the lowest threshold scored (optical depth 0.4) in the
         // fringe, where the splat's 4σ cut-off (SPLAT_SIGMAS) leaves out the far puffs' tails
