@@ -144,6 +144,7 @@ class Monitor:
         st, bat, sup = self.msg("MAVROS_STATE"), self.msg("MAVROS_BATTERY"), self.msg("SUPERVISOR_STATE")
         act, pose, vel = self.msg("CONTROLLER_ACTION"), self.msg("MAVROS_LOCAL_POSE"), self.msg("MAVROS_LOCAL_VELOCITY")
         out = {
+            "namespace": self.ns or "/",
             "link": None if st is None else {"connected": st["connected"], "mode": st["mode"], "armed": st["armed"],
                                               "stale": self.stale("MAVROS_STATE", now)},
             "battery": None if bat is None else {"percentage": finite(bat["percentage"] * 100.0), "voltage_v": finite(bat["voltage"]),
@@ -171,27 +172,33 @@ def format_summary(s: dict) -> str:
     def flag(part: dict | None) -> str:
         return " (stale)" if part and part.get("stale") else ""
 
+    ns = s.get("namespace", "/")
+
+    def name(topic_id: str) -> str:
+        return names.resolve(names.TOPICS[topic_id]["name"], "" if ns == "/" else ns)
+
     lines = []
     link = s["link"]
-    lines.append("link:        " + ("no /mavros/state" if link is None else
+    lines.append("link:        " + (f"no {name('MAVROS_STATE')}" if link is None else
                                     f"{'connected' if link['connected'] else 'DISCONNECTED'}, mode {link['mode']}, "
                                     f"{'armed' if link['armed'] else 'disarmed'}{flag(link)}"))
     bat = s["battery"]
-    lines.append("battery:     " + ("no /mavros/battery" if bat is None else
+    lines.append("battery:     " + (f"no {name('MAVROS_BATTERY')}" if bat is None else
                                     f"{bat['percentage']:.0f} %" if bat["percentage"] is not None else "unknown") +
                  ("" if bat is None or bat["voltage_v"] is None else f", {bat['voltage_v']:.1f} V") + flag(bat))
     m = s["mission"]
-    lines.append("mission:     " + ("no supervisor/state" if m is None else
+    lines.append("mission:     " + (f"no {name('SUPERVISOR_STATE')}" if m is None else
                                     f"{m['phase']} ({m['reason']}), {m['time_in_phase_s'] or 0:.1f} s in phase{flag(m)}"))
     c = s["controller"]
-    lines.append("controller:  " + ("no controller/action" if c is None else f"{c['name']}, smoke {'visible' if c['smoke_visible'] else 'lost'}{flag(c)}"))
+    lines.append("controller:  " + (f"no {name('CONTROLLER_ACTION')}" if c is None else
+                                    f"{c['name']}, smoke {'visible' if c['smoke_visible'] else 'lost'}{flag(c)}"))
     p = s["perception"]
-    lines.append(f"perception:  smoke/segment {p['segment_rate_hz']:.1f} Hz{' (stale)' if p['stale'] else ''}")
+    lines.append(f"perception:  {name('SMOKE_SEGMENT')} {p['segment_rate_hz']:.1f} Hz{' (stale)' if p['stale'] else ''}")
     if s["position_m"] is not None:
         x, y, z = ("?" if v is None else f"{v:.1f}" for v in s["position_m"])
         lines.append(f"position:    x {x} m, y {y} m, z {z} m (map, ENU)")
     if not s["nodes"]:
-        lines.append("nodes:       no /diagnostics")
+        lines.append(f"nodes:       no {name('DIAGNOSTICS')}")
     for n, d in s["nodes"].items():
         lines.append(f"node:        {n}: {'alive' if d['alive'] else 'SILENT'}, {d['level']}" + (f" ({d['message']})" if d["message"] else ""))
     return "\n".join(lines)

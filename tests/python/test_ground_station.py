@@ -83,6 +83,20 @@ def test_requests_from_the_command_line():
         parse_request("SRV_SUPERVISOR_START", ["now"])
 
 
+def test_status_names_what_did_not_come_under_the_drones_namespace():
+    from plumetrack_ros.status import format_summary
+
+    nothing = {"link": None, "battery": None, "mission": None, "controller": None, "position_m": None, "nodes": {},
+               "perception": {"segment_rate_hz": 0.0, "stale": True}}
+    text = format_summary({**nothing, "namespace": "/drone1"})
+    for line in ("link:        no /drone1/mavros/state", "battery:     no /drone1/mavros/battery",
+                 "mission:     no /drone1/supervisor/state", "controller:  no /drone1/controller/action",
+                 "perception:  /drone1/smoke/segment 0.0 Hz (stale)", "nodes:       no /diagnostics"):
+        assert line in text, text
+    text = format_summary({**nothing, "namespace": "/"})
+    assert "link:        no /mavros/state" in text and "mission:     no /supervisor/state" in text, text
+
+
 def plumetrack(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
     return subprocess.run([*PLUMETRACK, *args], capture_output=True, text=True, timeout=timeout)
 
