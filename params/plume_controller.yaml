@@ -42,7 +42,7 @@
       pid_below: 0.12            # policy active: hand back to the pid below this (S's: 0.06-0.10)
       min_dwell_s: 5.0           # least time between two switches
       lateral_window_s: 15.0     # lateral motion: RMS of the lateral command (smoothed over 1 s) over this window
-      pid_below_lateral_mps: 0.4 # the hand-back also needs this below 0.4 m/s (under the policy, 9 s in 10: UH 0.74, U3D 0.68 m/s and up)
+      pid_below_lateral_mps: 0.4 # the hand-back also needs this below 0.4 m/s (under the first policy, 9 s in 10: UH 0.74, U3D 0.68 m/s and up)
     switch_blend_s: 0.5          # a switch ramps the command from the old controller's over this long
     onnxruntime:
       library: ""                # libonnxruntime.so; "" reads ORT_DYLIB_PATH (.local/env.sh sets it)

@@ -6,6 +6,7 @@
     .venv-train/bin/python scripts/train_ppo.py train --run runs/ppo/v2 --init-from models/ppo_policy.onnx   # fine-tune
     .venv-train/bin/python scripts/train_ppo.py export --run runs/ppo/v1 --out models/ppo_policy.onnx
     .venv-train/bin/python scripts/train_ppo.py rate                                       # env steps/s
+    .venv-train/bin/python scripts/train_ppo.py fly --policy models/ppo_policy.onnx        # its time in the plume
 
 .venv-train comes from requirements-train.txt, with the environment binding built into it
 (`VIRTUAL_ENV=$PWD/.venv-train .venv-train/bin/maturin develop --release -m nodes/sim/python/Cargo.toml`).
@@ -54,6 +55,7 @@ runs the committed ONNX file in CI.
 """
 
 import argparse
+import collections
 import glob
 import json
 import math
@@ -355,6 +357,37 @@ def cmd_rate(a) -> int:
     return 0
 
 
+def cmd_fly(a) -> int:
+    """Fly an exported policy (arg-max) in the training environment and say how long it stays in
+    the plume: per episode its wind, how it ended, the share of decisions inside the plume and the
+    longest time outside; then the totals."""
+    import onnxruntime as ort
+    import plumetrack_sim
+
+    sess = ort.InferenceSession(str(a.policy), providers=["CPUExecutionProvider"])
+    env = plumetrack_sim.PlumeTrackEnv(seed=a.seed, **ENV)
+    steps = inside = 0
+    ends = collections.Counter()
+    for k in range(a.episodes):
+        obs, _ = env.reset(seed=a.seed + k)
+        n = n_in = 0
+        longest = 0.0
+        while True:
+            logits = sess.run(["logits"], {"obs": obs[None]})[0]
+            obs, _, terminated, truncated, info = env.step(int(np.argmax(logits[0])))
+            n += 1
+            n_in += info["inside_plume"]
+            longest = max(longest, info["outside_s"])
+            if terminated or truncated:
+                break
+        steps, inside = steps + n, inside + n_in
+        ends[info["end"]] += 1
+        print(f"episode {k}: {info['scenario']}, {info['end']} after {n} decisions, inside {100 * n_in / n:.1f} %, longest outside {longest:.1f} s")
+    print(f"train_ppo: {a.policy}, {a.episodes} episodes (seeds {a.seed}..{a.seed + a.episodes - 1}): inside the plume "
+          f"{100 * inside / steps:.1f} % of {steps} decisions; ends {dict(sorted(ends.items()))}")
+    return 0
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
@@ -383,8 +416,12 @@ def main() -> int:
     e.add_argument("--golden-frames", type=int, default=8)
     r = sub.add_parser("rate", help="measure one environment worker's steps per second")
     r.add_argument("--seconds", type=float, default=10.0)
+    f = sub.add_parser("fly", help="fly an exported policy in the training environment: its time inside the plume")
+    f.add_argument("--policy", type=Path, default=ROOT / "models" / "ppo_policy.onnx")
+    f.add_argument("--episodes", type=int, default=24)
+    f.add_argument("--seed", type=int, default=5000, help="episode k is reset with seed + k")
     a = ap.parse_args()
-    return {"train": cmd_train, "export": cmd_export, "rate": cmd_rate}[a.cmd](a)
+    return {"train": cmd_train, "export": cmd_export, "rate": cmd_rate, "fly": cmd_fly}[a.cmd](a)
 
 
 if __name__ == "__main__":

@@ -81,7 +81,7 @@ pub struct AutoParams {
 impl Default for AutoParams {
     /// The thresholds from the signals' spread with ideal masks, seeds 101–103 (outside the
     /// evaluation's; docs/results.md): the RMS of eh under the PID, median 0.06–0.10 in S,
-    /// 0.11–0.17 in UL, 0.23–0.26 in UH and U3D; the lateral motion under the policy, at least
+    /// 0.11–0.17 in UL, 0.23–0.26 in UH and U3D; the lateral motion under the first policy, at least
     /// 0.68 m/s in nine of ten seconds in UH and U3D, median 0.23–0.57 m/s in S and UL.
     fn default() -> Self {
         AutoParams { window_s: 5.0, drl_above: 0.22, pid_below: 0.12, min_dwell_s: 5.0, lateral_window_s: 15.0, pid_below_lateral_mps: 0.4 }
