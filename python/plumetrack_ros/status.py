@@ -172,10 +172,8 @@ def format_summary(s: dict) -> str:
     def flag(part: dict | None) -> str:
         return " (stale)" if part and part.get("stale") else ""
 
-    ns = s.get("namespace", "/")
-
     def name(topic_id: str) -> str:
-        return names.resolve(names.TOPICS[topic_id]["name"], "" if ns == "/" else ns)
+        return names.resolve(names.TOPICS[topic_id]["name"], s.get("namespace", "/"))
 
     lines = []
     link = s["link"]

@@ -21,9 +21,9 @@ or ``plumetrack_sim.PlumeTrackEnv(seed=0, render_mode=None, **options)`` directl
   ``plumetrack_sim.default_params()``): obs_size, render_side, frame_stack, noise, dt_s,
   forward_mps, lateral_mps, hard_factor, lateral_max_mps, vertical_mps, lost_forward_mps,
   lost_timeout_s, max_episode_s, min_height_m, min_area_fraction, mask_threshold_kgpm2, scenarios,
-  randomise, randomise_wind, source_reached_m, outside_timeout_s, outside_threshold_kgpm2. ``noise`` is a dict of perception's errors given to
-  the rendered mask (miss_prob, boundary_px_mean, boundary_px_sd, shift_px_sd, latency_s; all 0 by
-  default). An unknown option (or noise key) raises ``TypeError``/``ValueError`` naming it; a bad
+  randomise, randomise_wind, source_reached_m, outside_timeout_s, outside_threshold_kgpm2.
+  ``noise`` is a dict of perception's errors given to the rendered mask (miss_prob,
+  boundary_px_mean, boundary_px_sd, shift_px_sd, latency_s; all 0 by default). An unknown option (or noise key) raises ``TypeError``/``ValueError`` naming it; a bad
   value ``ValueError``.
 - Actions (``Discrete(7)``, plume_msgs/ControllerAction numbering): 0 none, 1 up, 2 hard left,
   3 left, 4 right, 5 hard right, 6 down.
