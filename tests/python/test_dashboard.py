@@ -334,8 +334,10 @@ class Supervisor:
         self.phase = None
 
     def phases_for(self, seconds: float) -> set:
-        seen, end = set(), time.monotonic() + seconds
-        while time.monotonic() < end:
+        """The phases published over `seconds` and, where none came in them, up to the next one
+        (the state is repeated every 1 s, so a window of 1 s may fall between two)."""
+        seen, start = set(), time.monotonic()
+        while time.monotonic() < start + seconds or (not seen and time.monotonic() < start + seconds + 10.0):
             for s in self.reader.take(N=64):
                 self.phase = to_json("plume_msgs/msg/MissionState", s)["phase_name"]
                 seen.add(self.phase)
