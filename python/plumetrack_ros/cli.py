@@ -131,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
 
         return importlib.import_module(f"plumetrack_ros.{tools[argv[0]]}").main(argv[1:])
     ap = argparse.ArgumentParser(prog="plumetrack", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--ns", default="", help="the drone's namespace (e.g. /drone1)")
+    ap.add_argument("--ns", default="", type=names.namespace_arg, help="the drone's namespace (e.g. /drone1)")
     sub = ap.add_subparsers(dest="verb", required=True)
     st = sub.add_parser("status", help="one look at the drone")
     st.add_argument("--wait", type=float, default=3.0, help="seconds to listen (default 3)")

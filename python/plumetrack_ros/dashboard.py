@@ -537,7 +537,7 @@ async def serve(side: RosSide, access: Access, host: str, port: int, ready=None,
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="plumetrack dashboard", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--ns", default="", help="the drone's namespace (e.g. /drone1)")
+    ap.add_argument("--ns", default="", type=names.namespace_arg, help="the drone's namespace (e.g. /drone1)")
     ap.add_argument("--host", default="127.0.0.1", help="address to serve on (default 127.0.0.1: this machine only)")
     ap.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"TCP port (default {DEFAULT_PORT}); with --unix, the forwarder's")
     ap.add_argument("--unix", metavar="PATH", help="serve on this Unix socket instead, for a forwarder on 127.0.0.1:PORT outside a "

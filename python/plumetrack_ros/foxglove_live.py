@@ -167,7 +167,7 @@ class Relay:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="plumetrack foxglove", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--ns", default="", help="the drone's namespace (\"\" or /drone1)")
+    ap.add_argument("--ns", default="", type=names.namespace_arg, help="the drone's namespace (\"\" or /drone1)")
     ap.add_argument("--host", default="127.0.0.1", help="address to bind (loopback unless --allow-remote)")
     ap.add_argument("--port", type=int, default=8765, help="TCP port (0: any free one)")
     ap.add_argument("--allow-remote", action="store_true", help="allow a non-loopback --host (no authentication: anyone who reaches it sees the drone)")

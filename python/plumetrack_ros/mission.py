@@ -118,7 +118,7 @@ def report(run_dir: Path) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="mission", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--ns", default="", help="the drone's namespace (e.g. /drone1): its supervisor and mavros")
+    ap.add_argument("--ns", default="", type=names.namespace_arg, help="the drone's namespace (e.g. /drone1): its supervisor and mavros")
     sub = ap.add_subparsers(dest="verb", required=True)
     w = sub.add_parser("wait")
     w.add_argument("states", help="comma-separated phase names")
@@ -134,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     rp = sub.add_parser("report")
     rp.add_argument("run_dir", type=Path)
     a = ap.parse_args(argv)
-    ns = a.ns.rstrip("/")
+    ns = a.ns
     try:
         if a.verb == "follow":
             try:

@@ -13,6 +13,7 @@ when it is out of date. Names are relative to a drone's namespace unless absolut
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 GRAPH_FILE = Path(__file__).with_name("graph.json")
@@ -26,11 +27,39 @@ SERVICES: dict[str, dict] = _graph["services"]
 AUTOPILOTS: dict[str, dict] = _graph["autopilots"]
 
 
+_NS_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+
+def namespace(ns: str) -> str:
+    """A drone's namespace as the tools hold it: "" for the root, else absolute and without a
+    trailing slash (``drone1`` and ``/drone1/`` are ``/drone1``, as ``-r __ns:=`` takes them).
+    Raises ValueError naming the bad token (rcl's rules: letters, digits, underscores, not
+    starting with a digit)."""
+    body = ns.strip("/")
+    if not body:
+        return ""
+    for token in body.split("/"):
+        if not _NS_TOKEN.fullmatch(token):
+            raise ValueError(f"namespace {ns!r}: {token!r} is not a name (letters, digits and underscores, not starting with a digit)")
+    return f"/{body}"
+
+
+def namespace_arg(ns: str) -> str:
+    """:func:`namespace` as an argparse ``type`` (its message, not argparse's generic one)."""
+    import argparse
+
+    try:
+        return namespace(ns)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def resolve(name: str, ns: str = "") -> str:
-    """``name`` under the namespace ``ns`` ("" or "/drone1"): absolute names stay."""
+    """``name`` under the namespace ``ns`` ("", "/drone1" or "drone1"; :func:`namespace`):
+    absolute names stay."""
     if name.startswith("/"):
         return name
-    return f"{ns.rstrip('/')}/{name}"
+    return f"{namespace(ns)}/{name}"
 
 
 def topic(topic_id: str, ns: str = "") -> tuple[str, str]:

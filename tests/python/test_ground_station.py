@@ -97,6 +97,24 @@ def test_status_names_what_did_not_come_under_the_drones_namespace():
     assert "link:        no /mavros/state" in text and "mission:     no /supervisor/state" in text, text
 
 
+def test_a_namespace_is_taken_as_ros_2_takes_it():
+    from plumetrack_ros import names
+
+    for given in ("drone1", "/drone1", "/drone1/", "drone1/"):
+        assert names.namespace(given) == "/drone1", given
+        assert names.resolve("mavros/state", given) == "/drone1/mavros/state", given
+    assert names.namespace("") == names.namespace("/") == "" and names.resolve("supervisor/state", "/") == "/supervisor/state"
+    assert names.resolve("/diagnostics", "drone1") == "/diagnostics"
+    assert names.namespace("fleet/drone_2") == "/fleet/drone_2"
+    for bad, token in (("/1drone", "1drone"), ("/drone 1", "drone 1"), ("/a//b", ""), ("drone-1", "drone-1")):
+        with pytest.raises(ValueError, match=f"{token!r} is not a name"):
+            names.namespace(bad)
+    r = plumetrack("--ns", "drone-1", "status", timeout=30)
+    assert r.returncode == 2 and "argument --ns: namespace 'drone-1': 'drone-1' is not a name" in r.stderr, r.stderr
+    r = subprocess.run([*PLUMETRACK, "mission", "--ns", "/a//b", "start"], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2 and "argument --ns" in r.stderr, r.stderr
+
+
 def plumetrack(*args: str, timeout: float = 60.0) -> subprocess.CompletedProcess:
     return subprocess.run([*PLUMETRACK, *args], capture_output=True, text=True, timeout=timeout)
 
