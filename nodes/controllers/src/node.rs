@@ -291,8 +291,10 @@ impl ControllerNode {
         Ok(out)
     }
 
+    /// Seconds since the last switch; none, or one at a time ahead of `now_ns` (time went back: a
+    /// restarted simulation), counts as long ago, as the signals start afresh then.
     fn since_switch_s(&self, now_ns: i64) -> f64 {
-        self.switched_ns.map_or(f64::INFINITY, |t| (now_ns - t) as f64 * 1e-9)
+        self.switched_ns.filter(|t| *t <= now_ns).map_or(f64::INFINITY, |t| (now_ns - t) as f64 * 1e-9)
     }
 
     /// A `smoke/segment` at `now_ns`: the PID's decision on it, to publish now, when the PID is
@@ -643,6 +645,18 @@ mod tests {
         assert_eq!(n.label(), "auto(drl)", "less than a window of tracking is not enough: {:?}", n.lateral_motion(t));
         fly(&mut n, start + 30_000 * MS, 0.5, &mut t, &mut cmds);
         assert_eq!(n.label(), "auto(pid)", "{}", n.reason());
+    }
+
+    #[test]
+    fn a_time_that_goes_back_does_not_hold_auto_to_the_old_runs_dwell() {
+        // auto selected 60 s into a run (its dwell counts from then); the simulation restarts at
+        // 0 with the plume far to the left: the hand-over comes on the new run's own signal,
+        // not once the clock has passed 65 s again
+        let (mut n, _) = with_policy(ControllerParams::default(), HARD_LEFT);
+        assert!(n.select("auto", 60_000 * MS).success);
+        let (mut t, mut cmds) = (0, Vec::new());
+        fly(&mut n, 2_000 * MS, 0.1, &mut t, &mut cmds);
+        assert_eq!(n.label(), "auto(drl)", "{}", n.reason());
     }
 
     #[test]
