@@ -225,6 +225,7 @@ impl ControllerNode {
     }
 
     fn send(&mut self, now_ns: i64) -> Step {
+        self.forget_a_switch_ahead(now_ns);
         let mut step = self.step_now(now_ns);
         if let Some(b) = self.blend {
             match b.apply(step.command, now_ns) {
@@ -291,10 +292,17 @@ impl ControllerNode {
         Ok(out)
     }
 
-    /// Seconds since the last switch; none, or one at a time ahead of `now_ns` (time went back: a
-    /// restarted simulation), counts as long ago, as the signals start afresh then.
     fn since_switch_s(&self, now_ns: i64) -> f64 {
-        self.switched_ns.filter(|t| *t <= now_ns).map_or(f64::INFINITY, |t| (now_ns - t) as f64 * 1e-9)
+        self.switched_ns.map_or(f64::INFINITY, |t| (now_ns - t) as f64 * 1e-9)
+    }
+
+    /// A last switch ahead of `now_ns` means time went back (a restarted simulation): it, and the
+    /// ramp it began, belong to the old run and are forgotten, as the signals start afresh then.
+    fn forget_a_switch_ahead(&mut self, now_ns: i64) {
+        if self.switched_ns.is_some_and(|t| t > now_ns) {
+            self.switched_ns = None;
+            self.blend = None;
+        }
     }
 
     /// A `smoke/segment` at `now_ns`: the PID's decision on it, to publish now, when the PID is
@@ -302,6 +310,7 @@ impl ControllerNode {
     pub fn on_segment(&mut self, s: &SmokeSegment, now_ns: i64) -> Result<Option<Step>, InputError> {
         self.segments += 1;
         self.tracker.on_segment(s).map_err(|e| self.refuse(e))?;
+        self.forget_a_switch_ahead(now_ns);
         self.unsteadiness.add(s.header.stamp.as_nanos(), s.valid.then_some(f64::from(s.eh)), self.params.auto.window_s);
         if self.mode == Mode::Auto {
             if let Some(sw) = auto_choice(&self.params.auto, self.active, self.unsteadiness.value(), self.lateral_motion(now_ns), self.since_switch_s(now_ns)) {
@@ -340,9 +349,10 @@ impl ControllerNode {
         }
     }
 
-    /// The timer at `rate_hz`: the decision to repeat, if nothing went out for a period.
+    /// The timer at `rate_hz`: the decision to repeat, if nothing went out for a period (or the
+    /// last went out at a time ahead: time went back).
     pub fn on_timer(&mut self, now_ns: i64) -> Option<Step> {
-        let quiet = self.last_sent_ns.is_none_or(|t| (now_ns - t) as f64 >= REPEAT_AFTER * self.period_ns as f64);
+        let quiet = self.last_sent_ns.is_none_or(|t| now_ns < t || (now_ns - t) as f64 >= REPEAT_AFTER * self.period_ns as f64);
         quiet.then(|| self.send(now_ns))
     }
 
@@ -657,6 +667,25 @@ mod tests {
         let (mut t, mut cmds) = (0, Vec::new());
         fly(&mut n, 2_000 * MS, 0.1, &mut t, &mut cmds);
         assert_eq!(n.label(), "auto(drl)", "{}", n.reason());
+        // nor later in the new run, when its clock passes the old switch: steady until 60.5 s,
+        // then far to the left, the hand-over within 2 s (the old dwell would hold it to 65 s)
+        let (mut n, _) = with_policy(ControllerParams::default(), HARD_LEFT);
+        assert!(n.select("auto", 60_000 * MS).success);
+        let mut t = 0;
+        fly(&mut n, 60_500 * MS, 0.5, &mut t, &mut cmds);
+        assert_eq!(n.label(), "auto(pid)", "a steady plume keeps the PID: {}", n.reason());
+        fly(&mut n, 62_500 * MS, 0.1, &mut t, &mut cmds);
+        assert_eq!(n.label(), "auto(drl)", "{}", n.reason());
+    }
+
+    #[test]
+    fn the_timer_repeats_after_a_time_that_goes_back() {
+        // the last command went out at 30 s; the simulation restarts at 0 with no input: the
+        // timer keeps commanding (the hover), not silent until the clock passes 30 s again
+        let mut n = ControllerNode::new(ControllerParams::default(), "c", Err("no policy".into())).unwrap();
+        assert!(n.on_timer(30_000 * MS).is_some());
+        let repeats = (0..20).filter_map(|i| n.on_timer(i * 50 * MS)).count();
+        assert!(repeats >= 9, "{repeats} commands in the first second after the restart");
     }
 
     #[test]

@@ -80,12 +80,18 @@ struct RmsWindow {
 }
 
 impl RmsWindow {
-    /// `v` at `t_ns`; samples older than `window_s` go. A time before the newest sample's (a
-    /// restarted simulation) starts the window afresh: the old run's samples would otherwise stay
-    /// until the new time passed them.
+    /// `v` at `t_ns`; samples older than `window_s` go. A time more than [`LATERAL_MAX_GAP_S`]
+    /// before the newest sample's (a restarted simulation) starts the window afresh: the old
+    /// run's samples would otherwise stay until the new time passed them; a sample less late
+    /// than that (out of order) is dropped.
     fn push(&mut self, t_ns: i64, v: f64, window_s: f64) {
-        if self.samples.back().is_some_and(|(t, _)| t_ns < *t) {
-            self.samples.clear();
+        if let Some(&(newest, _)) = self.samples.back() {
+            if t_ns < newest {
+                if (newest - t_ns) as f64 * 1e-9 <= LATERAL_MAX_GAP_S {
+                    return;
+                }
+                self.samples.clear();
+            }
         }
         self.samples.push_back((t_ns, v));
         let oldest = t_ns - (window_s * 1e9) as i64;
@@ -276,6 +282,10 @@ mod tests {
             u.add(11 * S + (i + 1) * S / 30, if i % 2 == 0 { Some(0.2) } else { None }, 5.0);
         }
         assert!((u.value().unwrap() - (0.145f64).sqrt()).abs() < 0.005, "{:?}", u.value());
+        // a segment a little late (out of order) is dropped, not a restart
+        let before = u.value();
+        u.add(21 * S - S / 2, Some(0.5), 5.0);
+        assert_eq!(u.value(), before);
         // a time that goes back (the simulation restarted) starts afresh: 10 centred segments
         // from 0 read 0, not 21 s of the old run's errors
         for i in 0..10 {
