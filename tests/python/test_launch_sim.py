@@ -167,6 +167,25 @@ def test_a_drl_run_flies_the_shipped_policy(isolated_net, tmp_path):
     assert "policy failed" not in ctl and "panicked" not in ctl, ctl
 
 
+def test_a_simulator_that_dies_fails_the_run_and_one_that_ends_it_does_not(isolated_net, tmp_path):
+    """plume_sim gone with a non-zero exit status (killed 3 s into tracking) fails the run, named
+    with its status (it was logged as the run's end at the source); plume_sim ending the
+    run itself (its run.duration_s here, the source in a run) ends it with 0 and the sim's reason."""
+    def kill_the_sim(line: str) -> None:
+        if "supervisor: TRACKING" in line:
+            out = re.escape(str(tmp_path / "killed" / "run_S"))
+            threading.Timer(3.0, subprocess.run, (["pkill", "-KILL", "-f", f"plume_sim --ros-args.*run.report_dir:={out}( |$)"],)).start()
+
+    r, _, _ = launch(tmp_path / "killed", "S", duration=30, on_line=kill_the_sim)
+    assert r.returncode == 1, f"{r.stdout}\n{r.stderr}"
+    assert "launch_sim: plume_sim died (exit status 137)" in r.stdout and "ended the run" not in r.stdout, r.stdout
+
+    r, out, report = launch(tmp_path / "ended", "S", "--sim-param", "run.duration_s:=12.0", duration=30)
+    assert r.returncode == 0, f"{r.stdout}\n{r.stderr}"
+    assert "launch_sim: plume_sim ended the run: run finished at t = 12.0 s: duration reached" in r.stdout, r.stdout
+    assert " died" not in r.stdout and report is not None, r.stdout
+
+
 def test_px4_is_handed_over_in_offboard_and_the_pilot_takes_it_back(isolated_net, tmp_path):
     """--autopilot px4, scenario S from the default start: OFFBOARD is accepted (the supervisor's
     hold stream ran before the switch), the run tracks, and 20 s in the pilot's switch to
