@@ -245,7 +245,8 @@ def test_two_drones_by_namespace(isolated_net, tmp_path):
     """Two complete graphs in one DDS domain: /drone1 flies S, /drone2 UL, each with its own
     simulator on its own MAVLink port (launch_sim.sh --ns, --mavlink-port). No cross-talk: DDS
     discovery shows each drone's setpoint topic written by its own supervisor alone and read by
-    its own bridge alone, nothing under the root /mavros; both hand over and track."""
+    its own bridge alone, nothing under the root /mavros; both hand over and track to the duration
+    or the source."""
     from plumetrack_ros.topic import endpoints
 
     drones = {"/drone1": ("S", 14555), "/drone2": ("UL", 14565)}
@@ -280,6 +281,8 @@ def test_two_drones_by_namespace(isolated_net, tmp_path):
         r, out, report = runs[ns]
         assert r.returncode == 0, f"{ns}: {r.stdout}\n{r.stderr}"
         log = (out / "launch.log").read_text()
-        assert f"namespace {ns}" in log and "DONE (duration of 40.0 s reached)" in log and "FAILSAFE" not in log, log
+        # from 40 m downwind the source comes at about the duration (S near 38 s): either ends the run
+        ended = "DONE (duration of 40.0 s reached)" in log or "plume_sim ended the run: run finished at t = " in log and "source region reached" in log
+        assert f"namespace {ns}" in log and ended and "FAILSAFE" not in log, log
         assert report["scenario"] == scenario and report["metrics"]["t_r_pct"] >= 80.0, (ns, report["metrics"])
         assert f"{ns}/mission_supervisor" in (out / "logs" / "mission_supervisor.log").read_text()
