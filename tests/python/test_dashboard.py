@@ -397,6 +397,23 @@ def test_refused_commands_never_reach_the_supervisor(isolated_net, tmp_path):
     assert dash.stop() in (0, -2) and sup.p.stop() in (0, -2)
 
 
+@pytest.mark.skipif(not os.path.exists(CHROMIUM), reason="chromium is installed by scripts/setup.sh")
+def test_the_page_names_the_missing_mission_under_the_drones_namespace(isolated_net, tmp_path):
+    """No graph under --ns drone1 (read as /drone1): the page says which topic did not come, in full."""
+    from playwright.sync_api import expect, sync_playwright
+
+    dash, port, token = dashboard(tmp_path, "--ns", "drone1")
+    with sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        page = browser.new_page()
+        page.goto(f"http://127.0.0.1:{port}/?token={token}")
+        expect(page.locator("#conn")).to_have_text("live", timeout=15_000)
+        expect(page.locator("#ns")).to_have_text("namespace /drone1")
+        expect(page.locator("#phase")).to_have_text("no /drone1/supervisor/state")
+        browser.close()
+    assert dash.stop() in (0, -2)
+
+
 def _reply(ws, want_id, timeout_s=15.0) -> dict:
     end = time.monotonic() + timeout_s
     while time.monotonic() < end:

@@ -71,7 +71,7 @@ function onState(m) {
   $("scenario").textContent = m.truth ? `simulation, scenario ${m.truth.scenario}` : "";
   // mission
   const mi = s.mission;
-  $("phase").textContent = mi ? mi.phase : "no supervisor/state";
+  $("phase").textContent = mi ? mi.phase : `no ${m.topics.SUPERVISOR_STATE ? m.topics.SUPERVISOR_STATE.name : "supervisor/state"}`;
   $("reason").textContent = mi ? mi.reason : "";
   $("time-in-phase").textContent = mi ? fmt(mi.time_in_phase_s, 1, " s") : "—";
   $("mission-controller").textContent = mi && mi.controller ? mi.controller : "—";
