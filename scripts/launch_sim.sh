@@ -39,9 +39,10 @@
 # reaches it (docs/ground_station.md).
 # Two drones share one DDS domain by namespace: run two launches, each with its --ns and --mavlink-port,
 # inside one network namespace (scripts/netns.sh bash -c '...'). DDS stays on loopback: outside a private
-# network namespace the script re-runs itself inside one (scripts/netns.sh). Exits 0 when the run ended in DONE or plume_sim ended it (exit status 0:
-# the source reached, or its run.duration_s), 1 on FAILSAFE, a node dying (named with its exit status),
-# a node failing or a timeout, 2 on bad arguments.
+# network namespace the script re-runs itself inside one (scripts/netns.sh).
+# Exits 0 when the run ended in DONE or plume_sim ended it (exit status 0: the source reached, or its
+# run.duration_s), 1 on FAILSAFE, a node dying (named with its exit status), a node failing or a
+# timeout, 2 on bad arguments.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -163,9 +164,6 @@ log "pilot: $handover_mode"
 mission set-mode "$handover_mode" --timeout 15 | tee -a "$out/launch.log"
 mission wait "$first_state" --timeout 10 >>"$out/launch.log" 2>&1 || { log "the handover to $handover_mode was not taken: no $first_state within 10 s"; exit 1; }
 status=0 mission_ok=1 sim_ended=0
-declare -A exit_status
-# reap NODE: NODE (gone) waited for, once; its exit status in exit_status[NODE]
-reap() { [[ -n ${exit_status[$1]:-} ]] || { exit_status[$1]=0; wait "${pids[$1]}" || exit_status[$1]=$?; }; }
 if [[ -n $takeback ]]; then
   sleep "$takeback"
   log "pilot: $hold_mode (takes the vehicle back)"
@@ -196,13 +194,13 @@ fi
 # itself (the source reached), also where that came with the mission's own end
 for n in "${!pids[@]}"; do
   kill -0 "${pids[$n]}" 2>/dev/null && continue
-  reap "$n"
-  if [[ $n == plume_sim && ${exit_status[$n]} == 0 ]]; then
+  rc=0 && wait "${pids[$n]}" || rc=$?
+  if [[ $n == plume_sim && $rc == 0 ]]; then
     sim_ended=1
     log "plume_sim ended the run: $(grep -o 'run finished at .*' "$out/logs/plume_sim.log" || echo 'it stopped')"
     continue
   fi
-  log "$n died (exit status ${exit_status[$n]})"
+  log "$n died (exit status $rc)"
   status=1
 done
 [[ $mission_ok == 1 || $sim_ended == 1 ]] || status=1
