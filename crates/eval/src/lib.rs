@@ -5,6 +5,7 @@
 //!
 //! | module | what |
 //! |---|---|
+//! | [`bound`] | the most of a run a speed-limited drone could spend inside the plume (`examples/reach_bound.rs`) |
 //! | [`config`] | the graph's parameter files and any scenario file, resolved as the nodes resolve them |
 //! | [`fidelity`] | the model's masks against the ground truth, frame by frame (`--mask-fidelity`) |
 //! | [`run`] | one run, and where its time went |
@@ -12,6 +13,7 @@
 //!
 //! The same arguments give byte-identical `results.json` (the runs are independent and seeded;
 //! wall-clock figures go to `timing.json`, not the results).
+pub mod bound;
 pub mod config;
 pub mod fidelity;
 pub mod run;
