@@ -6,7 +6,7 @@
     controller: "pid"            # pid, drl (the PPO policy) or auto (switches by plume unsteadiness, from the policy);
                                  # controller/select changes it at run time
     rate_hz: 20.0                # controller/cmd_vel and controller/action
-    max_input_age_s: 0.5         # hover when no smoke/segment is newer than this (by stamp)
+    max_input_age_s: 0.5         # hover when no smoke/segment (PID) / smoke/mask (DRL) is within this of now (by stamp)
     mask_side: 320               # smoke/mask images of another size are refused
     pid:
       kh: 3.0                    # left = -kh * eh (eh = cx - 0.5, right positive)

@@ -21,7 +21,7 @@ use crate::params::ControllerParams;
 use crate::pid::BodyVelocity;
 use crate::policy::{Policy, PolicyError};
 use crate::switching::{auto_choice, Blend, Kind, LateralMotion, Mode, Unsteadiness};
-use crate::tracker::{InputError, Status, Tracker};
+use crate::tracker::{out_of_date, InputError, Status, Tracker};
 
 /// A repeat is due when the last command is older than this fraction of a period (a command
 /// that went out just before the tick is not sent again).
@@ -197,7 +197,7 @@ impl ControllerNode {
         let max_age_ns = (self.params.max_input_age_s * 1e9) as i64;
         let status = match d.newest() {
             None => Status::NoInput,
-            Some(m) if now_ns - m.stamp_ns > max_age_ns => Status::NoInput,
+            Some(m) if out_of_date(now_ns, m.stamp_ns, max_age_ns) => Status::NoInput,
             Some(m) if m.segment.valid => Status::Tracking,
             Some(_) => Status::Lost { for_s: d.lost_for_s(now_ns) },
         };
@@ -791,5 +791,26 @@ mod tests {
         fly(&mut n, t + 200 * MS, 0.2, &mut t, &mut cmds);
         assert_eq!(n.active(), Kind::Pid);
         assert!(n.reason().contains("policy failed (policy inference failed: scripted failure)"), "{}", n.reason());
+    }
+
+    #[test]
+    fn a_restarted_simulation_hovers_then_tracks_the_new_runs_input() {
+        // under use_sim_time the clock goes from 31 s back to 0.5 s: the old run's last input is
+        // now ahead of the clock. Both controllers hover on it (not repeat its command until the
+        // clock catches up), and take the new run's input (not refuse it as older)
+        for drl in [false, true] {
+            let (mut n, _) = with_policy(ControllerParams::default(), RIGHT);
+            assert!(n.select(if drl { "drl" } else { "pid" }, 30_000 * MS).success);
+            let (mut t, mut cmds) = (30_000 * MS, Vec::new());
+            fly(&mut n, 31_000 * MS, 0.2, &mut t, &mut cmds);
+            assert_eq!(cmds.last().unwrap().1.status, Status::Tracking);
+            let step = n.on_timer(500 * MS).unwrap();
+            assert_eq!((step.status, step.command), (Status::NoInput, BodyVelocity::default()), "drl {drl}");
+            let (mut t, mut cmds) = (500 * MS, Vec::new());
+            fly(&mut n, 1_500 * MS, 0.8, &mut t, &mut cmds);
+            let (_, last) = cmds.last().unwrap();
+            assert_eq!(last.status, Status::Tracking, "drl {drl}");
+            assert!(last.eh > 0.2 && last.command.left_mps < 0.0, "drl {drl}: the new run's plume, to the right: {last:?}");
+        }
     }
 }

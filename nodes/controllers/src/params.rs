@@ -200,7 +200,7 @@ impl NodeParams for ControllerParams {
             ParamSpec::new("controller", "in-plume controller at start: pid, drl or auto (starts on the policy); controller/select switches at run time")
                 .read_only(),
             ParamSpec::new("rate_hz", "lowest command rate: the repeat period when no segment comes").double_range(1.0, 200.0),
-            ParamSpec::new("max_input_age_s", "hover when no segment is newer than this (by stamp)").double_range(0.01, 60.0),
+            ParamSpec::new("max_input_age_s", "hover when no segment (PID) / mask (DRL) is within this of now (by stamp)").double_range(0.01, 60.0),
             ParamSpec::new("mask_side", "side of the smoke/mask images accepted, px").integer_range(8, 4096).read_only(),
             gain("pid.kh", "lateral gain on eh: left = -kh * eh"),
             gain("pid.kv", "vertical gain on ev: up = kv * ev"),

@@ -11,6 +11,18 @@ use crate::pid::{Axis, BodyVelocity, InPlumePid, Limits};
 /// same number, `cx − 0.5` and `0.5 − cy`, rounded to f32 by the sender).
 const ERROR_TOLERANCE: f32 = 1e-3;
 
+/// An input stamped more than this before the newest one held means the clock went back (a
+/// restarted simulation under `use_sim_time`): what was held belongs to the old run and is
+/// forgotten. One less late than that is out of order and refused.
+pub const CLOCK_BACK_S: f64 = 1.0;
+
+/// Whether an input stamped `stamp_ns` is too old, or too far ahead, at `now_ns` to act on: more
+/// than `max_age_ns` either way (one from the future is a clock that went back since, or a bad
+/// stamp, and acting on it would repeat its command until the clock caught up).
+pub fn out_of_date(now_ns: i64, stamp_ns: i64, max_age_ns: i64) -> bool {
+    (now_ns - stamp_ns).abs() > max_age_ns
+}
+
 /// Why an input message was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum InputError {
@@ -29,7 +41,8 @@ pub enum Status {
     /// (the authors' end condition) is the mission supervisor's call (`smoke_lost_timeout_s`):
     /// it ends the run and stops forwarding these commands.
     Lost { for_s: f64 },
-    /// No segment newer than `max_input_age_s` (perception stopped): hover.
+    /// No segment within `max_input_age_s` of now by its stamp (perception stopped, or a stamp
+    /// ahead of the clock): hover.
     NoInput,
 }
 
@@ -107,13 +120,20 @@ impl Tracker {
         self.pid.limits
     }
 
-    /// Takes a segment. Refuses malformed ones and ones older than the newest held.
+    /// Takes a segment. Refuses malformed ones and ones older than the newest held by up to
+    /// [`CLOCK_BACK_S`]; one older by more starts afresh (the clock went back).
     pub fn on_segment(&mut self, s: &SmokeSegment) -> Result<(), InputError> {
         check_segment(s).map_err(InputError::Segment)?;
         let stamp_ns = s.header.stamp.as_nanos();
         if let Some(n) = self.newest {
             if stamp_ns < n.stamp_ns {
-                return Err(InputError::Segment(format!("stamp {stamp_ns} ns is older than the newest segment's ({} ns)", n.stamp_ns)));
+                if (n.stamp_ns - stamp_ns) as f64 * 1e-9 <= CLOCK_BACK_S {
+                    return Err(InputError::Segment(format!("stamp {stamp_ns} ns is older than the newest segment's ({} ns)", n.stamp_ns)));
+                }
+                self.newest = None;
+                self.last_estimate = None;
+                self.lost_since_ns = None;
+                self.pid.reset();
             }
         }
         self.newest = Some(Seen { stamp_ns, valid: s.valid });
@@ -164,7 +184,7 @@ impl Tracker {
         let max_age_ns = (self.params.max_input_age_s * 1e9) as i64;
         let status = match self.newest {
             None => Status::NoInput,
-            Some(n) if now_ns - n.stamp_ns > max_age_ns => Status::NoInput,
+            Some(n) if out_of_date(now_ns, n.stamp_ns, max_age_ns) => Status::NoInput,
             Some(n) if n.valid => Status::Tracking,
             Some(_) => Status::Lost { for_s: self.lost_for_ns(now_ns) as f64 * 1e-9 },
         };

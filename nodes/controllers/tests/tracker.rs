@@ -175,3 +175,21 @@ fn parameters_name_the_controller_and_the_hysteresis() {
     p.auto.pid_below = p.auto.drl_above + 0.01;
     assert_eq!(p.validate().unwrap_err().0, "auto.pid_below");
 }
+
+#[test]
+fn an_input_a_little_late_is_refused_and_one_from_before_a_restart_starts_afresh() {
+    let mut t = Tracker::new(ControllerParams::default());
+    t.on_segment(&seg(30 * S, 0.3, 0.5, true)).unwrap();
+    // 0.5 s older than the newest: out of order
+    let e = t.on_segment(&seg(30 * S - S / 2, 0.7, 0.5, true)).unwrap_err();
+    assert!(e.to_string().contains("older than the newest"), "{e}");
+    assert!(t.step(30 * S + S / 20).eh < 0.0);
+    // the clock went back to 2 s (a restarted simulation): the old input is ahead of it, so no
+    // input, hover; the new run's segment is taken, and the old estimate is gone
+    let s = t.step(2 * S);
+    assert_eq!((s.status, s.command), (Status::NoInput, BodyVelocity::default()));
+    t.on_segment(&seg(2 * S, 0.7, 0.5, true)).unwrap();
+    let s = t.step(2 * S + S / 20);
+    assert_eq!(s.status, Status::Tracking);
+    assert!(s.eh > 0.19 && s.command.left_mps < 0.0, "{s:?}");
+}
