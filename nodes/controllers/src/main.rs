@@ -77,7 +77,7 @@ fn run(mut node: RosNode<ControllerParams>) -> anyhow::Result<()> {
     ex.timer(TimeBase::Node, Duration::from_secs_f64(1.0 / p.drl.rate_hz), |a: &mut App, ctx| match a.logic.on_decision_timer(ctx.now_ns) {
         Ok(Some(step)) => a.publish(step, ctx),
         Ok(None) => {}
-        Err(e) => warn!("{e}; {}", a.logic.reason()),
+        Err(_) => warn!("{}", a.logic.reason()),
     });
     let repeat = ex.timer(TimeBase::Node, Duration::from_secs_f64(1.0 / p.rate_hz), |a: &mut App, ctx| {
         if let Some(step) = a.logic.on_timer(ctx.now_ns) {

@@ -268,14 +268,19 @@ impl ControllerNode {
         }
         if to == Kind::Drl {
             if let Err(e) = self.decide(now_ns, true) {
-                self.policy_failed(e, now_ns);
+                self.policy_failed(&e, now_ns);
             }
         }
     }
 
-    fn policy_failed(&mut self, e: PolicyError, now_ns: i64) {
+    /// The PID takes over from a failed policy; a fixed `drl` becomes `pid` (what flies), `auto`
+    /// stays `auto`, on the PID.
+    fn policy_failed(&mut self, e: &PolicyError, now_ns: i64) {
         self.policy_errors += 1;
         self.last_error = e.to_string();
+        if self.mode == Mode::Fixed(Kind::Drl) {
+            self.mode = Mode::Fixed(Kind::Pid);
+        }
         self.switch(Kind::Pid, format!("policy failed ({e}): the PID took over"), now_ns);
     }
 
@@ -342,9 +347,8 @@ impl ControllerNode {
             Ok(Some(_)) => Ok(Some(self.send(now_ns))),
             Ok(None) => Ok(None),
             Err(e) => {
-                let msg = e.to_string();
-                self.policy_failed(e, now_ns);
-                Err(PolicyError::Run(msg))
+                self.policy_failed(&e, now_ns);
+                Err(e)
             }
         }
     }
@@ -409,6 +413,10 @@ impl ControllerNode {
                 self.reason = format!("operator selected auto ({} active)", self.active.name());
                 self.switched_ns = Some(now_ns);
             }
+        }
+        if self.mode != mode {
+            // the policy failed on the switch's first decision
+            return SelectControllerResponse { success: false, message: format!("{name}: {}", self.reason), active: self.label() };
         }
         SelectControllerResponse { success: true, message: format!("{} active", self.label()), active: self.label() }
     }
@@ -791,6 +799,23 @@ mod tests {
         fly(&mut n, t + 200 * MS, 0.2, &mut t, &mut cmds);
         assert_eq!(n.active(), Kind::Pid);
         assert!(n.reason().contains("policy failed (policy inference failed: scripted failure)"), "{}", n.reason());
+        // and says so: what flies is the PID, not the drl the operator chose
+        assert_eq!(n.label(), "pid");
+        let a = n.action(&cmds.last().unwrap().1);
+        assert_eq!((a.controller.as_str(), a.mode.as_str()), ("pid", "pid"));
+    }
+
+    #[test]
+    fn a_policy_that_fails_when_selected_is_refused_and_the_pid_named() {
+        let (mut n, probs) = with_policy(ControllerParams::default(), RIGHT);
+        let (mut t, mut cmds) = (0, Vec::new());
+        fly(&mut n, 1_000 * MS, 0.5, &mut t, &mut cmds);
+        assert_eq!(n.label(), "pid");
+        *probs.lock().unwrap() = None;
+        let r = n.select("drl", t);
+        assert!(!r.success && r.active == "pid", "{r:?}");
+        assert!(r.message.contains("scripted failure") && r.message.contains("the PID took over"), "{}", r.message);
+        assert_eq!((n.label().as_str(), n.active()), ("pid", Kind::Pid));
     }
 
     #[test]
