@@ -819,6 +819,22 @@ mod tests {
     }
 
     #[test]
+    fn probabilities_that_are_not_a_distribution_are_not_flown() {
+        for bad in [[f32::NAN; 7], [0.0; 7], [2.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0], [3.0, 1.0, 0.5, 0.2, 0.1, 0.0, 0.0]] {
+            let (mut n, probs) = with_policy(ControllerParams::default(), RIGHT);
+            assert!(n.select("drl", 0).success);
+            let (mut t, mut cmds) = (0, Vec::new());
+            fly(&mut n, 1_000 * MS, 0.5, &mut t, &mut cmds);
+            assert_eq!(n.label(), "drl");
+            *probs.lock().unwrap() = Some(bad);
+            fly(&mut n, 1_200 * MS, 0.5, &mut t, &mut cmds);
+            assert_eq!(n.active(), Kind::Pid, "{bad:?}");
+            assert!(n.reason().contains("not a distribution"), "{bad:?}: {}", n.reason());
+            assert!(cmds.iter().all(|(_, s)| s.decision.is_none_or(|d| d.probabilities != bad)), "{bad:?} flown");
+        }
+    }
+
+    #[test]
     fn a_restarted_simulation_hovers_then_tracks_the_new_runs_input() {
         // under use_sim_time the clock goes from 31 s back to 0.5 s: the old run's last input is
         // now ahead of the clock. Both controllers hover on it (not repeat its command until the

@@ -66,11 +66,14 @@ impl OnnxPolicy {
         };
         let (frame_stack, side) = match input.dtype() {
             ValueType::Tensor { ty: TensorElementType::Uint8, shape, .. } => match shape.to_vec()[..] {
-                [_, c, h, w] if c > 0 && h > 0 && h == w => (c as usize, h as usize),
-                ref s => return Err(not_policy(format!("input shape {s:?}, expected [N, frame_stack, side, side]"))),
+                [n, c, h, w] if (n == -1 || n == 1) && c > 0 && h > 0 && h == w => (c as usize, h as usize),
+                ref s => return Err(not_policy(format!("input shape {s:?}, expected [N, frame_stack, side, side] with N 1 or dynamic"))),
             },
             other => return Err(not_policy(format!("input {other:?}, expected a uint8 tensor [N, frame_stack, side, side]"))),
         };
+        if input.name() != "obs" {
+            return Err(not_policy(format!("input named {}, expected obs", input.name())));
+        }
         let probs = session
             .outputs()
             .iter()
@@ -113,9 +116,18 @@ pub struct Timed {
     pub inference_ms: f32,
 }
 
-/// Runs `policy` on `obs` and times it.
+/// How far from 1 the probabilities' sum may be (float32 softmax of 7 values: ~1e-7).
+const SUM_TOLERANCE: f32 = 1e-3;
+
+/// Runs `policy` on `obs` and times it. Probabilities that are not a distribution (not finite,
+/// negative, or not summing to 1: a broken export, logits instead of probabilities) are an error,
+/// not an action to fly.
 pub fn timed(policy: &mut dyn Policy, obs: &[u8]) -> Result<Timed, PolicyError> {
     let t0 = Instant::now();
     let probabilities = policy.probabilities(obs)?;
+    let sum: f32 = probabilities.iter().sum();
+    if probabilities.iter().any(|p| !p.is_finite() || *p < 0.0) || (sum - 1.0).abs() > SUM_TOLERANCE {
+        return Err(PolicyError::Run(format!("probabilities {probabilities:?} are not a distribution (each finite and >= 0, summing to 1)")));
+    }
     Ok(Timed { probabilities, inference_ms: (t0.elapsed().as_secs_f64() * 1e3) as f32 })
 }

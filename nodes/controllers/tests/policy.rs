@@ -24,6 +24,31 @@ fn a_missing_or_foreign_file_is_named() {
 }
 
 #[test]
+fn a_policy_whose_input_is_not_named_obs_is_refused_at_load() {
+    // the fixture with its input renamed obx (every 3-byte name "obs" in the protobuf: the graph's
+    // input and the node reading it), which the controller's run would feed as obs
+    let bytes = std::fs::read(root().join("tests/fixtures/models/tiny_policy.onnx")).unwrap();
+    let renamed: Vec<u8> = {
+        let mut b = bytes.clone();
+        let mut i = 0;
+        while i + 4 <= b.len() {
+            if &b[i..i + 4] == b"\x03obs" {
+                b[i + 3] = b'x';
+            }
+            i += 1;
+        }
+        b
+    };
+    assert_ne!(renamed, bytes);
+    let path = std::env::temp_dir().join(format!("plumetrack-policy-obx-{}.onnx", std::process::id()));
+    std::fs::write(&path, &renamed).unwrap();
+    let e = OnnxPolicy::load(&library(), &path).err();
+    std::fs::remove_file(&path).unwrap();
+    let e = e.expect("a policy with its input named obx loads");
+    assert!(matches!(e, PolicyError::NotPolicy { .. }) && e.to_string().contains("input named obx, expected obs"), "{e}");
+}
+
+#[test]
 fn a_policy_file_gives_its_input_and_probabilities() {
     // the fixture steers toward the smoke (scripts/make_test_models.py)
     let mut p = OnnxPolicy::load(&library(), &root().join("tests/fixtures/models/tiny_policy.onnx")).unwrap();
