@@ -210,7 +210,10 @@ impl ControllerNode {
         };
         let seg = d.last().map(|x| x.segment).or(d.newest().map(|m| m.segment));
         let (eh, ev) = seg.filter(|s| s.valid).map_or((0.0, 0.0), |s| (s.eh(), s.ev()));
-        Step { status, command, eh, ev, controller: Kind::Drl, decision: d.last().copied() }
+        // a decision is what flies only while tracking: lost or without input, the command is
+        // the creep forward or the hover, and `controller/action` names no action for it
+        let decision = d.last().copied().filter(|_| status == Status::Tracking);
+        Step { status, command, eh, ev, controller: Kind::Drl, decision }
     }
 
     /// The active controller's decision at `now_ns`, before any blend.
@@ -832,6 +835,34 @@ mod tests {
             assert!(n.reason().contains("not a distribution"), "{bad:?}: {}", n.reason());
             assert!(cmds.iter().all(|(_, s)| s.decision.is_none_or(|d| d.probabilities != bad)), "{bad:?} flown");
         }
+    }
+
+    #[test]
+    fn with_the_smoke_lost_the_policy_names_no_action() {
+        let (mut n, _) = with_policy(ControllerParams::default(), RIGHT);
+        assert!(n.select("drl", 0).success);
+        let (mut t, mut cmds) = (0, Vec::new());
+        fly(&mut n, 1_000 * MS, 0.5, &mut t, &mut cmds);
+        let a = n.action(&cmds.last().unwrap().1);
+        assert_eq!((a.action, a.probabilities.len()), (ControllerAction::ACTION_RIGHT, 7));
+        // masks and segments without smoke: the creep forward, which is no action of the policy's
+        let mut lost = Vec::new();
+        while t < 2_000 * MS {
+            if t % (100 * MS / 3) < MS {
+                n.on_mask(&mask(t, 5.0)).unwrap();
+                n.on_segment(&segment(t, 0.0, false), t).unwrap();
+            }
+            if t % (100 * MS) == 0 {
+                lost.extend(n.on_decision_timer(t).unwrap());
+            }
+            lost.extend(n.on_timer(t));
+            t += MS;
+        }
+        let last = lost.last().unwrap();
+        assert!(matches!(last.status, Status::Lost { .. }), "{last:?}");
+        let a = n.action(last);
+        assert_eq!((a.action, a.probabilities.len(), a.smoke_visible), (ControllerAction::ACTION_CONTINUOUS, 0, false));
+        assert_eq!((a.forward_mps, a.left_mps), (ControllerParams::default().lost.forward_mps as f32, 0.0));
     }
 
     #[test]
