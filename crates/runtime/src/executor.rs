@@ -624,7 +624,8 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
                 }
                 continue;
             }
-            let left = (t.next_ns - self.timer_now(t.base)).max(0);
+            // at most a period: a deadline further away means the clock went back (fire_timers)
+            let left = (t.next_ns - self.timer_now(t.base)).clamp(0, t.period_ns);
             best = Some(best.map_or(left, |b| b.min(left)));
         }
         best.map(|ns| Duration::from_nanos(ns as u64))
@@ -671,6 +672,12 @@ impl<A: 'static, P: NodeParams> Executor<A, P> {
             let now = self.timer_now(self.timers[i].base);
             let t = &mut self.timers[i];
             if now < t.next_ns {
+                // a deadline more than a period ahead: the clock went back (a restarted simulation
+                // under sim time, a stepped system clock), and the timer restarts from now rather
+                // than stand still until the clock passes the old run's time again
+                if t.next_ns - now > t.period_ns {
+                    t.next_ns = now.saturating_add(t.period_ns);
+                }
                 continue;
             }
             t.next_ns = if t.next_ns.saturating_add(t.period_ns) <= now { now.saturating_add(t.period_ns) } else { t.next_ns + t.period_ns };

@@ -219,29 +219,40 @@ fn a_readable_socket_wakes_the_loop_and_descriptors_follow_the_app() {
 }
 
 #[test]
-fn node_clock_timers_follow_clock_under_sim_time() {
+fn node_clock_timers_follow_clock_under_sim_time_and_go_on_after_it_goes_back() {
+    // one test for both (/clock is one topic for every namespace: two tests publishing it side
+    // by side would each hear the other's)
     assert_isolated();
     let mut n = node("ex_clock", "under_test", &["-p", "use_sim_time:=true"]);
     let mut ex = Executor::<Seen, NoParams>::new(&mut n).unwrap();
     ex.timer(TimeBase::Node, Duration::from_millis(500), |s: &mut Seen, ctx| s.stamps_ns.push(ctx.now_ns));
-    ex.timer(TimeBase::Wall, Duration::from_secs(6), |_, ctx| ctx.stop());
+    ex.timer(TimeBase::Wall, Duration::from_secs(7), |_, ctx| ctx.stop());
     let clock = std::thread::spawn(|| {
         let mut driver = node("ex_clock", "driver", &[]);
         let p = driver.publisher::<ClockMsg>(&names::CLOCK).unwrap();
-        // Discovery first, then 2 s of sim time in 0.4 s of wall time, then the clock stops.
+        // Discovery first, then 2 s of sim time in 0.4 s of wall time, then the clock stops;
+        // 1 s later a restarted simulation: 1 s to 3 s the same way.
         std::thread::sleep(Duration::from_secs(2));
-        for k in 0..=20 {
-            p.publish(ClockMsg { clock: Time::from_nanos(10_000_000_000 + k * 100_000_000) }).unwrap();
-            std::thread::sleep(Duration::from_millis(20));
+        for start in [10_000_000_000, 1_000_000_000] {
+            for k in 0..=20 {
+                p.publish(ClockMsg { clock: Time::from_nanos(start + k * 100_000_000) }).unwrap();
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            std::thread::sleep(Duration::from_secs(1));
         }
     });
     let mut seen = Seen::default();
     ex.run(&mut seen).unwrap();
     clock.join().unwrap();
-    // Fired on sim time only: stamps from /clock (10 s to 12 s), half a second of it apart, and
-    // nothing while the clock stood still (a wall timer would have fired about 12 times).
+    // Fired on sim time only: stamps from /clock, half a second of it apart, and nothing while
+    // the clock stood still (a wall timer would have fired about 14 times); after the clock went
+    // back, at the same period in the new run (not only once it passed 12 s again).
     let s: Vec<f64> = seen.stamps_ns.iter().map(|t| *t as f64 * 1e-9).collect();
-    assert!(s.iter().all(|t| (10.0..=12.0).contains(t)), "{s:?}");
-    assert!((3..=5).contains(&s.len()), "{s:?}");
-    assert!(s.windows(2).all(|w| w[1] - w[0] >= 0.49), "{s:?}");
+    let first: Vec<f64> = s.iter().copied().filter(|t| (10.0..=12.0).contains(t)).collect();
+    let then: Vec<f64> = s.iter().copied().filter(|t| (1.0..=3.0).contains(t)).collect();
+    assert_eq!(first.len() + then.len(), s.len(), "{s:?}");
+    for run in [&first, &then] {
+        assert!((3..=5).contains(&run.len()), "{s:?}");
+        assert!(run.windows(2).all(|w| w[1] - w[0] >= 0.49), "{s:?}");
+    }
 }
