@@ -105,7 +105,8 @@ impl SupervisorNode {
                 p.setpoint = Some(sp);
             }
         }
-        if now_ns >= self.next_state_ns {
+        // (a next state more than a period ahead: the clock went back, a restarted simulation)
+        if now_ns >= self.next_state_ns || self.next_state_ns - now_ns > self.state_period_ns {
             self.next_state_ns = now_ns + self.state_period_ns;
             p.state = Some(self.sup.state_msg(now_ns));
         }
@@ -171,9 +172,10 @@ impl SupervisorNode {
         self.sup.abort()
     }
 
-    /// The timer at `rate_hz`: a step, with a setpoint if none went out for a period.
+    /// The timer at `rate_hz`: a step, with a setpoint if none went out for a period (or the
+    /// last went out at a time ahead: the clock went back).
     pub fn on_timer(&mut self, now_ns: i64) -> Publish {
-        let quiet = self.last_setpoint_ns.is_none_or(|t| (now_ns - t) as f64 >= REPEAT_AFTER * self.period_ns as f64);
+        let quiet = self.last_setpoint_ns.is_none_or(|t| now_ns < t || (now_ns - t) as f64 >= REPEAT_AFTER * self.period_ns as f64);
         self.step(now_ns, |_| quiet)
     }
 
@@ -342,6 +344,21 @@ mod tests {
         let states: Vec<i64> = out.iter().filter(|(_, p)| p.state.is_some()).map(|(t, _)| *t / MS).collect();
         // The first tick's transition (IDLE → WAIT_FOR_GUIDED) publishes at once, then 1 Hz.
         assert_eq!(states, vec![0, 1000, 2000], "{states:?}");
+    }
+
+    #[test]
+    fn after_a_clock_that_goes_back_the_hold_and_the_state_stream_on() {
+        // 30 s into a run the simulation restarts at 0 (use_sim_time): the setpoints and the
+        // state go on at their rates, not silent until the clock passes 31 s again
+        let mut n = SupervisorNode::new(params(), 0, "s");
+        let mut ev = vec![(30_000 * MS, Ev::Start)];
+        ev.extend(flight(30_000 * MS, 1000, "LOITER", false));
+        run(&mut n, ev);
+        let out = run(&mut n, flight(0, 1000, "LOITER", false));
+        let sent = setpoint_times(&out).len();
+        assert!((19..=21).contains(&sent), "{sent} hold setpoints in the first second after the restart");
+        let states: Vec<i64> = out.iter().filter(|(_, p)| p.state.is_some()).map(|(t, _)| *t / MS).collect();
+        assert_eq!(states, vec![0], "{states:?}");
     }
 
     #[test]
