@@ -78,9 +78,57 @@ impl Clock {
     }
 }
 
+/// An input stamped more than this before the newest one held means the clock went back (a
+/// restarted simulation under `use_sim_time`, a stepped system clock): what was held belongs to
+/// the old run. One less late than that is out of order.
+pub const CLOCK_BACK_S: f64 = 1.0;
+
+/// How an input's stamp stands against the newest one held.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Order {
+    /// As new as the newest, or newer (or nothing held yet): take it.
+    Newer,
+    /// Older by up to [`CLOCK_BACK_S`]: out of order, drop it.
+    Late,
+    /// Older by more: the clock went back; forget what was held, then take it.
+    ClockWentBack,
+}
+
+/// Where `stamp_ns` stands against `newest_ns`.
+pub fn order(newest_ns: Option<i64>, stamp_ns: i64) -> Order {
+    match newest_ns {
+        Some(n) if stamp_ns < n => {
+            if (n - stamp_ns) as f64 * 1e-9 <= CLOCK_BACK_S {
+                Order::Late
+            } else {
+                Order::ClockWentBack
+            }
+        }
+        _ => Order::Newer,
+    }
+}
+
+/// Whether an input stamped `stamp_ns` is too old, or too far ahead, at `now_ns` to act on: more
+/// than `max_age_ns` either way (one from the future is a clock that went back since, or a bad
+/// stamp; taken as fresh, it would stay fresh until the clock caught up with it).
+pub fn out_of_date(now_ns: i64, stamp_ns: i64, max_age_ns: i64) -> bool {
+    (now_ns - stamp_ns).abs() > max_age_ns
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stamp_is_newer_late_or_from_before_the_clock_went_back() {
+        const S: i64 = 1_000_000_000;
+        assert_eq!(order(None, 5 * S), Order::Newer);
+        assert_eq!(order(Some(5 * S), 5 * S), Order::Newer);
+        assert_eq!(order(Some(5 * S), 4 * S), Order::Late);
+        assert_eq!(order(Some(5 * S), 4 * S - 1), Order::ClockWentBack);
+        assert!(!out_of_date(10 * S, 10 * S - S / 2, S / 2) && out_of_date(10 * S, 10 * S - S / 2 - 1, S / 2));
+        assert!(!out_of_date(10 * S, 10 * S + S / 2, S / 2) && out_of_date(10 * S, 10 * S + S / 2 + 1, S / 2));
+    }
 
     #[test]
     fn mock_moves_only_when_told() {

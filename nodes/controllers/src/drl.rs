@@ -7,6 +7,7 @@
 //! reaches `min_area_fraction` of the input; a mask without smoke is not stacked (the last mask
 //! with smoke is kept) and, while the newest mask has none, the vehicle flies slowly forward.
 use plume_interfaces::sensor_msgs::Image;
+use plume_runtime::clock::{order, Order};
 use plume_tracking::drl::{Action, ActionSpeeds};
 use plume_tracking::observation::{reduce_mask, FrameStack};
 use plume_tracking::segment::{largest_region, Segment};
@@ -14,7 +15,6 @@ use plume_tracking::segment::{largest_region, Segment};
 use crate::params::DrlParams;
 use crate::pid::BodyVelocity;
 use crate::policy::{timed, Policy, PolicyError, N_ACTIONS};
-use crate::tracker::CLOCK_BACK_S;
 
 /// One decision of the policy.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -79,19 +79,20 @@ impl Drl {
 
     /// A checked `smoke/mask` (mono8, `width × height`, 0/255; `Tracker::check_mask`): reduced,
     /// and stacked when it shows smoke. One older than the newest is dropped, unless older by
-    /// more than [`CLOCK_BACK_S`]: the clock went back, and the stack and the last decision,
-    /// the old run's, are forgotten.
+    /// more than [`plume_runtime::clock::CLOCK_BACK_S`]: the clock went back, and the stack and
+    /// the last decision, the old run's, are forgotten.
     pub fn on_mask(&mut self, m: &Image) {
         let stamp_ns = m.header.stamp.as_nanos();
-        if let Some(n) = self.newest.filter(|n| stamp_ns < n.stamp_ns) {
-            if (n.stamp_ns - stamp_ns) as f64 * 1e-9 <= CLOCK_BACK_S {
-                return;
+        match order(self.newest.map(|n| n.stamp_ns), stamp_ns) {
+            Order::Newer => {}
+            Order::Late => return,
+            Order::ClockWentBack => {
+                self.stack.clear();
+                self.newest = None;
+                self.lost_since_ns = None;
+                self.decided_on = None;
+                self.last = None;
             }
-            self.stack.clear();
-            self.newest = None;
-            self.lost_since_ns = None;
-            self.decided_on = None;
-            self.last = None;
         }
         let reduced = reduce_mask(&m.data, m.width as usize, m.height as usize, self.side);
         let segment = largest_region(&reduced, self.side, self.side, self.min_area_px);

@@ -14,6 +14,7 @@
 use plume_interfaces::diagnostic_msgs::DiagnosticStatus;
 use plume_interfaces::plume_msgs::{ControllerAction, SelectControllerResponse, SmokeSegment};
 use plume_interfaces::sensor_msgs::Image;
+use plume_runtime::clock::out_of_date;
 use plume_runtime::diagnostics::{kv, RateMonitor};
 
 use crate::drl::{Decision, Drl};
@@ -21,7 +22,7 @@ use crate::params::ControllerParams;
 use crate::pid::BodyVelocity;
 use crate::policy::{Policy, PolicyError};
 use crate::switching::{auto_choice, Blend, Kind, LateralMotion, Mode, Unsteadiness};
-use crate::tracker::{out_of_date, InputError, Status, Tracker};
+use crate::tracker::{InputError, Status, Tracker};
 
 /// A repeat is due when the last command is older than this fraction of a period (a command
 /// that went out just before the tick is not sent again).

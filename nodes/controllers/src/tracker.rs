@@ -3,6 +3,7 @@
 //! is refused with the reason and changes nothing.
 use plume_interfaces::plume_msgs::SmokeSegment;
 use plume_interfaces::sensor_msgs::Image;
+use plume_runtime::clock::{order, out_of_date, Order};
 
 use crate::params::ControllerParams;
 use crate::pid::{Axis, BodyVelocity, InPlumePid, Limits};
@@ -10,18 +11,6 @@ use crate::pid::{Axis, BodyVelocity, InPlumePid, Limits};
 /// Largest disagreement tolerated between a segment's `eh`/`ev` and its centroid (they are the
 /// same number, `cx − 0.5` and `0.5 − cy`, rounded to f32 by the sender).
 const ERROR_TOLERANCE: f32 = 1e-3;
-
-/// An input stamped more than this before the newest one held means the clock went back (a
-/// restarted simulation under `use_sim_time`): what was held belongs to the old run and is
-/// forgotten. One less late than that is out of order and refused.
-pub const CLOCK_BACK_S: f64 = 1.0;
-
-/// Whether an input stamped `stamp_ns` is too old, or too far ahead, at `now_ns` to act on: more
-/// than `max_age_ns` either way (one from the future is a clock that went back since, or a bad
-/// stamp, and acting on it would repeat its command until the clock caught up).
-pub fn out_of_date(now_ns: i64, stamp_ns: i64, max_age_ns: i64) -> bool {
-    (now_ns - stamp_ns).abs() > max_age_ns
-}
 
 /// Why an input message was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -121,15 +110,18 @@ impl Tracker {
     }
 
     /// Takes a segment. Refuses malformed ones and ones older than the newest held by up to
-    /// [`CLOCK_BACK_S`]; one older by more starts afresh (the clock went back).
+    /// [`plume_runtime::clock::CLOCK_BACK_S`]; one older by more starts afresh (the clock went
+    /// back).
     pub fn on_segment(&mut self, s: &SmokeSegment) -> Result<(), InputError> {
         check_segment(s).map_err(InputError::Segment)?;
         let stamp_ns = s.header.stamp.as_nanos();
-        if let Some(n) = self.newest {
-            if stamp_ns < n.stamp_ns {
-                if (n.stamp_ns - stamp_ns) as f64 * 1e-9 <= CLOCK_BACK_S {
-                    return Err(InputError::Segment(format!("stamp {stamp_ns} ns is older than the newest segment's ({} ns)", n.stamp_ns)));
-                }
+        match order(self.newest.map(|n| n.stamp_ns), stamp_ns) {
+            Order::Newer => {}
+            Order::Late => {
+                let newest = self.newest.map_or(0, |n| n.stamp_ns);
+                return Err(InputError::Segment(format!("stamp {stamp_ns} ns is older than the newest segment's ({newest} ns)")));
+            }
+            Order::ClockWentBack => {
                 self.newest = None;
                 self.last_estimate = None;
                 self.lost_since_ns = None;
