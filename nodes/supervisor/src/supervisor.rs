@@ -15,6 +15,7 @@ use crate::descent::{self, PlumeBox, Survey};
 use crate::machine::{fire, next, Event, State};
 use crate::params::SupervisorParams;
 use plume_frames::vector_level_flu_to_enu;
+use plume_runtime::clock::{order, Order};
 
 const NS: f64 = 1e9;
 
@@ -165,10 +166,21 @@ impl Supervisor {
     }
 
     /// `smoke/segment` (the controller checks its contents; here only its stamp and `valid` count).
+    /// One from before the clock went back (a restarted simulation) drops the old run's segment,
+    /// its smoke-lost time and handover first.
     pub fn on_segment(&mut self, s: &SmokeSegment) {
         let stamp_ns = s.header.stamp.as_nanos();
-        // older than the newest, or than the handover to segmentation (of the top-down view)
-        if self.segment.is_some_and(|(t, _)| stamp_ns < t) || stamp_ns < self.segments_from_ns {
+        match order(self.segment.map(|(t, _)| t), stamp_ns) {
+            Order::Newer => {}
+            Order::Late => return,
+            Order::ClockWentBack => {
+                self.segment = None;
+                self.lost_since_ns = None;
+                self.segments_from_ns = i64::MIN;
+            }
+        }
+        // older than the handover to segmentation (of the top-down view)
+        if stamp_ns < self.segments_from_ns {
             return;
         }
         self.segment = Some((stamp_ns, s.valid));
@@ -194,7 +206,8 @@ impl Supervisor {
     pub fn on_detections(&mut self, d: &Detection2DArray) {
         let Some((w, h)) = self.image_size else { return };
         if let Some(b) = descent::best_box(d, w, h, self.p.search.min_box_score) {
-            if self.plume_box.is_none_or(|o| b.stamp_ns >= o.stamp_ns) {
+            // the newest box, or the first after the clock went back (a restarted simulation)
+            if order(self.plume_box.map(|o| o.stamp_ns), b.stamp_ns) != Order::Late {
                 self.plume_box = Some(b);
                 self.plume_box_yaw = self.pose.map_or(f64::NAN, |p| p.yaw);
             }
@@ -284,8 +297,10 @@ impl Supervisor {
         self.command.map(|(t, _)| (now_ns - t) as f64 / NS)
     }
 
+    /// A segment or command older than `perception_timeout_s`, or stamped that far ahead of the
+    /// clock (a bad stamp, a clock that went back since), is stale.
     fn stale(&self, now_ns: i64) -> bool {
-        let old = |age: Option<f64>| age.is_none_or(|a| a > self.p.perception_timeout_s);
+        let old = |age: Option<f64>| age.is_none_or(|a| a.abs() > self.p.perception_timeout_s);
         old(self.segment_age_s(now_ns)) || old(self.command_age_s(now_ns))
     }
 
@@ -294,7 +309,7 @@ impl Supervisor {
     }
 
     fn fresh_box(&self, now_ns: i64, limit_s: f64) -> Option<PlumeBox> {
-        self.plume_box.filter(|_| self.box_age_s(now_ns).is_some_and(|a| a <= limit_s))
+        self.plume_box.filter(|_| self.box_age_s(now_ns).is_some_and(|a| a.abs() <= limit_s))
     }
 
     fn full(&self) -> bool {
@@ -676,6 +691,21 @@ mod tests {
         fn has(&self, from: S, e: Event, to: S) -> bool {
             self.edges().contains(&(from, e, to))
         }
+    }
+
+    #[test]
+    fn a_box_from_the_future_is_not_seen_and_one_after_the_clock_went_back_is() {
+        // a box stamped at 30 s, then the clock back at 1 s (a restarted simulation): the old
+        // box is not a box in view (it stayed one until the clock passed 30 s again), the new
+        // run's is
+        let mut f = Flight::new(40.0);
+        f.t = 30_000 * MS;
+        f.detect(320.0, 240.0);
+        assert!(f.s.events(f.t).contains(&Event::BoxSeen));
+        f.t = 1_000 * MS;
+        assert!(!f.s.events(f.t).contains(&Event::BoxSeen));
+        f.detect(320.0, 240.0);
+        assert!(f.s.events(f.t).contains(&Event::BoxSeen));
     }
 
     /// Up to FLOW_SURVEY: above the tracking height, a box seen at once.

@@ -256,6 +256,21 @@ fn smoke_lost_for_two_seconds_ends_the_run() {
 }
 
 #[test]
+fn after_the_clock_goes_back_the_new_runs_segments_count() {
+    // 30 s into tracking the simulation restarts at 0.5 s: the new run's segments are taken (they
+    // were refused as older than the old run's newest, which held the state), so its smoke lost
+    // is seen and, 2 s on, ends the run
+    let mut w = tracking(SupervisorParams::default());
+    w.run(30_000);
+    assert_eq!(w.sup.state(), State::Tracking);
+    w.t = 500 * MS;
+    w.smoke = false;
+    w.until(State::SmokeLost, 500);
+    w.until(State::Done, 2500);
+    assert!(w.sup.reason().contains("smoke lost for more than 2.0 s"), "{}", w.sup.reason());
+}
+
+#[test]
 fn minimum_height_no_descent_near_it_and_a_climb_below_it() {
     let mut w = tracking(SupervisorParams::default());
     w.position.z = 0.85;
