@@ -23,6 +23,7 @@ use anyhow::{bail, Context, Result};
 use plume_eval::bound::best_fraction;
 use plume_eval::config::ParamFiles;
 use plume_runtime::params::ParamValue;
+use plume_sim::metrics::MeanStd;
 use plume_sim::observer::{PlumeShape, TopDown};
 use plume_sim::world::World;
 use std::path::PathBuf;
@@ -123,12 +124,10 @@ fn main() -> Result<()> {
             println!("| {} | {seed} | {:.1} | {how} | {bound:.1} |", sc.name, start.downwind_m);
             bounds.push(bound);
         }
-        let m = bounds.iter().sum::<f64>() / bounds.len() as f64;
-        let sd = (bounds.iter().map(|b| (b - m).powi(2)).sum::<f64>() / (bounds.len().max(2) - 1) as f64).sqrt();
-        all.push((sc.name.clone(), m, sd));
+        all.push((sc.name.clone(), MeanStd::of(bounds.into_iter().map(Some)).context("no seeds")?));
     }
-    for (name, m, sd) in all {
-        println!("{name}: t_R bound {m:.1} ± {sd:.1} % over {} seeds", a.seeds.len());
+    for (name, m) in all {
+        println!("{name}: t_R bound {:.1} ± {:.1} % over {} seeds", m.mean, m.std, m.n);
     }
     Ok(())
 }
