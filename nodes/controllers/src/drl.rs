@@ -88,7 +88,6 @@ impl Drl {
             Order::Late => return,
             Order::ClockWentBack => {
                 self.stack.clear();
-                self.newest = None;
                 self.lost_since_ns = None;
                 self.decided_on = None;
                 self.last = None;

@@ -122,7 +122,6 @@ impl Tracker {
                 return Err(InputError::Segment(format!("stamp {stamp_ns} ns is older than the newest segment's ({newest} ns)")));
             }
             Order::ClockWentBack => {
-                self.newest = None;
                 self.last_estimate = None;
                 self.lost_since_ns = None;
                 self.pid.reset();

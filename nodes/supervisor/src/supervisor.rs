@@ -166,15 +166,14 @@ impl Supervisor {
     }
 
     /// `smoke/segment` (the controller checks its contents; here only its stamp and `valid` count).
-    /// One from before the clock went back (a restarted simulation) drops the old run's segment,
-    /// its smoke-lost time and handover first.
+    /// One from before the clock went back (a restarted simulation) replaces the old run's
+    /// segment, and its smoke-lost time and handover are dropped.
     pub fn on_segment(&mut self, s: &SmokeSegment) {
         let stamp_ns = s.header.stamp.as_nanos();
         match order(self.segment.map(|(t, _)| t), stamp_ns) {
             Order::Newer => {}
             Order::Late => return,
             Order::ClockWentBack => {
-                self.segment = None;
                 self.lost_since_ns = None;
                 self.segments_from_ns = i64::MIN;
             }
