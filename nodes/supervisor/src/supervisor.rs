@@ -15,7 +15,7 @@ use crate::descent::{self, PlumeBox, Survey};
 use crate::machine::{fire, next, Event, State};
 use crate::params::SupervisorParams;
 use plume_frames::vector_level_flu_to_enu;
-use plume_runtime::clock::{order, Order};
+use plume_runtime::clock::{order, out_of_date, Order};
 
 const NS: f64 = 1e9;
 
@@ -287,9 +287,15 @@ impl Supervisor {
         self.vehicle.as_ref().is_some_and(|v| self.p.guided_modes.contains(&v.mode))
     }
 
-    fn segment_age_s(&self, now_ns: i64) -> Option<f64> {
+    /// The time segments are judged by: the newest one's stamp, or the handover to segmentation
+    /// when that is later.
+    fn segment_time_ns(&self) -> Option<i64> {
         let from = self.segment.map_or(self.segments_from_ns, |(t, _)| t.max(self.segments_from_ns));
-        (from > i64::MIN).then(|| (now_ns - from) as f64 / NS)
+        (from > i64::MIN).then_some(from)
+    }
+
+    fn segment_age_s(&self, now_ns: i64) -> Option<f64> {
+        self.segment_time_ns().map(|t| (now_ns - t) as f64 / NS)
     }
 
     fn command_age_s(&self, now_ns: i64) -> Option<f64> {
@@ -299,8 +305,9 @@ impl Supervisor {
     /// A segment or command older than `perception_timeout_s`, or stamped that far ahead of the
     /// clock (a bad stamp, a clock that went back since), is stale.
     fn stale(&self, now_ns: i64) -> bool {
-        let old = |age: Option<f64>| age.is_none_or(|a| a.abs() > self.p.perception_timeout_s);
-        old(self.segment_age_s(now_ns)) || old(self.command_age_s(now_ns))
+        let limit_ns = (self.p.perception_timeout_s * NS) as i64;
+        let old = |t: Option<i64>| t.is_none_or(|t| out_of_date(now_ns, t, limit_ns));
+        old(self.segment_time_ns()) || old(self.command.map(|(t, _)| t))
     }
 
     fn box_age_s(&self, now_ns: i64) -> Option<f64> {
@@ -308,7 +315,7 @@ impl Supervisor {
     }
 
     fn fresh_box(&self, now_ns: i64, limit_s: f64) -> Option<PlumeBox> {
-        self.plume_box.filter(|_| self.box_age_s(now_ns).is_some_and(|a| a.abs() <= limit_s))
+        self.plume_box.filter(|b| !out_of_date(now_ns, b.stamp_ns, (limit_s * NS) as i64))
     }
 
     fn full(&self) -> bool {
